@@ -1,0 +1,56 @@
+"""Exception classes of cyclic_arm.
+
+Every error the library raises on bad input derives from :class:`CyclicArmError`.
+Where the problem is a bad value, the class also derives from :class:`ValueError`,
+so ``except ValueError`` keeps working.
+
+Each error may carry ``field``, the name of the scenario or API field at fault;
+the CLI prints ``field: message`` on one line.
+"""
+
+from __future__ import annotations
+
+
+class CyclicArmError(Exception):
+    """Base class of every error raised by cyclic_arm.
+
+    Args:
+        message: what went wrong and, where possible, what to do about it.
+        field: dotted name of the offending input (e.g. ``"cycle.durations"``), if any.
+    """
+
+    def __init__(self, message: str, *, field: str | None = None) -> None:
+        super().__init__(message)
+        self.field = field
+        self.message = message
+
+    def __str__(self) -> str:
+        return f"{self.field}: {self.message}" if self.field else self.message
+
+
+class ConfigError(CyclicArmError, ValueError):
+    """A scenario or API argument has a wrong type, shape or value."""
+
+
+class RobotNotFound(CyclicArmError, LookupError):
+    """A robot name, frame or joint name is unknown; the message lists valid names."""
+
+
+class RobotModelError(CyclicArmError, ValueError):
+    """A robot description cannot be parsed or gives unusable dynamics."""
+
+
+class BasisError(CyclicArmError, ValueError):
+    """A control basis makes P_k singular or ill-conditioned."""
+
+
+class GainError(CyclicArmError, ValueError):
+    """An update-law gain does not give a geometrically stable slow closed loop."""
+
+
+class ConstraintError(CyclicArmError, ValueError):
+    """A constraint is rank-deficient or a point cannot be projected onto it."""
+
+
+class SimulationError(CyclicArmError, RuntimeError):
+    """The simulation cannot proceed (e.g. non-finite dynamics at the first step)."""

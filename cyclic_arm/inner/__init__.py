@@ -1,0 +1,6 @@
+"""Inner loops that make the robot behave like the slow model."""
+
+from .base import InnerLoop
+from .highgain import HighGainLoop
+
+__all__ = ["HighGainLoop", "InnerLoop"]

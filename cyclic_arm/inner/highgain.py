@@ -1,0 +1,59 @@
+r"""Section 2's high-gain loop f = −(1/ε)(q̇ − η), η̈ = u.
+
+As ε → 0 the robot follows the slow system q̇ = η, so that with η̈ = u it is the
+triple integrator z = [q; q̇; q̈] of :func:`cyclic_arm.slow.triple_integrator`.
+The loop owns η and η̇ and integrates them exactly for u = λ(t)w.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..slow.basis import Basis, iterated_integrals
+from .base import InnerLoop
+
+__all__ = ["HighGainLoop"]
+
+
+class HighGainLoop(InnerLoop):
+    """f = −(1/ε)(q̇ − η) with η̈ = u (so D = I/ε, b = η/ε).
+
+    Args:
+        eps: the small parameter ε > 0 [s/(kg m²)] (the gain is 1/ε [N m s/rad]).
+        n: number of joints.
+    """
+
+    def __init__(self, eps: float, n: int) -> None:
+        if not (np.isfinite(eps) and eps > 0):
+            raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
+        self.eps = float(eps)
+        self.n = int(n)
+        self.damping = np.full(self.n, 1.0 / self.eps)
+        self.eta = np.zeros(self.n)
+        self.eta_dot = np.zeros(self.n)
+        self._cache: dict[tuple[int, float, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
+        """η(0) = q̇(0), η̇(0) = 0: the loop starts in equilibrium with the robot."""
+        self.eta = np.array(v0, float)
+        self.eta_dot = np.zeros(self.n)
+
+    def _integrals(self, basis: Basis, delta: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        key = (id(basis), float(delta), t.size)
+        if key not in self._cache:
+            i1 = iterated_integrals(basis, delta, t, 1)  # η part: ∫(t−s)λ
+            end = np.array([float(delta)])
+            self._cache[key] = (i1, iterated_integrals(basis, delta, end, 1)[0], iterated_integrals(basis, delta, end, 0)[0])
+        return self._cache[key]
+
+    def feedforward(self, basis: Basis, delta: float, w: np.ndarray, t: np.ndarray) -> np.ndarray:
+        i1, i1_end, i0_end = self._integrals(basis, delta, t)
+        eta = self.eta + np.outer(t, self.eta_dot) + i1 @ w
+        self.eta = self.eta + delta * self.eta_dot + i1_end @ w
+        self.eta_dot = self.eta_dot + i0_end @ w
+        return eta / self.eps
+
+    def measure(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """z = [q; q̇; q̈] as measured on the robot."""
+        return np.concatenate([q, v, a])

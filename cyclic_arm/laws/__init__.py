@@ -1,0 +1,22 @@
+"""Update laws: law (5) of the paper and laws designed on the lifted form.
+
+``LAWS`` maps a scenario's ``[controller] law`` name to its class.
+"""
+
+from .base import Design, UpdateLaw, slow_cycle_matrix, slow_radius
+from .lqr import LiftedLQRLaw
+from .paper import PaperLaw, gain_matrices
+
+#: Registered laws: name -> class (each has a one-line ``description``).
+LAWS: dict[str, type[UpdateLaw]] = {cls.name: cls for cls in (PaperLaw, LiftedLQRLaw)}
+
+__all__ = [
+    "LAWS",
+    "Design",
+    "LiftedLQRLaw",
+    "PaperLaw",
+    "UpdateLaw",
+    "gain_matrices",
+    "slow_cycle_matrix",
+    "slow_radius",
+]

@@ -1,0 +1,125 @@
+"""The update-law contract: how w_{h,k} is chosen from the measured slow states.
+
+A law sees the cycle only through a :class:`Design` (targets z_k^d, L_k, P_k and the
+lifted system). The simulator drives it with two calls per interval:
+
+* ``plan(k, z_start)`` at the start of interval k, with the measured state at that
+  instant (z_{h,r} for k = 0), returns w for the interval;
+* ``observe(k, z_end)`` at its end, with the measured z_{h,k}.
+
+Laws are linear in their internal state, exposed by ``get_state``/``set_state`` so
+that the slow closed loop can be assembled generically (:func:`slow_cycle_matrix`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..slow.lifted import LiftedSystem
+
+__all__ = ["Design", "UpdateLaw", "slow_cycle_matrix", "slow_radius"]
+
+
+@dataclass(frozen=True)
+class Design:
+    """What a law may know: the slow recursion (4) of one cycle.
+
+    Attributes:
+        targets: r×N target slow states z_k^d.
+        L: r transition matrices L_k (N×N).
+        P: r input maps P_k (N×N).
+        lifted: the lifted system (Γ, Φ, Ω, F, G).
+    """
+
+    targets: np.ndarray
+    L: tuple[np.ndarray, ...]
+    P: tuple[np.ndarray, ...]
+    lifted: LiftedSystem
+
+    @property
+    def r(self) -> int:
+        """Number of points."""
+        return int(self.targets.shape[0])
+
+    @property
+    def N(self) -> int:  # noqa: N802
+        """Slow-state dimension."""
+        return int(self.targets.shape[1])
+
+    def nominal_controls(self) -> np.ndarray:
+        """ν⁰: the r×N controls w_k⁰ with z_k^d = L_k z_{k−1}^d + P_k w_k⁰ (z_0^d = z_r^d)."""
+        zd = self.targets
+        return np.array(
+            [np.linalg.solve(self.P[k], zd[k] - self.L[k] @ zd[k - 1]) for k in range(self.r)]
+        )
+
+
+class UpdateLaw(ABC):
+    """A discrete update law with an integrator per control channel."""
+
+    #: registry name and one-line description
+    name: str = ""
+    description: str = ""
+
+    def __init__(self, design: Design) -> None:
+        self.design = design
+
+    @abstractmethod
+    def reset(self, z0: np.ndarray) -> None:
+        """Start from the measured slow state z0 at t = 0 (the robot near z_r^d)."""
+
+    @abstractmethod
+    def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
+        """w for interval k (0-based) given the measured state at its start."""
+
+    @abstractmethod
+    def observe(self, k: int, z_end: np.ndarray) -> None:
+        """Record the measured state z_{h,k} at the end of interval k."""
+
+    @abstractmethod
+    def get_state(self) -> np.ndarray:
+        """The law's internal state as one vector."""
+
+    @abstractmethod
+    def set_state(self, x: np.ndarray) -> None:
+        """Overwrite the internal state with ``x`` (same layout as :meth:`get_state`)."""
+
+
+def slow_cycle_matrix(law: UpdateLaw) -> np.ndarray:
+    """Matrix of one cycle of the slow closed loop, on (law state, z_{h,r}) deviations.
+
+    The law runs against the exact slow recursion (4). The cycle map is affine, so its
+    matrix is recovered column by column from unit perturbations around an operating
+    point (exact up to rounding).
+    """
+    d = law.design
+    saved = law.get_state()
+    law.reset(d.targets[-1])
+    x_law = law.get_state()
+    base = np.concatenate([x_law, d.targets[-1]])
+
+    def cycle(x: np.ndarray) -> np.ndarray:
+        law.set_state(x[: x_law.size])
+        z = x[x_law.size :].copy()
+        for k in range(d.r):
+            w = law.plan(k, z)
+            z = d.L[k] @ z + d.P[k] @ w
+            law.observe(k, z)
+        return np.concatenate([law.get_state(), z])
+
+    f0 = cycle(base)
+    cols = []
+    for i in range(base.size):
+        e = np.zeros(base.size)
+        e[i] = 1.0
+        cols.append(cycle(base + e) - f0)
+    law.set_state(saved)
+    return np.array(cols).T
+
+
+def slow_radius(law: UpdateLaw) -> float:
+    """Spectral radius of the slow closed loop of ``law`` (< 1: geometrically stable)."""
+    return float(np.max(np.abs(np.linalg.eigvals(slow_cycle_matrix(law)))))

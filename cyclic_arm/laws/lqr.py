@@ -1,0 +1,74 @@
+r"""A law designed on the lifted form: discrete LQR with an integrator per channel.
+
+On the lifted system φ_{h+1} = F φ_h + G ν_{h+1}, with e_h = φ_h − φ^d and
+ν_{h+1} = ν⁰ + μ_{h+1}, the error obeys e_{h+1} = F e_h + G μ_{h+1} (plus the effect of a
+T-periodic disturbance, constant from cycle to cycle). An integrator per channel,
+σ_{h+1} = σ_h + e_h, is appended and μ_{h+1} = −K [e_h; σ_h], with K the LQR gain of
+
+    ξ_{h+1} = [[F, 0], [I, I]] ξ_h + [[G], [0]] μ,   J = Σ ‖e‖² + q_int‖σ‖² + ρ‖G μ‖².
+
+Weighting μ through G makes the design independent of the scaling of the basis.
+The whole ν_{h+1} is computed at the start of cycle h+1, from the complete φ_h.
+Before the first cycle, e_0 = [0, …, 0, z(0) − z_r^d] and σ_0 = 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+
+from ..errors import GainError
+from .base import Design, UpdateLaw
+
+__all__ = ["LiftedLQRLaw"]
+
+
+class LiftedLQRLaw(UpdateLaw):
+    """Integral LQR on the lifted system (a cycle-to-cycle law)."""
+
+    name = "lifted-lqr"
+    description = "discrete LQR on the lifted form (Γ, Φ, Ω) augmented with an integrator per channel"
+
+    def __init__(self, design: Design, *, rho: float = 0.1, q_int: float = 10.0) -> None:
+        super().__init__(design)
+        if not (np.isfinite(rho) and rho > 0 and np.isfinite(q_int) and q_int > 0):
+            raise GainError(f"lifted-lqr needs rho > 0 and q_int > 0, got {rho}, {q_int}", field="controller")
+        f, g = design.lifted.F, design.lifted.G
+        nx = f.shape[0]
+        fa = np.block([[f, np.zeros((nx, nx))], [np.eye(nx), np.eye(nx)]])
+        ga = np.vstack([g, np.zeros_like(g)])
+        q = np.diag(np.concatenate([np.ones(nx), q_int * np.ones(nx)]))
+        r = rho * g.T @ g
+        x = solve_discrete_are(fa, ga, q, r)
+        self.K = np.linalg.solve(r + ga.T @ x @ ga, ga.T @ x @ fa)
+        self.radius = float(np.max(np.abs(np.linalg.eigvals(fa - ga @ self.K))))
+        self._nu0 = design.nominal_controls().ravel()
+        self._phid = design.targets.ravel()
+        self.reset(design.targets[-1])
+
+    def reset(self, z0: np.ndarray) -> None:
+        d = self.design
+        self.phi = self._phid.copy()
+        self.phi[(d.r - 1) * d.N :] = z0
+        self.sigma = np.zeros_like(self.phi)
+        self.nu = self._nu0.copy()
+
+    def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
+        n = self.design.N
+        if k == 0:
+            e = self.phi - self._phid
+            self.nu = self._nu0 - self.K @ np.concatenate([e, self.sigma])
+            self.sigma = self.sigma + e
+        return self.nu[k * n : (k + 1) * n].copy()
+
+    def observe(self, k: int, z_end: np.ndarray) -> None:
+        n = self.design.N
+        self.phi[k * n : (k + 1) * n] = z_end
+
+    def get_state(self) -> np.ndarray:
+        return np.concatenate([self.phi, self.sigma])
+
+    def set_state(self, x: np.ndarray) -> None:
+        m = self.phi.size
+        self.phi = np.array(x[:m], float)
+        self.sigma = np.array(x[m:], float)

@@ -1,0 +1,188 @@
+"""Results of a cyclic run: errors per cycle and point, states, torques, trajectories.
+
+Results are plain data with check methods; they are written as ``result.npz`` (arrays)
+and ``summary.json`` (strict JSON), each atomically. Everything downstream (plots,
+viewer, analysis, sweeps) reads Results and never reaches into the simulator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .io import atomic_write_json, atomic_write_npz
+
+__all__ = ["Results", "Trajectory"]
+
+
+@dataclass
+class Trajectory:
+    """Decimated trajectory: times t [s] (T,), q [rad] (T, n), v [rad/s] (T, n), tau [N m] (T, n)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+
+
+@dataclass
+class Results:
+    """Outcome of :func:`cyclic_arm.simulate`.
+
+    Attributes:
+        robot: robot name; nv: joints; r: points per cycle.
+        cycles: number of completed cycles.
+        blocks: names of the slow-state blocks, e.g. position, velocity, acceleration.
+        errors: block name -> (cycles, r) max-abs error over joints at each interval end.
+        states: (cycles, r, N) measured slow states z_{h,k}.
+        targets: (r, N) targets z_k^d.
+        torques: (cycles, r, n) motor torques f at the interval ends [N m].
+        controls: (cycles, r, p) the w_{h,k} applied.
+        diverged: the run was stopped because its errors grew or became non-finite.
+        interrupted: the run was stopped by the user (SIGINT/SIGTERM).
+        stop_reason: why the run stopped early, if it did.
+        limit_violation: largest excess over the position [rad], velocity [rad/s] and
+            effort [N m] limits seen during the run (0 when inside).
+        wall_time_s: wall time of the simulation [s]; steps: simulated steps.
+        meta: scenario-level facts (eps, gain, law, dt, …) for the summary.
+        trajectory: decimated trajectory when recorded.
+    """
+
+    robot: str
+    nv: int
+    r: int
+    blocks: tuple[str, ...]
+    errors: dict[str, np.ndarray]
+    states: np.ndarray
+    targets: np.ndarray
+    torques: np.ndarray
+    controls: np.ndarray
+    diverged: bool = False
+    interrupted: bool = False
+    stop_reason: str | None = None
+    limit_violation: dict[str, float] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    steps: int = 0
+    meta: dict[str, Any] = field(default_factory=dict)
+    trajectory: Trajectory | None = None
+
+    @property
+    def cycles(self) -> int:
+        """Completed cycles."""
+        return int(self.states.shape[0])
+
+    def final(self) -> dict[str, float]:
+        """Per block, the max error over points in the last completed cycle (NaN if none)."""
+        if self.cycles == 0:
+            return {b: float("nan") for b in self.blocks}
+        return {b: float(self.errors[b][-1].max()) for b in self.blocks}
+
+    def max_errors(self) -> np.ndarray:
+        """(cycles, len(blocks)) max error over points, per cycle and block."""
+        return np.stack([self.errors[b].max(axis=1) for b in self.blocks], axis=1)
+
+    def converged(self, tol: dict[str, float]) -> bool:
+        """True when the run did not diverge and the final errors are below ``tol`` per block."""
+        fin = self.final()
+        return not self.diverged and self.cycles > 0 and all(fin[b] < t for b, t in tol.items())
+
+    def cycles_to(self, tol: float, block: str = "position") -> int | None:
+        """First cycle (1-based) after which the block error stays below ``tol``, or None."""
+        e = self.errors[block].max(axis=1)
+        above = np.flatnonzero(~(e < tol))
+        first = 0 if above.size == 0 else int(above[-1]) + 1
+        return first + 1 if first < e.size else None
+
+    def summary(self) -> dict[str, Any]:
+        """Strict-JSON summary (non-finite numbers become null)."""
+
+        def clean(x: Any) -> Any:
+            if isinstance(x, dict):
+                return {k: clean(v) for k, v in x.items()}
+            if isinstance(x, (list, tuple)):
+                return [clean(v) for v in x]
+            if isinstance(x, np.ndarray):
+                return clean(x.tolist())
+            if isinstance(x, (float, np.floating)):
+                return float(x) if np.isfinite(x) else None
+            if isinstance(x, np.integer):
+                return int(x)
+            if isinstance(x, np.bool_):
+                return bool(x)
+            return x
+
+        lv = self.limit_violation
+        return clean(
+            {
+                "robot": self.robot,
+                "nv": self.nv,
+                "r": self.r,
+                "cycles": self.cycles,
+                **self.meta,
+                "errors": {b: self.errors[b] for b in self.blocks},
+                "final": self.final(),
+                "diverged": self.diverged,
+                "interrupted": self.interrupted,
+                "stop_reason": self.stop_reason,
+                "max_limit_violation": lv.get("position", 0.0),
+                "limit_violation": lv,
+                "wall_time_s": self.wall_time_s,
+                "steps": self.steps,
+            }
+        )
+
+    def save(self, out_dir: str | Path) -> Path:
+        """Write ``result.npz`` and ``summary.json`` into ``out_dir`` atomically."""
+        out = Path(out_dir)
+        arrays = {
+            "states": self.states,
+            "targets": self.targets,
+            "torques": self.torques,
+            "controls": self.controls,
+            "blocks": np.array(self.blocks),
+        }
+        for b in self.blocks:
+            arrays[f"errors_{b}"] = self.errors[b]
+        if self.trajectory is not None:
+            for key in ("t", "q", "v", "tau"):
+                arrays[f"traj_{key}"] = getattr(self.trajectory, key)
+        atomic_write_npz(out / "result.npz", arrays)
+        atomic_write_json(out / "summary.json", self.summary())
+        return out
+
+    @classmethod
+    def load(cls, out_dir: str | Path) -> Results:
+        """Read Results written by :meth:`save` (arrays only; no pickles)."""
+        import json
+
+        out = Path(out_dir)
+        summ = json.loads((out / "summary.json").read_text())
+        with np.load(out / "result.npz", allow_pickle=False) as z:
+            blocks = tuple(str(b) for b in z["blocks"])
+            traj = None
+            if "traj_t" in z:
+                traj = Trajectory(z["traj_t"], z["traj_q"], z["traj_v"], z["traj_tau"])
+            known = {"robot", "nv", "r", "cycles", "errors", "final", "diverged", "interrupted", "stop_reason",
+                     "max_limit_violation", "limit_violation", "wall_time_s", "steps"}
+            return cls(
+                robot=summ["robot"],
+                nv=summ["nv"],
+                r=summ["r"],
+                blocks=blocks,
+                errors={b: z[f"errors_{b}"] for b in blocks},
+                states=z["states"],
+                targets=z["targets"],
+                torques=z["torques"],
+                controls=z["controls"],
+                diverged=summ["diverged"],
+                interrupted=summ["interrupted"],
+                stop_reason=summ["stop_reason"],
+                limit_violation=summ["limit_violation"],
+                wall_time_s=summ["wall_time_s"],
+                steps=summ["steps"],
+                meta={k: v for k, v in summ.items() if k not in known},
+                trajectory=traj,
+            )

@@ -1,0 +1,269 @@
+"""Scenario files: TOML -> validated frozen settings -> robot, controller and run.
+
+A scenario has the tables ``[robot]``, ``[cycle]``, ``[controller]``, optional
+``[disturbance]`` and ``[simulation]``. Every value is checked here, and every problem
+raises :class:`~cyclic_arm.errors.ConfigError` naming the field (``table.key``).
+Unknown keys are refused, so a typo never passes silently. Nothing is ``eval``-ed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .controller import CyclicController
+from .cycle import Cycle
+from .disturbance import PeriodicTorque
+from .errors import ConfigError
+from .results import Results
+from .robot import Robot, load_robot
+from .simulate import simulate
+
+__all__ = ["DEFAULT_SCENARIO", "Scenario", "build", "load_scenario", "parse_scenario", "run_scenario"]
+
+#: Name of the embedded default scenario (the paper's two-link arm on its cycle).
+DEFAULT_SCENARIO = "two_link_paper"
+
+_TABLES = {
+    "robot": {"name", "urdf", "package_dirs", "locked_joints", "gravity"},
+    "cycle": {"points", "durations"},
+    "controller": {"eps", "gain", "basis", "law", "options"},
+    "disturbance": {"amplitude", "offset", "phase", "period"},
+    "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound"},
+}
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """``[robot]``: a bundled/example-robot-data ``name`` or a ``urdf`` path."""
+
+    source: str
+    package_dirs: tuple[str, ...] = ()
+    locked_joints: tuple[str, ...] = ()
+    gravity: bool = True
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """``[controller]``: ε, gain E_k = gain·I, basis, law name and law options."""
+
+    eps: float = 1e-3
+    gain: float = 0.5
+    basis: str = "poly3"
+    law: str = "paper"
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SimulationSpec:
+    """``[simulation]``: cycles, dt [s], initial offset [rad], recording, divergence bound [rad]."""
+
+    cycles: int = 40
+    dt: float = 1e-3
+    initial_offset: tuple[float, ...] | None = None
+    record: bool = False
+    record_every: int = 10
+    divergence_bound: float = 50.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; ``disturbance`` is None when the table is absent."""
+
+    name: str
+    robot: RobotSpec
+    cycle: Cycle
+    controller: ControllerSpec
+    simulation: SimulationSpec
+    disturbance: dict[str, Any] | None = None
+    base_dir: Path = Path(".")
+
+
+# ------------------------------------------------------------------ validators
+def _num(val: Any, fld: str, *, positive: bool = False, integer: bool = False) -> float:
+    if isinstance(val, bool) or not isinstance(val, (int, float)):
+        raise ConfigError(f"must be a number, got {type(val).__name__} {val!r}", field=fld)
+    if not math.isfinite(val):
+        raise ConfigError(f"must be finite, got {val!r}", field=fld)
+    if integer and int(val) != val:
+        raise ConfigError(f"must be an integer, got {val!r}", field=fld)
+    if positive and val <= 0:
+        raise ConfigError(f"must be > 0, got {val!r}", field=fld)
+    return int(val) if integer else float(val)
+
+
+def _vec(val: Any, fld: str) -> tuple[float, ...]:
+    if not isinstance(val, list):
+        raise ConfigError(f"must be a list of numbers, got {type(val).__name__}", field=fld)
+    return tuple(_num(x, f"{fld}[{i}]") for i, x in enumerate(val))
+
+
+def _str(val: Any, fld: str) -> str:
+    if not isinstance(val, str) or not val:
+        raise ConfigError(f"must be a non-empty string, got {val!r}", field=fld)
+    return val
+
+
+def _strs(val: Any, fld: str) -> tuple[str, ...]:
+    if not isinstance(val, list):
+        raise ConfigError(f"must be a list of strings, got {type(val).__name__}", field=fld)
+    return tuple(_str(x, f"{fld}[{i}]") for i, x in enumerate(val))
+
+
+def _table(doc: dict[str, Any], name: str, required: bool) -> dict[str, Any]:
+    tab = doc.get(name)
+    if tab is None:
+        if required:
+            raise ConfigError("missing table", field=name)
+        return {}
+    if not isinstance(tab, dict):
+        raise ConfigError(f"must be a table, got {type(tab).__name__}", field=name)
+    unknown = sorted(set(tab) - _TABLES[name])
+    if unknown:
+        raise ConfigError(
+            f"unknown key {unknown[0]!r}; valid keys: {', '.join(sorted(_TABLES[name]))}", field=f"{name}.{unknown[0]}"
+        )
+    return tab
+
+
+# ------------------------------------------------------------------ parsing
+def parse_scenario(text: str, *, name: str = "scenario", base_dir: str | Path = ".") -> Scenario:
+    """Parse and validate scenario TOML ``text``; relative paths resolve against ``base_dir``."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"malformed TOML: {exc}", field="scenario") from exc
+    unknown = sorted(set(doc) - set(_TABLES))
+    if unknown:
+        raise ConfigError(f"unknown table; valid tables: {', '.join(sorted(_TABLES))}", field=unknown[0])
+
+    rob = _table(doc, "robot", True)
+    if ("name" in rob) == ("urdf" in rob):
+        raise ConfigError("give exactly one of 'name' or 'urdf'", field="robot")
+    source = _str(rob["name"], "robot.name") if "name" in rob else _str(rob["urdf"], "robot.urdf")
+    base = Path(base_dir)
+    if "urdf" in rob and not Path(source).is_absolute():
+        source = str((base / source).resolve())
+    gravity = rob.get("gravity", True)
+    if not isinstance(gravity, bool):
+        raise ConfigError(f"must be true or false, got {gravity!r}", field="robot.gravity")
+    pkg = tuple(str((base / p).resolve()) for p in _strs(rob.get("package_dirs", []), "robot.package_dirs"))
+    robot = RobotSpec(source, pkg, _strs(rob.get("locked_joints", []), "robot.locked_joints"), gravity)
+
+    cyc = _table(doc, "cycle", True)
+    for key in ("points", "durations"):
+        if key not in cyc:
+            raise ConfigError("missing key", field=f"cycle.{key}")
+    pts_raw = cyc["points"]
+    if not isinstance(pts_raw, list) or not pts_raw:
+        raise ConfigError("must be a non-empty list of joint vectors", field="cycle.points")
+    pts = [_vec(p, f"cycle.points[{i}]") for i, p in enumerate(pts_raw)]
+    if len({len(p) for p in pts}) != 1:
+        raise ConfigError(f"all points must have the same length, got {[len(p) for p in pts]}", field="cycle.points")
+    durs = _vec(cyc["durations"], "cycle.durations")
+    if len(durs) != len(pts):
+        raise ConfigError(f"must have one entry per point ({len(pts)}), got {len(durs)}", field="cycle.durations")
+    for i, d in enumerate(durs):
+        if d <= 0:
+            raise ConfigError(f"must be > 0 s, got {d}", field=f"cycle.durations[{i}]")
+    cycle = Cycle(np.array(pts), np.array(durs))
+
+    ctl = _table(doc, "controller", False)
+    opts = ctl.get("options", {})
+    if not isinstance(opts, dict):
+        raise ConfigError("must be a table of law options", field="controller.options")
+    controller = ControllerSpec(
+        eps=_num(ctl.get("eps", 1e-3), "controller.eps", positive=True),
+        gain=_num(ctl.get("gain", 0.5), "controller.gain"),
+        basis=_str(ctl.get("basis", "poly3"), "controller.basis"),
+        law=_str(ctl.get("law", "paper"), "controller.law"),
+        options=dict(opts),
+    )
+
+    dis = _table(doc, "disturbance", False)
+    disturbance = None
+    if "disturbance" in doc:
+        disturbance = {k: (_vec(v, f"disturbance.{k}") if k != "period" else _num(v, "disturbance.period", positive=True))
+                       for k, v in dis.items()}
+
+    sim = _table(doc, "simulation", False)
+    off = sim.get("initial_offset")
+    record = sim.get("record", False)
+    if not isinstance(record, bool):
+        raise ConfigError(f"must be true or false, got {record!r}", field="simulation.record")
+    simulation = SimulationSpec(
+        cycles=_num(sim.get("cycles", 40), "simulation.cycles", positive=True, integer=True),
+        dt=_num(sim.get("dt", 1e-3), "simulation.dt", positive=True),
+        initial_offset=None if off is None else _vec(off, "simulation.initial_offset"),
+        record=record,
+        record_every=_num(sim.get("record_every", 10), "simulation.record_every", positive=True, integer=True),
+        divergence_bound=_num(sim.get("divergence_bound", 50.0), "simulation.divergence_bound", positive=True),
+    )
+    return Scenario(name, robot, cycle, controller, simulation, disturbance, base)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file (or the embedded default by name)."""
+    if str(path) == DEFAULT_SCENARIO:
+        text = resources.files("cyclic_arm").joinpath(f"scenarios/{DEFAULT_SCENARIO}.toml").read_text()
+        return parse_scenario(text, name=DEFAULT_SCENARIO)
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"scenario file {str(p)!r} does not exist", field="scenario")
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read {str(p)!r}: {exc}", field="scenario") from exc
+    return parse_scenario(text, name=p.stem, base_dir=p.parent)
+
+
+# ------------------------------------------------------------------ building
+def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
+    """Robot, controller and :func:`simulate` keyword arguments for a scenario."""
+    robot = load_robot(
+        sc.robot.source, package_dirs=list(sc.robot.package_dirs) or None,
+        locked_joints=sc.robot.locked_joints, gravity=sc.robot.gravity,
+    )
+    n = robot.nv
+    if sc.cycle.n != n:
+        raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r} has {n} joints), "
+                          f"got {sc.cycle.n}", field="cycle.points")
+    sc.cycle.check_limits(robot.lower, robot.upper)
+    ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
+                            law_options=sc.controller.options)
+    dist = None
+    if sc.disturbance is not None:
+        dist = PeriodicTorque.build(n, **sc.disturbance)
+    off = sc.simulation.initial_offset
+    if off is not None and len(off) != n:
+        raise ConfigError(f"must have {n} entries, got {len(off)}", field="simulation.initial_offset")
+    kwargs = {
+        "cycles": sc.simulation.cycles,
+        "eps": sc.controller.eps,
+        "dt": sc.simulation.dt,
+        "disturbance": dist,
+        "initial_offset": None if off is None else np.array(off),
+        "record": sc.simulation.record,
+        "record_every": sc.simulation.record_every,
+        "divergence_bound": sc.simulation.divergence_bound,
+    }
+    return robot, ctrl, kwargs
+
+
+def run_scenario(sc: Scenario, *, cycles: int | None = None, progress=None, record: bool | None = None) -> Results:
+    """Build and simulate a scenario; ``cycles``/``record`` override the file."""
+    robot, ctrl, kwargs = build(sc)
+    if cycles is not None:
+        kwargs["cycles"] = cycles
+    if record is not None:
+        kwargs["record"] = record
+    res = simulate(robot, ctrl, progress=progress, **kwargs)
+    res.meta["scenario"] = sc.name
+    res.meta["slow_radius"] = ctrl.slow_radius()
+    return res

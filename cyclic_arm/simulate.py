@@ -1,0 +1,250 @@
+r"""Closed-loop simulation of a cyclic controller on Pinocchio dynamics.
+
+The plant is (1), B q̈ + c + d = f, with the inner loop f = −D q̇ + b(t) − K_p ⊙ q̂_s.
+The loop is stiff (D = I/ε), so the damping is treated implicitly: one ABA call on a
+model copy whose armature is raised by dt·D solves
+
+    (B + dt·D) Δq̇ = dt (b − K_p ⊙ q̂_s − D q̇_n − c(q_n, q̇_n) − d),
+
+then q̇_{n+1} = q̇_n + Δq̇ and q_{n+1} = q_n + dt q̇_{n+1} (semi-implicit Euler). This is
+stable at dt = 1e-3 s for any ε > 0. Time-dependent terms are taken at t_{n+1}.
+
+The simulator composes the pieces and decides nothing about the update law: at each
+interval start it asks the controller for w, the inner loop turns w into b(t) for the
+whole interval, the steps run, and the measured slow state goes back to the controller.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from .controller import CyclicController
+from .disturbance import Disturbance, PeriodicTorque
+from .errors import ConfigError
+from .inner import HighGainLoop, InnerLoop
+from .results import Results, Trajectory
+from .robot import Robot
+
+__all__ = ["interval_steps", "simulate"]
+
+
+def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
+    """Steps per interval; refuses dt ≤ 0, dt > min δ, or dt not dividing every δ."""
+    if not (np.isfinite(dt) and dt > 0):
+        raise ConfigError(f"dt must be finite and > 0 s, got {dt}", field="simulation.dt")
+    if dt > float(np.min(durations)):
+        raise ConfigError(
+            f"dt = {dt:g} s is larger than the shortest interval δ = {np.min(durations):g} s",
+            field="simulation.dt",
+        )
+    steps = []
+    for d in durations:
+        ns = int(round(d / dt))
+        if abs(ns * dt - d) > 1e-9 * max(1.0, d):
+            raise ConfigError(f"dt = {dt:g} s must divide every duration (δ = {d:g} s)", field="simulation.dt")
+        steps.append(ns)
+    return steps
+
+
+def simulate(
+    robot: Robot,
+    controller: CyclicController,
+    *,
+    cycles: int = 40,
+    eps: float = 1e-3,
+    dt: float = 1e-3,
+    inner: InnerLoop | None = None,
+    disturbance: Disturbance | None = None,
+    q0: np.ndarray | None = None,
+    initial_offset: np.ndarray | None = None,
+    record: bool = False,
+    record_every: int = 10,
+    divergence_bound: float = 50.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> Results:
+    """Run ``cycles`` cycles of ``controller`` on ``robot``.
+
+    Args:
+        robot: the plant.
+        controller: the cycle controller (its slow model must match ``inner``).
+        cycles: number of cycles to run.
+        eps: ε of the default high-gain loop (ignored when ``inner`` is given).
+        dt: integration step [s]; must divide every δ_k.
+        inner: inner loop; default :class:`~cyclic_arm.inner.HighGainLoop` (ε).
+        disturbance: d of (1) [N m]; a :class:`PeriodicTorque` without period gets T.
+        q0: initial configuration (at rest) [rad]; default the last point plus
+            ``initial_offset``.
+        initial_offset: offset from the last point [rad] when ``q0`` is not given.
+        record: keep a trajectory decimated by ``record_every`` steps.
+        divergence_bound: stop as diverged when a position error exceeds this [rad],
+            or when the error of a cycle exceeds 1e3 times the best so far and 0.1 rad.
+        progress: called as ``progress(done, cycles)`` after each cycle.
+
+    Returns:
+        Results for the completed cycles (diverged or interrupted runs keep what they
+        completed).
+    """
+    cycle = controller.cycle
+    n = robot.nv
+    if cycle.n != n:
+        raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r}), got {cycle.n}", field="cycle.points")
+    cycle.check_limits(robot.lower, robot.upper)
+    if int(cycles) != cycles or cycles < 1:
+        raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
+    cycles = int(cycles)
+    steps = interval_steps(cycle.durations, dt)
+    inner = inner if inner is not None else HighGainLoop(eps, n)
+    if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
+        disturbance = disturbance.with_period(cycle.period)
+    if q0 is None:
+        off = np.zeros(n) if initial_offset is None else np.asarray(initial_offset, float)
+        if off.shape != (n,) or not np.all(np.isfinite(off)):
+            raise ConfigError(f"must be {n} finite values [rad]", field="simulation.initial_offset")
+        q0 = cycle.points[-1] + off
+    q = np.array(q0, dtype=float)
+    if q.shape != (n,) or not np.all(np.isfinite(q)):
+        raise ConfigError(f"q0 must be {n} finite values [rad]", field="simulation.q0")
+    v = np.zeros(n)
+
+    damping = np.asarray(inner.damping, float)
+    kp = None if inner.position_gain is None else np.asarray(inner.position_gain, float)
+    every = int(inner.sample_steps) if kp is not None else 0
+    model = robot.simulation_model(dt * damping)
+    data = model.createData()
+    lower, upper = robot.lower, robot.upper
+    vlim, elim = robot.velocity_limit, robot.effort_limit
+
+    inner.reset(q, v)
+    d0 = disturbance.torque(0.0, q, v) if disturbance is not None else np.zeros(n)
+    hold = inner.sample(0.0, q, v) if every else np.zeros(n)
+    f0 = -damping * v - (kp * hold if every else 0.0)
+    a = robot.forward_dynamics(q, v, f0 - d0)
+    z = inner.measure(q, v, a)
+    controller.reset(z)
+
+    r = cycle.r
+    nz = controller.targets.shape[1]
+    states = np.zeros((cycles, r, nz))
+    torques = np.zeros((cycles, r, n))
+    controls = np.zeros((cycles, r, controller.basis.size))
+    viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
+    traj: list[tuple[np.ndarray, ...]] = []
+    diverged, interrupted, reason = False, False, None
+    best = np.inf
+    done = 0
+    t_now = 0.0
+    step_count = 0
+    fast = every == 0 and (disturbance is None or disturbance.time_only)
+    aba = pin.aba
+    time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
+    qbuf = {ns: np.empty((ns + 1, n)) for ns in set(steps)}
+    vbuf = {ns: np.empty((ns + 1, n)) for ns in set(steps)}
+    wall0 = time.perf_counter()
+    try:
+        with np.errstate(all="ignore"):
+            for h in range(cycles):
+                for k in range(r):
+                    ns, delta = steps[k], float(cycle.durations[k])
+                    tg = time_grids[ns]
+                    w = controller.plan(k, z)
+                    ff = inner.feedforward(controller.basis, delta, w, tg)
+                    Q, V = qbuf[ns], vbuf[ns]
+                    Q[0], V[0] = q, v
+                    if fast:
+                        b = ff - disturbance.sample(t_now + tg) if disturbance is not None else ff
+                        for j in range(ns):
+                            vj = V[j]
+                            a = aba(model, data, Q[j], vj, b[j] - damping * vj)
+                            np.add(vj, dt * a, out=V[j + 1])
+                            np.add(Q[j], dt * V[j + 1], out=Q[j + 1])
+                        fb = np.zeros((ns, n))
+                    else:
+                        fb = np.zeros((ns, n))
+                        dgrid = disturbance.sample(t_now + tg) if disturbance is not None and disturbance.time_only else None
+                        for j in range(ns):
+                            vj, qj = V[j], Q[j]
+                            if every and (step_count + j) % every == 0:
+                                hold = inner.sample(t_now + j * dt, qj, vj)
+                            tau = ff[j] - damping * vj
+                            if every:
+                                fb[j] = kp * hold
+                                tau = tau - fb[j]
+                            if dgrid is not None:
+                                tau = tau - dgrid[j]
+                            elif disturbance is not None:
+                                tau = tau - disturbance.torque(t_now + tg[j], qj, vj)
+                            a = aba(model, data, qj, vj, tau)
+                            np.add(vj, dt * a, out=V[j + 1])
+                            np.add(qj, dt * V[j + 1], out=Q[j + 1])
+                    q, v = Q[ns].copy(), V[ns].copy()
+                    a = np.array(a)
+                    ftraj = ff - fb - damping * V[1:]
+                    if record:
+                        sel = slice(record_every - 1, ns, record_every)
+                        traj.append((t_now + tg[sel], Q[1:][sel].copy(), V[1:][sel].copy(), ftraj[sel].copy()))
+                    t_now += delta
+                    step_count += ns
+                    z = inner.measure(q, v, a)
+                    states[h, k] = z
+                    torques[h, k] = ftraj[-1]
+                    controls[h, k] = w
+                    viol["position"] = max(viol["position"], float(np.max(np.maximum(Q - upper, lower - Q), initial=0.0)))
+                    viol["velocity"] = max(viol["velocity"], float(np.max(np.abs(V) - vlim, initial=0.0)))
+                    viol["effort"] = max(viol["effort"], float(np.max(np.abs(ftraj) - elim, initial=0.0)))
+                    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(Q))):
+                        diverged, reason = True, f"non-finite state in cycle {h + 1}, interval {k + 1}"
+                        break
+                    controller.observe(k, z)
+                if diverged:
+                    break
+                err = float(np.max(np.abs(states[h, :, :n] - controller.targets[:, :n])))
+                best = min(best, err)
+                if err > divergence_bound or (err > 1e3 * best and err > 0.1):
+                    diverged = True
+                    reason = f"position error {err:.3g} rad in cycle {h + 1} (best so far {best:.3g})"
+                done = h + 1
+                if progress is not None:
+                    progress(done, cycles)
+                if diverged:
+                    break
+    except KeyboardInterrupt:
+        interrupted, reason = True, "interrupted"
+    wall = time.perf_counter() - wall0
+
+    states, torques, controls = states[:done], torques[:done], controls[:done]
+    blocks = controller.slow.blocks
+    dev = np.abs(states - controller.targets[None]) if done else np.zeros((0, r, nz))
+    errors = {b: dev[:, :, i * n : (i + 1) * n].max(axis=2) for i, b in enumerate(blocks)}
+    trajectory = None
+    if record and traj:
+        trajectory = Trajectory(*(np.concatenate([part[i] for part in traj]) for i in range(4)))
+    return Results(
+        robot=robot.name,
+        nv=n,
+        r=r,
+        blocks=blocks,
+        errors=errors,
+        states=states,
+        targets=controller.targets,
+        torques=torques,
+        controls=controls,
+        diverged=diverged,
+        interrupted=interrupted,
+        stop_reason=reason,
+        limit_violation=viol,
+        wall_time_s=wall,
+        steps=step_count,
+        meta={
+            "eps": getattr(inner, "eps", eps),
+            "gain": controller.gain if np.ndim(controller.gain) == 0 else np.asarray(controller.gain).tolist(),
+            "law": controller.law_name,
+            "basis": controller.basis.name,
+            "dt": dt,
+            "inner_loop": type(inner).__name__,
+        },
+        trajectory=trajectory,
+    )

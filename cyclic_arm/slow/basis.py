@@ -1,0 +1,133 @@
+r"""Control bases λ_k(t): the finite family that spans the slow input on each interval.
+
+On interval k the slow input is u(t) = λ_k(t − t_{h,k} + δ_k) w_{h,k} (Section 2), with
+λ_k : [0, δ_k] → ℝ^{m×p} and w_{h,k} ∈ ℝ^p. A basis is *admissible* when the map P_k of
+the slow model (see :mod:`cyclic_arm.slow.model`) is invertible, which needs p = N, the
+slow-state dimension.
+
+Integrals of λ are computed with composite Gauss–Legendre quadrature, which is exact
+for polynomial bases (16 nodes per panel integrate degree ≤ 31 exactly) and converges
+fast for smooth ones; piecewise-continuous bases should set ``panels`` to put their
+break points on panel boundaries.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from math import factorial
+
+import numpy as np
+
+from ..errors import BasisError, ConfigError
+
+__all__ = ["Basis", "CallableBasis", "Poly3Basis", "gauss_nodes", "iterated_integrals", "make_basis"]
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+
+
+def gauss_nodes(a: float, b: float, panels: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Composite Gauss–Legendre nodes and weights on [a, b] [s], 16 nodes per panel."""
+    edges = np.linspace(a, b, panels + 1)
+    half = 0.5 * np.diff(edges)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    nodes = (mid[:, None] + half[:, None] * _GL_X[None, :]).ravel()
+    weights = (half[:, None] * _GL_W[None, :]).ravel()
+    return nodes, weights
+
+
+class Basis(ABC):
+    """A control basis λ(t) on [0, δ].
+
+    Attributes:
+        m: number of input channels (rows of λ).
+        size: number of parameters p (columns of λ, length of w).
+        panels: quadrature panels per interval (raise for non-smooth bases).
+    """
+
+    name: str = "basis"
+    panels: int = 1
+
+    def __init__(self, m: int, size: int) -> None:
+        self.m = int(m)
+        self.size = int(size)
+
+    @abstractmethod
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """λ(t) at times ``t`` [s] in [0, δ]: array of shape (len(t), m, p)."""
+
+    def __call__(self, t: float, delta: float) -> np.ndarray:
+        """λ(t) at one time [s]: array (m, p)."""
+        return self.evaluate(np.array([float(t)]), delta)[0]
+
+
+class Poly3Basis(Basis):
+    r"""The paper's basis λ(t) = [t·I, t²·I, t³·I], so u = w_1 t + w_2 t² + w_3 t³.
+
+    With p = 3m parameters it matches the triple integrator's N = 3n (m = n).
+    """
+
+    name = "poly3"
+
+    def __init__(self, m: int) -> None:
+        super().__init__(m, 3 * m)
+
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        t = np.asarray(t, float)
+        out = np.zeros((t.size, self.m, self.size))
+        eye = np.eye(self.m)
+        for j in range(3):
+            out[:, :, j * self.m : (j + 1) * self.m] = t[:, None, None] ** (j + 1) * eye
+        return out
+
+
+class CallableBasis(Basis):
+    """A user basis from a function ``fn(t, delta) -> (m, p)`` array [t in s].
+
+    Args:
+        fn: λ(t) for one time t in [0, δ].
+        m: input channels; size: parameters p; panels: quadrature panels.
+    """
+
+    def __init__(self, fn: Callable[[float, float], np.ndarray], m: int, size: int, *, panels: int = 8, name: str = "callable") -> None:
+        super().__init__(m, size)
+        self._fn = fn
+        self.panels = int(panels)
+        self.name = name
+
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        vals = np.array([np.asarray(self._fn(float(s), delta), float) for s in np.atleast_1d(t)])
+        if vals.shape[1:] != (self.m, self.size):
+            raise BasisError(
+                f"basis function returned shape {vals.shape[1:]}, expected ({self.m}, {self.size})",
+                field="controller.basis",
+            )
+        return vals
+
+
+def iterated_integrals(basis: Basis, delta: float, t: np.ndarray, order: int) -> np.ndarray:
+    r"""I(t) = ∫₀ᵗ (t−s)^order / order! · λ(s) ds for each t in ``t`` [s].
+
+    ``order = 0`` gives the first integral of u, ``order = 1`` the second, and so on:
+    x(t) = I(t)·w is the output of (order+1) integrators driven from rest by u = λw.
+
+    Returns:
+        Array of shape (len(t), m, p).
+    """
+    t = np.asarray(t, float)
+    x, wts = gauss_nodes(0.0, 1.0, basis.panels)
+    s = t[:, None] * x[None, :]  # (T, Q) nodes in [0, t]
+    lam = basis.evaluate(s.ravel(), delta).reshape(t.size, x.size, basis.m, basis.size)
+    kern = (t[:, None] * (1.0 - x[None, :])) ** order / factorial(order) * wts[None, :] * t[:, None]
+    return np.einsum("tq,tqij->tij", kern, lam)
+
+
+def make_basis(spec: str | Basis, m: int) -> Basis:
+    """A basis from a name (``"poly3"``) or an existing :class:`Basis` for m channels."""
+    if isinstance(spec, Basis):
+        if spec.m != m:
+            raise ConfigError(f"basis has {spec.m} channels, the slow model needs {m}", field="controller.basis")
+        return spec
+    if spec == "poly3":
+        return Poly3Basis(m)
+    raise ConfigError(f"unknown basis {spec!r}; valid: poly3, or a Basis instance", field="controller.basis")
