@@ -76,8 +76,9 @@ def simulate(
         dt: integration step [s]; must divide every δ_k.
         inner: inner loop; default :class:`~cyclic_arm.inner.HighGainLoop` (ε).
         disturbance: d of (1) [N m]; a :class:`PeriodicTorque` without period gets T.
-        q0: initial configuration (at rest) [rad]; default the last point plus
-            ``initial_offset``.
+        q0: initial configuration [rad]; default the last point plus ``initial_offset``.
+            The robot starts at rest and in equilibrium: the inner loop is initialised
+            to deliver c(q0, 0) + d(0), the torque that holds it there.
         initial_offset: offset from the last point [rad] when ``q0`` is not given.
         record: keep a trajectory decimated by ``record_every`` steps.
         divergence_bound: stop as diverged when a position error exceeds this [rad],
@@ -118,12 +119,10 @@ def simulate(
     lower, upper = robot.lower, robot.upper
     vlim, elim = robot.velocity_limit, robot.effort_limit
 
-    inner.reset(q, v)
     d0 = disturbance.torque(0.0, q, v) if disturbance is not None else np.zeros(n)
-    hold = inner.sample(0.0, q, v) if every else np.zeros(n)
-    f0 = -damping * v - (kp * hold if every else 0.0)
-    a = robot.forward_dynamics(q, v, f0 - d0)
-    z = inner.measure(q, v, a)
+    f_hold = robot.nonlinear_effects(q, v) + d0  # the robot starts at rest, in equilibrium
+    inner.reset(q, v, f_hold)
+    z = inner.measure(q, v, np.zeros(n))
     controller.reset(z)
 
     r = cycle.r

@@ -37,8 +37,11 @@ class InnerLoop(ABC):
     sample_steps: int = 0
 
     @abstractmethod
-    def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
-        """Initialise the loop's integrators for a robot at (q0, v0) at t = 0."""
+    def reset(self, q0: np.ndarray, v0: np.ndarray, f_hold: np.ndarray) -> None:
+        """Initialise the integrators so the loop delivers ``f_hold`` [N m] at (q0, v0), t = 0.
+
+        With ``f_hold = c(q0, 0) + d(0)`` a robot at rest starts in equilibrium.
+        """
 
     @abstractmethod
     def feedforward(self, basis: Basis, delta: float, w: np.ndarray, t: np.ndarray) -> np.ndarray:

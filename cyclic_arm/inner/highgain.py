@@ -34,9 +34,9 @@ class HighGainLoop(InnerLoop):
         self.eta_dot = np.zeros(self.n)
         self._cache: dict[tuple[int, float, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def reset(self, q0: np.ndarray, v0: np.ndarray) -> None:
-        """η(0) = q̇(0), η̇(0) = 0: the loop starts in equilibrium with the robot."""
-        self.eta = np.array(v0, float)
+    def reset(self, q0: np.ndarray, v0: np.ndarray, f_hold: np.ndarray) -> None:
+        """η(0) = q̇(0) + ε f_hold, η̇(0) = 0, so that f(0) = f_hold."""
+        self.eta = np.asarray(v0, float) + self.eps * np.asarray(f_hold, float)
         self.eta_dot = np.zeros(self.n)
 
     def _integrals(self, basis: Basis, delta: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
