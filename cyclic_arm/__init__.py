@@ -10,6 +10,7 @@ Layers, each importing only those below it (data flows down):
       slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω)
       inner                  InnerLoop contract; Section 2's high-gain loop
     robot, disturbance       Pinocchio wrapper (B, c, g, ABA, RNEA, limits), d(q̇, q, t)
+    sensors                  encoders (quantisation, noise, dropouts), velocity estimation
     results, io, errors      plain data, atomic writes, CyclicArmError hierarchy
 """
 
@@ -30,6 +31,7 @@ from .inner import HighGainLoop, InnerLoop
 from .laws import LAWS, LiftedLQRLaw, PaperLaw, UpdateLaw
 from .results import Results, Trajectory
 from .robot import Robot, available_robots, load_robot
+from .sensors import Differentiator, Encoder
 from .simulate import simulate
 from .slow import Basis, CallableBasis, Poly3Basis, SlowModel, lift, triple_integrator
 
@@ -46,7 +48,9 @@ __all__ = [
     "Cycle",
     "CyclicArmError",
     "CyclicController",
+    "Differentiator",
     "Disturbance",
+    "Encoder",
     "GainError",
     "HighGainLoop",
     "InnerLoop",
