@@ -64,6 +64,7 @@ def simulate(
     record: bool = False,
     record_every: int = 10,
     divergence_bound: float = 50.0,
+    divergence_growth: float = 10.0,
     progress: Callable[[int, int], None] | None = None,
 ) -> Results:
     """Run ``cycles`` cycles of ``controller`` on ``robot``.
@@ -81,8 +82,10 @@ def simulate(
             to deliver c(q0, 0) + d(0), the torque that holds it there.
         initial_offset: offset from the last point [rad] when ``q0`` is not given.
         record: keep a trajectory decimated by ``record_every`` steps.
-        divergence_bound: stop as diverged when a position error exceeds this [rad],
-            or when the error of a cycle exceeds 1e3 times the best so far and 0.1 rad.
+        divergence_bound: stop as diverged when a position error exceeds this [rad].
+        divergence_growth: also stop when, for 3 cycles in a row, the max position error
+            of a cycle exceeds this factor times the best cycle so far and 0.1 rad (the
+            errors keep growing; a single transient overshoot is tolerated).
         progress: called as ``progress(done, cycles)`` after each cycle.
 
     Returns:
@@ -134,6 +137,7 @@ def simulate(
     traj: list[tuple[np.ndarray, ...]] = []
     diverged, interrupted, reason = False, False, None
     best = np.inf
+    growing = 0
     done = 0
     t_now = 0.0
     step_count = 0
@@ -202,7 +206,8 @@ def simulate(
                     break
                 err = float(np.max(np.abs(states[h, :, :n] - controller.targets[:, :n])))
                 best = min(best, err)
-                if err > divergence_bound or (err > 1e3 * best and err > 0.1):
+                growing = growing + 1 if (err > divergence_growth * best and err > 0.1) else 0
+                if err > divergence_bound or growing >= 3 or not np.isfinite(err):
                     diverged = True
                     reason = f"position error {err:.3g} rad in cycle {h + 1} (best so far {best:.3g})"
                 done = h + 1

@@ -9,7 +9,8 @@ T-periodic disturbance, constant from cycle to cycle). An integrator per channel
 
 Weighting μ through G makes the design independent of the scaling of the basis.
 The whole ν_{h+1} is computed at the start of cycle h+1, from the complete φ_h.
-Before the first cycle, e_0 = [0, …, 0, z(0) − z_r^d] and σ_0 = 0.
+Before the first cycle, e_0 = [0, …, 0, z(0) − z_r^d] and σ_1 = σ_0 = 0: the initial
+offset is not a cycle error, so it is fed back but not integrated.
 """
 
 from __future__ import annotations
@@ -52,13 +53,16 @@ class LiftedLQRLaw(UpdateLaw):
         self.phi[(d.r - 1) * d.N :] = z0
         self.sigma = np.zeros_like(self.phi)
         self.nu = self._nu0.copy()
+        self._started = False
 
     def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
         n = self.design.N
         if k == 0:
             e = self.phi - self._phid
             self.nu = self._nu0 - self.K @ np.concatenate([e, self.sigma])
-            self.sigma = self.sigma + e
+            if self._started:
+                self.sigma = self.sigma + e
+            self._started = True
         return self.nu[k * n : (k + 1) * n].copy()
 
     def observe(self, k: int, z_end: np.ndarray) -> None:
@@ -68,7 +72,10 @@ class LiftedLQRLaw(UpdateLaw):
     def get_state(self) -> np.ndarray:
         return np.concatenate([self.phi, self.sigma])
 
+    # the cycle map used for the slow radius is the steady one (integrating every cycle)
+
     def set_state(self, x: np.ndarray) -> None:
         m = self.phi.size
         self.phi = np.array(x[:m], float)
         self.sigma = np.array(x[m:], float)
+        self._started = True
