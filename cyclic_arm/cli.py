@@ -137,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     state = {"signal": None}
 
-    def on_term(signum, frame):  # noqa: ARG001
+    def on_term(signum, frame):
         state["signal"] = signum
         raise _Terminated()
 

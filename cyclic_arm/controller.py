@@ -62,7 +62,7 @@ class CyclicController:
                 cache[float(d)] = (self.slow.transition(d), self.slow.input_map(d, self.basis))
         self.L = [cache[float(d)][0] for d in cycle.durations]
         self.P = [cache[float(d)][1] for d in cycle.durations]
-        self.P_cond = [check_invertible(p, d) for p, d in zip(self.P, cycle.durations)]
+        self.P_cond = [check_invertible(p, d) for p, d in zip(self.P, cycle.durations, strict=True)]
         self.targets = np.array([self.slow.target(q) for q in cycle.points])
         self.lifted = lift(self.L, self.P)
         self.design = Design(self.targets, tuple(self.L), tuple(self.P), self.lifted)

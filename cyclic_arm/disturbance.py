@@ -27,7 +27,7 @@ class Disturbance:
         raise NotImplementedError
 
     def sample(self, t: np.ndarray) -> np.ndarray:
-        """d at times ``t`` [s] for a time-only disturbance: array (len(t), n) [N m]."""
+        """D at times ``t`` [s] for a time-only disturbance: array (len(t), n) [N m]."""
         raise NotImplementedError
 
 
@@ -70,12 +70,14 @@ class PeriodicTorque(Disturbance):
         return PeriodicTorque(self.amplitude, self.offset, self.phase, float(period))
 
     def sample(self, t: np.ndarray) -> np.ndarray:
+        """d at times ``t`` [s]: array (len(t), n) [N m]."""
         if self.period is None:
             raise ConfigError("period not set; call with_period(T)", field="disturbance.period")
         arg = 2.0 * np.pi * np.asarray(t, float)[:, None] / self.period + self.phase
         return self.offset + self.amplitude * np.sin(arg)
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """d(t) [N m] (q and v are ignored)."""
         return self.sample(np.array([t]))[0]
 
 
@@ -92,7 +94,9 @@ class CallableDisturbance(Disturbance):
         self.time_only = bool(time_only)
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """fn(t, q, v) [N m]."""
         return np.asarray(self._fn(t, q, v), float)
 
     def sample(self, t: np.ndarray) -> np.ndarray:
+        """fn at times ``t`` [s] for a time-only function: (len(t), n) [N m]."""
         return np.array([self.torque(float(s), None, None) for s in t])

@@ -12,11 +12,11 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .errors import ConfigError  # noqa: E402
-from .results import Results  # noqa: E402
+from .errors import ConfigError
+from .results import Results
 
 __all__ = ["POINT_MARKERS", "plot_convergence", "plot_cycle_signal"]
 

@@ -189,8 +189,10 @@ def parse_scenario(text: str, *, name: str = "scenario", base_dir: str | Path = 
     dis = _table(doc, "disturbance", False)
     disturbance = None
     if "disturbance" in doc:
-        disturbance = {k: (_vec(v, f"disturbance.{k}") if k != "period" else _num(v, "disturbance.period", positive=True))
-                       for k, v in dis.items()}
+        disturbance = {
+            k: (_vec(v, f"disturbance.{k}") if k != "period" else _num(v, "disturbance.period", positive=True))
+            for k, v in dis.items()
+        }
 
     sim = _table(doc, "simulation", False)
     off = sim.get("initial_offset")

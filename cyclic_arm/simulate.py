@@ -20,12 +20,12 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-import pinocchio as pin
 
 from .controller import CyclicController
 from .disturbance import Disturbance, PeriodicTorque
 from .errors import ConfigError
 from .inner import HighGainLoop, InnerLoop
+from .integrator import IntervalIntegrator
 from .results import Results, Trajectory
 from .robot import Robot
 
@@ -43,7 +43,7 @@ def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
         )
     steps = []
     for d in durations:
-        ns = int(round(d / dt))
+        ns = round(d / dt)
         if abs(ns * dt - d) > 1e-9 * max(1.0, d):
             raise ConfigError(f"dt = {dt:g} s must divide every duration (δ = {d:g} s)", field="simulation.dt")
         steps.append(ns)
@@ -81,7 +81,8 @@ def simulate(
             The robot starts at rest and in equilibrium: the inner loop is initialised
             to deliver c(q0, 0) + d(0), the torque that holds it there.
         initial_offset: offset from the last point [rad] when ``q0`` is not given.
-        record: keep a trajectory decimated by ``record_every`` steps.
+        record: keep a trajectory (t, q, q̇, f).
+        record_every: decimation of the recorded trajectory [steps].
         divergence_bound: stop as diverged when a position error exceeds this [rad].
         divergence_growth: also stop when, for 3 cycles in a row, the max position error
             of a cycle exceeds this factor times the best cycle so far and 0.1 rad (the
@@ -95,7 +96,9 @@ def simulate(
     cycle = controller.cycle
     n = robot.nv
     if cycle.n != n:
-        raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r}), got {cycle.n}", field="cycle.points")
+        raise ConfigError(
+            f"each point must have {n} joint values (robot {robot.name!r}), got {cycle.n}", field="cycle.points"
+        )
     cycle.check_limits(robot.lower, robot.upper)
     if int(cycles) != cycles or cycles < 1:
         raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
@@ -115,10 +118,7 @@ def simulate(
     v = np.zeros(n)
 
     damping = np.asarray(inner.damping, float)
-    kp = None if inner.position_gain is None else np.asarray(inner.position_gain, float)
-    every = int(inner.sample_steps) if kp is not None else 0
-    model = robot.simulation_model(dt * damping)
-    data = model.createData()
+    stepper = IntervalIntegrator(robot.simulation_model(dt * damping), inner, dt, n)
     lower, upper = robot.lower, robot.upper
     vlim, elim = robot.velocity_limit, robot.effort_limit
 
@@ -141,11 +141,9 @@ def simulate(
     done = 0
     t_now = 0.0
     step_count = 0
-    fast = every == 0 and (disturbance is None or disturbance.time_only)
-    aba = pin.aba
+    x = np.concatenate([q, v])
+    per_step = disturbance if disturbance is not None and not disturbance.time_only else None
     time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
-    qbuf = {ns: np.empty((ns + 1, n)) for ns in set(steps)}
-    vbuf = {ns: np.empty((ns + 1, n)) for ns in set(steps)}
     wall0 = time.perf_counter()
     try:
         with np.errstate(all="ignore"):
@@ -155,50 +153,25 @@ def simulate(
                     tg = time_grids[ns]
                     w = controller.plan(k, z)
                     ff = inner.feedforward(controller.basis, delta, w, tg)
-                    Q, V = qbuf[ns], vbuf[ns]
-                    Q[0], V[0] = q, v
-                    if fast:
-                        b = ff - disturbance.sample(t_now + tg) if disturbance is not None else ff
-                        for j in range(ns):
-                            vj = V[j]
-                            a = aba(model, data, Q[j], vj, b[j] - damping * vj)
-                            np.add(vj, dt * a, out=V[j + 1])
-                            np.add(Q[j], dt * V[j + 1], out=Q[j + 1])
-                        fb = np.zeros((ns, n))
-                    else:
-                        fb = np.zeros((ns, n))
-                        dgrid = disturbance.sample(t_now + tg) if disturbance is not None and disturbance.time_only else None
-                        for j in range(ns):
-                            vj, qj = V[j], Q[j]
-                            if every and (step_count + j) % every == 0:
-                                hold = inner.sample(t_now + j * dt, qj, vj)
-                            tau = ff[j] - damping * vj
-                            if every:
-                                fb[j] = kp * hold
-                                tau = tau - fb[j]
-                            if dgrid is not None:
-                                tau = tau - dgrid[j]
-                            elif disturbance is not None:
-                                tau = tau - disturbance.torque(t_now + tg[j], qj, vj)
-                            a = aba(model, data, qj, vj, tau)
-                            np.add(vj, dt * a, out=V[j + 1])
-                            np.add(qj, dt * V[j + 1], out=Q[j + 1])
-                    q, v = Q[ns].copy(), V[ns].copy()
-                    a = np.array(a)
+                    sampled = disturbance is not None and per_step is None
+                    b = ff - disturbance.sample(t_now + tg) if sampled else ff.copy()
+                    X, fb, a = stepper.run(x, b, t0=t_now, step0=step_count, disturbance=per_step)
+                    Q, V = X[:, :n], X[:, n:]
                     ftraj = ff - fb - damping * V[1:]
                     if record:
                         sel = slice(record_every - 1, ns, record_every)
                         traj.append((t_now + tg[sel], Q[1:][sel].copy(), V[1:][sel].copy(), ftraj[sel].copy()))
                     t_now += delta
                     step_count += ns
-                    z = inner.measure(q, v, a)
+                    z = inner.measure(x[:n].copy(), x[n:].copy(), a)
                     states[h, k] = z
                     torques[h, k] = ftraj[-1]
                     controls[h, k] = w
-                    viol["position"] = max(viol["position"], float(np.max(np.maximum(Q - upper, lower - Q), initial=0.0)))
+                    excess = np.maximum(Q - upper, lower - Q)
+                    viol["position"] = max(viol["position"], float(np.max(excess, initial=0.0)))
                     viol["velocity"] = max(viol["velocity"], float(np.max(np.abs(V) - vlim, initial=0.0)))
                     viol["effort"] = max(viol["effort"], float(np.max(np.abs(ftraj) - elim, initial=0.0)))
-                    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(Q))):
+                    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(X))):
                         diverged, reason = True, f"non-finite state in cycle {h + 1}, interval {k + 1}"
                         break
                     controller.observe(k, z)

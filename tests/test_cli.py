@@ -107,16 +107,16 @@ def test_console_script_demo_subprocess(tmp_path):
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupted_run_keeps_completed_cycles(tmp_path, sig, code):
-    path = write(tmp_path, GOOD.format(eps=1e-3, cycles=400))
+    path = write(tmp_path, GOOD.format(eps=1e-3, cycles=5000))
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "cyclic_arm.cli", "run", path, "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(5.0)
     os.kill(proc.pid, sig)
-    stdout, stderr = proc.communicate(timeout=60)
+    _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == code, stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["interrupted"] is True
-    assert 0 < summary["cycles"] < 400
+    assert 0 < summary["cycles"] < 5000
     assert len(summary["errors"]["position"]) == summary["cycles"]
     assert (out / "result.npz").is_file() and not list(out.glob("*.tmp"))

@@ -63,11 +63,13 @@ def test_limits_from_urdf(two_link):
 
 def test_tip_frame_forward_kinematics(two_link):
     q = np.array([0.3, -0.7])
-    expected = [0.3 * np.cos(q[0]) + 0.7 * np.cos(q[0] + q[1]), 0.3 * np.sin(q[0]) + 0.7 * np.sin(q[0] + q[1]), 0.0]
+    c1, s1, c12, s12 = np.cos(q[0]), np.sin(q[0]), np.cos(q.sum()), np.sin(q.sum())
+    expected = [0.3 * c1 + 0.7 * c12, 0.3 * s1 + 0.7 * s12, 0.0]
     np.testing.assert_allclose(two_link.frame_position(q, "tip"), expected, atol=1e-12)
     jac = two_link.frame_jacobian(q, "tip")[:3]
     h = 1e-6
-    fd = np.column_stack([(two_link.frame_position(q + h * e, "tip") - two_link.frame_position(q - h * e, "tip")) / (2 * h)
+    pos = two_link.frame_position
+    fd = np.column_stack([(pos(q + h * e, "tip") - pos(q - h * e, "tip")) / (2 * h)
                           for e in np.eye(2)])
     np.testing.assert_allclose(jac, fd, atol=1e-8)
 
@@ -78,12 +80,12 @@ def test_load_from_urdf_path():
 
 
 def test_unknown_robot_lists_valid_names():
-    with pytest.raises(ca.RobotNotFound, match="two_link_paper.*ur5"):
+    with pytest.raises(ca.RobotNotFound, match=r"two_link_paper.*ur5"):
         ca.load_robot("ur55")
 
 
 def test_unknown_frame_and_joint(two_link):
-    with pytest.raises(ca.RobotNotFound, match="valid frames: .*tip"):
+    with pytest.raises(ca.RobotNotFound, match=r"valid frames: .*tip"):
         two_link.frame_id("hand")
     with pytest.raises(ca.RobotNotFound, match="joint1, joint2"):
         two_link.joint_index("joint3")

@@ -14,8 +14,11 @@ def run(robot, cycle, **kw):
 
 @pytest.mark.parametrize("eps", [1e-3, 3e-4])
 @pytest.mark.parametrize("disturbed", [False, True])
-def test_two_link_converges_and_rejects_periodic_disturbance(two_link, paper_cycle, paper_disturbance, eps, disturbed):
-    res = run(two_link, paper_cycle, eps=eps, initial_offset=OFFSET, disturbance=paper_disturbance if disturbed else None)
+def test_two_link_converges_and_rejects_periodic_disturbance(
+    two_link, paper_cycle, paper_disturbance, eps, disturbed
+):
+    dist = paper_disturbance if disturbed else None
+    res = run(two_link, paper_cycle, eps=eps, initial_offset=OFFSET, disturbance=dist)
     fin = res.final()
     assert not res.diverged and res.cycles == 40
     assert fin["position"] < 1e-6

@@ -45,7 +45,7 @@ class InnerLoop(ABC):
 
     @abstractmethod
     def feedforward(self, basis: Basis, delta: float, w: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """b at the step times ``t`` ∈ (0, δ] [s] for u = λ(t)w; advances the integrators to δ.
+        """B at the step times ``t`` ∈ (0, δ] [s] for u = λ(t)w; advances the integrators to δ.
 
         Returns:
             Array (len(t), n) [N m].

@@ -44,10 +44,13 @@ class HighGainLoop(InnerLoop):
         if key not in self._cache:
             i1 = iterated_integrals(basis, delta, t, 1)  # η part: ∫(t−s)λ
             end = np.array([float(delta)])
-            self._cache[key] = (i1, iterated_integrals(basis, delta, end, 1)[0], iterated_integrals(basis, delta, end, 0)[0])
+            self._cache[key] = (
+                i1, iterated_integrals(basis, delta, end, 1)[0], iterated_integrals(basis, delta, end, 0)[0]
+            )
         return self._cache[key]
 
     def feedforward(self, basis: Basis, delta: float, w: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """b = η(t)/ε with η(t) = η0 + η̇0 t + ∫₀ᵗ (t−s) λ(s) ds w [N m]."""
         i1, i1_end, i0_end = self._integrals(basis, delta, t)
         eta = self.eta + np.outer(t, self.eta_dot) + i1 @ w
         self.eta = self.eta + delta * self.eta_dot + i1_end @ w
@@ -55,5 +58,5 @@ class HighGainLoop(InnerLoop):
         return eta / self.eps
 
     def measure(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """z = [q; q̇; q̈] as measured on the robot."""
+        """Z = [q; q̇; q̈] as measured on the robot."""
         return np.concatenate([q, v, a])

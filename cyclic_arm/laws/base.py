@@ -73,7 +73,7 @@ class UpdateLaw(ABC):
 
     @abstractmethod
     def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
-        """w for interval k (0-based) given the measured state at its start."""
+        """W for interval k (0-based) given the measured state at its start."""
 
     @abstractmethod
     def observe(self, k: int, z_end: np.ndarray) -> None:

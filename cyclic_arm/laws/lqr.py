@@ -48,6 +48,7 @@ class LiftedLQRLaw(UpdateLaw):
         self.reset(design.targets[-1])
 
     def reset(self, z0: np.ndarray) -> None:
+        """e_0 = [0, …, 0, z0 − z_r^d], σ = 0, ν = ν⁰."""
         d = self.design
         self.phi = self._phid.copy()
         self.phi[(d.r - 1) * d.N :] = z0
@@ -56,6 +57,7 @@ class LiftedLQRLaw(UpdateLaw):
         self._started = False
 
     def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
+        """At k = 0 computes the whole ν_{h+1}; returns its block k."""
         n = self.design.N
         if k == 0:
             e = self.phi - self._phid
@@ -66,15 +68,16 @@ class LiftedLQRLaw(UpdateLaw):
         return self.nu[k * n : (k + 1) * n].copy()
 
     def observe(self, k: int, z_end: np.ndarray) -> None:
+        """Store z_{h,k} in φ_h."""
         n = self.design.N
         self.phi[k * n : (k + 1) * n] = z_end
 
     def get_state(self) -> np.ndarray:
+        """[φ; σ]."""
         return np.concatenate([self.phi, self.sigma])
 
-    # the cycle map used for the slow radius is the steady one (integrating every cycle)
-
     def set_state(self, x: np.ndarray) -> None:
+        """Set [φ; σ]; the law then integrates every cycle (the steady cycle map)."""
         m = self.phi.size
         self.phi = np.array(x[:m], float)
         self.sigma = np.array(x[m:], float)

@@ -66,18 +66,23 @@ class PaperLaw(UpdateLaw):
         self.alpha = design.targets.copy()
 
     def reset(self, z0: np.ndarray) -> None:
+        """α_{1,k} = z_k^d."""
         self.alpha = self.design.targets.copy()
 
     def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
+        """w = P_k⁻¹(α_k − L_k z_start) (5)."""
         if k == 0 and not self.use_start_state:
             return self._pinv[0] @ self.alpha[0]
         return self._pinv[k] @ (self.alpha[k] - self.design.L[k] @ z_start)
 
     def observe(self, k: int, z_end: np.ndarray) -> None:
+        """α_k += E_k (z_k^d − z_{h,k}) (5)."""
         self.alpha[k] = self.alpha[k] + self.E[k] @ (self.design.targets[k] - z_end)
 
     def get_state(self) -> np.ndarray:
+        """The integrators α (r·N)."""
         return self.alpha.ravel().copy()
 
     def set_state(self, x: np.ndarray) -> None:
+        """Set the integrators α."""
         self.alpha = np.asarray(x, float).reshape(self.alpha.shape).copy()

@@ -73,6 +73,7 @@ class Poly3Basis(Basis):
         super().__init__(m, 3 * m)
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """λ(t) = [t I, t² I, t³ I] at times ``t`` [s]: (len(t), m, 3m)."""
         t = np.asarray(t, float)
         out = np.zeros((t.size, self.m, self.size))
         eye = np.eye(self.m)
@@ -89,13 +90,16 @@ class CallableBasis(Basis):
         m: input channels; size: parameters p; panels: quadrature panels.
     """
 
-    def __init__(self, fn: Callable[[float, float], np.ndarray], m: int, size: int, *, panels: int = 8, name: str = "callable") -> None:
+    def __init__(
+        self, fn: Callable[[float, float], np.ndarray], m: int, size: int, *, panels: int = 8, name: str = "callable"
+    ) -> None:
         super().__init__(m, size)
         self._fn = fn
         self.panels = int(panels)
         self.name = name
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """The user function at each time of ``t`` [s]: (len(t), m, p)."""
         vals = np.array([np.asarray(self._fn(float(s), delta), float) for s in np.atleast_1d(t)])
         if vals.shape[1:] != (self.m, self.size):
             raise BasisError(

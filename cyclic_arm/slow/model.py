@@ -80,7 +80,7 @@ class SlowModel:
         nodes, weights = gauss_nodes(0.0, float(delta), basis.panels)
         lam = basis.evaluate(nodes, delta)
         p = np.zeros((self.N, basis.size))
-        for s, wq, lq in zip(nodes, weights, lam):
+        for s, wq, lq in zip(nodes, weights, lam, strict=True):
             p += wq * self.transition(delta - s) @ self.V @ lq
         check_invertible(p, delta)
         return p

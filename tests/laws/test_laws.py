@@ -63,7 +63,7 @@ def test_l1_zero_variant_converges(paper_cycle):
 
 @pytest.mark.parametrize("gain", [0.0, 2.0, -0.5, 3.0, float("nan")])
 def test_gain_out_of_range_refused(paper_cycle, gain):
-    with pytest.raises(ca.GainError, match="controller.gain"):
+    with pytest.raises(ca.GainError, match=r"controller\.gain"):
         ca.CyclicController(paper_cycle, gain=gain)
 
 
@@ -98,5 +98,5 @@ def test_cycle_matrix_does_not_disturb_a_running_law(paper_cycle):
 
 
 def test_unknown_law(paper_cycle):
-    with pytest.raises(ca.ConfigError, match="valid: lifted-lqr, paper"):
+    with pytest.raises(ca.ConfigError, match=r"valid: lifted-lqr, paper"):
         ca.CyclicController(paper_cycle, law="magic")

@@ -13,7 +13,8 @@ def test_transition_is_expm_and_closed_form(n):
     for delta in (0.3, 1.0, 2.5):
         a = model.A
         np.testing.assert_allclose(model.transition(delta), expm(a * delta), atol=1e-13)
-        np.testing.assert_allclose(model.transition(delta), np.eye(3 * n) + a * delta + a @ a * delta**2 / 2, atol=1e-13)
+        closed = np.eye(3 * n) + a * delta + a @ a * delta**2 / 2
+        np.testing.assert_allclose(model.transition(delta), closed, atol=1e-13)
 
 
 def _integrate_from_rest(model, basis, delta, w):
@@ -42,7 +43,9 @@ def test_poly3_input_map_closed_form():
     p = model.input_map(d, basis)
     for j in range(3):
         k = j + 1
-        expected = [d ** (k + 3) / ((k + 1) * (k + 2) * (k + 3)), d ** (k + 2) / ((k + 1) * (k + 2)), d ** (k + 1) / (k + 1)]
+        expected = [
+            d ** (k + 3) / ((k + 1) * (k + 2) * (k + 3)), d ** (k + 2) / ((k + 1) * (k + 2)), d ** (k + 1) / (k + 1)
+        ]
         np.testing.assert_allclose(p[:, j], expected, rtol=1e-13)
 
 
