@@ -1,0 +1,261 @@
+"""Closed-loop step cost of cyclic_arm.simulate against a bare ABA loop and MuJoCo.
+
+For each arm (two-link, UR5, panda with fingers locked) it measures, in one run:
+
+(a) ``cyclic_arm.simulate``: µs per simulated step of a 50-cycle run;
+(b) a bare Python loop of one ``pin.aba`` call per step on the same model;
+(c) the same closed loop in MuJoCo's Python bindings: same ε, dt, η(t) and implicit
+    damping (Euler integrator, ``dof_damping = 1/ε``, ``qfrc_applied = η/ε``), driven
+    by the same cyclic controller;
+(d) ``mujoco.rollout`` of the same precomputed applied forces, for reference.
+
+It also reports the wall time over 10, 50 and 200 cycles, the peak memory
+(tracemalloc) of runs without recording, and the 40-cycle default run. Medians over
+repeats; ratios are taken between numbers measured side by side in this run. The table
+goes to BENCHMARKS.md (``--out``) and, with ``--json``, to a JSON file.
+
+    python benchmarks/bench_simulate.py [--repeats 5] [--out BENCHMARKS.md] [--json bench.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import re
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import cyclic_arm as ca
+from cyclic_arm.scenario import load_scenario, run_scenario
+
+ARMS = {
+    "two_link_paper": dict(points=[[np.pi / 4, -np.pi / 4], [np.pi / 4, 0.0], [0.0, 0.0]], locked=()),
+    "ur5": dict(points=[[0.0, -1.2, 1.0, -0.5, 0.3, 0.0], [0.6, -1.0, 0.6, -0.9, 0.0, 0.4],
+                        [0.3, -1.5, 1.3, -0.2, -0.3, 0.0]], locked=()),
+    "panda": dict(points=[[0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8], [0.5, 0.0, 0.3, -1.6, 0.2, 1.6, 0.5],
+                          [-0.4, -0.5, -0.2, -2.2, -0.3, 2.0, 1.0]], locked=("panda_finger_joint1", "panda_finger_joint2")),
+}
+EPS, DT = 1e-3, 1e-3
+
+
+def median_time(fn, repeats: int) -> float:
+    """Median wall time of ``fn()`` [s]."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def make(name: str):
+    spec = ARMS[name]
+    robot = ca.load_robot(name, locked_joints=list(spec["locked"]))
+    cycle = ca.Cycle(points=spec["points"], durations=[1.0, 1.0, 1.0])
+    return robot, cycle
+
+
+def bench_simulate(robot, cycle, cycles: int, repeats: int) -> tuple[float, ca.Results]:
+    out = {}
+
+    def run():
+        ctrl = ca.CyclicController(cycle, gain=0.5)
+        out["res"] = ca.simulate(robot, ctrl, cycles=cycles, eps=EPS, dt=DT, initial_offset=np.full(robot.nv, 0.02))
+
+    wall = median_time(run, repeats)
+    return wall, out["res"]
+
+
+def bench_bare_aba(robot, steps: int, repeats: int) -> float:
+    model = robot.simulation_model(DT / EPS)
+    data = model.createData()
+    q, v, tau = robot.neutral(), np.zeros(robot.nv), np.zeros(robot.nv)
+    aba = pin.aba
+
+    def run():
+        for _ in range(steps):
+            aba(model, data, q, v, tau)
+
+    return median_time(run, repeats) / steps
+
+
+def mujoco_model(robot):
+    """MuJoCo model of the same URDF: absolute mesh paths, locked joints fixed, contacts and limits off."""
+    import mujoco
+
+    text = Path(robot.urdf_path).read_text()
+    for pkg in robot.package_dirs:
+        text = text.replace("package://", str(Path(pkg)) + "/")
+    for joint in robot.locked_joints:
+        text = re.sub(rf'(<joint[^>]*name="{joint}"[^>]*type=")\w+(")', r"\1fixed\2", text)
+        text = re.sub(rf'(<joint[^>]*type=")\w+("[^>]*name="{joint}")', r"\1fixed\2", text)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "arm.urdf"
+        path.write_text(text)
+        m = mujoco.MjModel.from_xml_path(str(path))
+    m.opt.timestep = DT
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_LIMIT
+    m.dof_damping[:] = 1.0 / EPS
+    m.dof_armature[:] = 0.0
+    return m
+
+
+def mujoco_consistency(robot, m) -> float:
+    """max |qacc_mujoco − aba| at a random state without damping (a check that the models agree)."""
+    import mujoco
+
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, robot.nv)
+    v = rng.normal(size=robot.nv)
+    tau = rng.normal(size=robot.nv)
+    damping = m.dof_damping.copy()
+    m.dof_damping[:] = 0.0
+    d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q, v, tau
+    mujoco.mj_forward(m, d)
+    m.dof_damping[:] = damping
+    return float(np.max(np.abs(d.qacc - robot.forward_dynamics(q, v, tau))))
+
+
+def bench_mujoco(robot, cycle, m, cycles: int, repeats: int) -> tuple[float, float, float]:
+    """(c) closed loop driven by the cyclic controller, and (d) rollout; µs/step and final error."""
+    import mujoco
+    from mujoco import rollout
+
+    n = robot.nv
+    steps = int(round(cycle.durations[0] / DT))
+    tg = DT * np.arange(1, steps + 1)
+    out = {}
+
+    def closed_loop():
+        d = mujoco.MjData(m)
+        ctrl = ca.CyclicController(cycle, gain=0.5)
+        inner = ca.HighGainLoop(EPS, n)
+        q0 = cycle.points[-1] + 0.02
+        d.qpos[:] = q0
+        mujoco.mj_forward(m, d)
+        inner.reset(q0, np.zeros(n), robot.nonlinear_effects(q0, np.zeros(n)))
+        z = np.concatenate([q0, np.zeros(2 * n)])
+        ctrl.reset(z)
+        applied = []
+        step, frc = mujoco.mj_step, d.qfrc_applied
+        for _ in range(cycles):
+            for k in range(cycle.r):
+                w = ctrl.plan(k, z)
+                b = inner.feedforward(ctrl.basis, float(cycle.durations[k]), w, tg)
+                applied.append(b)
+                for j in range(steps - 1):
+                    frc[:] = b[j]
+                    step(m, d)
+                v_prev = d.qvel.copy()
+                frc[:] = b[-1]
+                step(m, d)
+                # d.qacc is the explicit acceleration; the implicit step's is Δq̇/dt, as in simulate
+                z = np.concatenate([d.qpos, d.qvel, (d.qvel - v_prev) / DT])
+                ctrl.observe(k, z)
+        out["err"] = float(np.max(np.abs(d.qpos - cycle.points[-1])))  # at the end of the last interval
+        out["applied"] = np.concatenate(applied)
+
+    wall_c = median_time(closed_loop, repeats)
+    total = cycles * cycle.r * steps
+    d = mujoco.MjData(m)
+    d.qpos[:] = cycle.points[-1] + 0.02
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, state0, spec)
+    control = out["applied"][None]
+    cspec = mujoco.mjtState.mjSTATE_QFRC_APPLIED
+
+    def roll():
+        rollout.rollout(m, mujoco.MjData(m), state0[None], control, control_spec=cspec)
+
+    wall_d = median_time(roll, repeats)
+    return wall_c / total, wall_d / total, out["err"]
+
+
+def bench_scaling(robot, cycle, repeats: int) -> dict[int, dict[str, float]]:
+    rows = {}
+    for cycles in (10, 50, 200):
+        wall, res = bench_simulate(robot, cycle, cycles, max(1, repeats // 2))
+        ctrl = ca.CyclicController(cycle, gain=0.5)
+        tracemalloc.start()
+        ca.simulate(robot, ctrl, cycles=cycles, eps=EPS, dt=DT, initial_offset=np.full(robot.nv, 0.02))
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        rows[cycles] = {"wall_s": wall, "us_per_step": wall / res.steps * 1e6, "peak_kib": peak / 1024}
+    return rows
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--cycles", type=int, default=50)
+    p.add_argument("--out", default="BENCHMARKS.md")
+    p.add_argument("--json")
+    p.add_argument("--no-mujoco", action="store_true")
+    args = p.parse_args()
+
+    results = {}
+    lines = []
+    for name in ARMS:
+        robot, cycle = make(name)
+        wall_a, res = bench_simulate(robot, cycle, args.cycles, args.repeats)
+        a = wall_a / res.steps
+        b = bench_bare_aba(robot, 20000, args.repeats)
+        row = {"nv": robot.nv, "wall_50_cycles_s": wall_a, "a_simulate_us": a * 1e6, "b_bare_aba_us": b * 1e6,
+               "a_over_b": a / b, "final_position_error": res.final()["position"]}
+        if not args.no_mujoco:
+            m = mujoco_model(robot)
+            c, dd, err_c = bench_mujoco(robot, cycle, m, args.cycles, max(1, args.repeats // 2))
+            row.update({"c_mujoco_us": c * 1e6, "d_rollout_us": dd * 1e6, "a_over_c": a / c,
+                        "mujoco_qacc_vs_aba": mujoco_consistency(robot, m), "mujoco_final_error": err_c})
+        row["scaling"] = bench_scaling(robot, cycle, args.repeats)
+        results[name] = row
+        print(name, json.dumps({k: v for k, v in row.items() if k != "scaling"}), flush=True)
+
+    default = load_scenario("two_link_paper")
+    wall_default = median_time(lambda: run_scenario(default), args.repeats)
+    results["default_40_cycles_wall_s"] = wall_default
+
+    lines.append("# Benchmarks\n")
+    lines.append("Generated by `python benchmarks/bench_simulate.py`; medians over "
+                 f"{args.repeats} repeats, measured side by side in one run.\n")
+    lines.append(f"Machine: {platform.platform()}, Python {platform.python_version()}, "
+                 f"{__import__('os').cpu_count()} CPUs, pinocchio {pin.__version__}"
+                 + ("" if args.no_mujoco else f", mujoco {__import__('mujoco').__version__}") + ".\n")
+    lines.append(f"ε = {EPS:g}, dt = {DT:g} s, 3-point cycle of 1 s intervals, {args.cycles} cycles.\n")
+    lines.append("| arm | nv | (a) simulate µs/step | (b) bare aba µs/step | (c) MuJoCo loop µs/step "
+                 "| (d) rollout µs/step | a/b | a/c | 50-cycle wall [s] | final error [rad] |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|")
+    for name in ARMS:
+        r = results[name]
+        c = f"{r['c_mujoco_us']:.2f}" if "c_mujoco_us" in r else "–"
+        dd = f"{r['d_rollout_us']:.2f}" if "d_rollout_us" in r else "–"
+        ac = f"{r['a_over_c']:.2f}" if "a_over_c" in r else "–"
+        lines.append(f"| {name} | {r['nv']} | {r['a_simulate_us']:.2f} | {r['b_bare_aba_us']:.2f} | {c} | {dd} "
+                     f"| {r['a_over_b']:.2f} | {ac} | {r['wall_50_cycles_s']:.2f} | {r['final_position_error']:.1e} |")
+    lines.append("\n## Scaling with the number of cycles (no trajectory recorded)\n")
+    lines.append("| arm | cycles | wall [s] | µs/step | peak traced memory [KiB] |")
+    lines.append("|---|---|---|---|---|")
+    for name in ARMS:
+        for cycles, s in results[name]["scaling"].items():
+            lines.append(f"| {name} | {cycles} | {s['wall_s']:.2f} | {s['us_per_step']:.2f} | {s['peak_kib']:.0f} |")
+    lines.append(f"\nThe 40-cycle two-link default (`cyclic-arm demo`'s simulation): {wall_default:.2f} s wall.\n")
+    if not args.no_mujoco:
+        lines.append("\nModel agreement: max |qacc(MuJoCo) − aba| at a random state = "
+                     + ", ".join(f"{n}: {results[n]['mujoco_qacc_vs_aba']:.1e}" for n in ARMS) + ".\n")
+    Path(args.out).write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
