@@ -20,7 +20,7 @@ import pinocchio as pin
 
 from .errors import RobotModelError, RobotNotFound
 
-__all__ = ["BUNDLED_ROBOTS", "Robot", "available_robots", "load_robot"]
+__all__ = ["BUNDLED_ROBOTS", "Robot", "available_robots", "check_mesh_paths", "load_robot"]
 
 #: Robots shipped in ``urdf/`` with this package: name -> file name.
 BUNDLED_ROBOTS: dict[str, str] = {"two_link_paper": "two_link_paper.urdf"}
@@ -209,6 +209,7 @@ class Robot:
         """Visual geometry of the (reduced) model, loaded on demand from the URDF."""
         if self.urdf_path is None:
             raise RobotModelError(f"robot {self.name!r} has no URDF to load visuals from")
+        check_mesh_paths(self.urdf_path, self.package_dirs)
         full = self._full_model if self._full_model is not None else self.model
         geom = pin.buildGeomFromUrdf(
             full, str(self.urdf_path), pin.GeometryType.VISUAL, list(self.package_dirs)
@@ -216,6 +217,46 @@ class Robot:
         if self._lock_ids:
             _, geom = pin.buildReducedModel(full, geom, list(self._lock_ids), self._q_lock)
         return geom
+
+
+def check_mesh_paths(urdf: Path, package_dirs: tuple[str, ...]) -> list[Path]:
+    """Resolve every mesh of ``urdf`` and refuse any that lies outside the allowed directories.
+
+    ``package://pkg/rest`` resolves against each of ``package_dirs``; a relative path
+    against the URDF's directory. The allowed roots are ``package_dirs`` and the URDF's
+    directory: a ``..`` or an absolute path that escapes them raises
+    :class:`RobotModelError`, so a description cannot make us read arbitrary files.
+
+    Returns:
+        The resolved mesh paths [files].
+    """
+    import xml.etree.ElementTree as ET
+
+    roots = [Path(p).resolve() for p in package_dirs] + [urdf.parent.resolve()]
+    try:
+        tree = ET.parse(urdf)
+    except ET.ParseError as exc:
+        raise RobotModelError(f"cannot parse URDF {str(urdf)!r}: {exc}", field="robot.urdf") from exc
+    found = []
+    for mesh in tree.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name.startswith("package://"):
+            rel = name[len("package://") :]
+            candidates = [Path(p) / rel for p in package_dirs]
+        elif name.startswith("file://"):
+            candidates = [Path(name[len("file://") :])]
+        else:
+            candidates = [urdf.parent / name]
+        resolved = [c.resolve() for c in candidates]
+        inside = [c for c in resolved if any(c.is_relative_to(r) for r in roots)]
+        if not inside:
+            raise RobotModelError(
+                f"mesh {name!r} resolves outside the package directories "
+                f"({', '.join(str(r) for r in roots)}); refusing to read it",
+                field="robot.package_dirs",
+            )
+        found.append(next((c for c in inside if c.exists()), inside[0]))
+    return found
 
 
 def _build_model(urdf: Path) -> pin.Model:

@@ -117,3 +117,31 @@ def test_simulation_model_is_a_copy(two_link):
     m = two_link.simulation_model(0.25)
     np.testing.assert_allclose(m.armature, 0.25)
     np.testing.assert_allclose(two_link.model.armature, 0.0)
+
+
+def test_mesh_paths_cannot_escape_package_dirs(tmp_path):
+    from cyclic_arm.robot import check_mesh_paths
+
+    pkg = tmp_path / "pkg"
+    (pkg / "arm" / "meshes").mkdir(parents=True)
+    (pkg / "arm" / "meshes" / "link.stl").write_text("solid x\nendsolid x\n")
+    template = _bundled_urdf("two_link_paper").read_text().replace(
+        '<geometry><sphere radius="0.03"/></geometry>', '<geometry><mesh filename="{mesh}"/></geometry>')
+    ok = tmp_path / "ok.urdf"
+    ok.write_text(template.format(mesh="package://arm/meshes/link.stl"))
+    assert check_mesh_paths(ok, (str(pkg),)) == [(pkg / "arm" / "meshes" / "link.stl").resolve()]
+    for evil in ("package://arm/../../../../etc/passwd", "/etc/passwd", "file:///etc/passwd", "../../etc/passwd"):
+        bad = tmp_path / "bad.urdf"
+        bad.write_text(template.format(mesh=evil))
+        with pytest.raises(ca.RobotModelError, match="outside the package directories"):
+            check_mesh_paths(bad, (str(pkg),))
+
+
+@pytest.mark.parametrize("name", ["two_link_paper", "ur5"])
+def test_real_mesh_paths_are_accepted(name):
+    from cyclic_arm.robot import check_mesh_paths
+
+    robot = ca.load_robot(name)
+    paths = check_mesh_paths(robot.urdf_path, robot.package_dirs)
+    assert all(p.is_file() for p in paths)
+    assert (name == "ur5") == (len(paths) > 0)
