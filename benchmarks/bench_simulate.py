@@ -39,7 +39,8 @@ ARMS = {
     "ur5": dict(points=[[0.0, -1.2, 1.0, -0.5, 0.3, 0.0], [0.6, -1.0, 0.6, -0.9, 0.0, 0.4],
                         [0.3, -1.5, 1.3, -0.2, -0.3, 0.0]], locked=()),
     "panda": dict(points=[[0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8], [0.5, 0.0, 0.3, -1.6, 0.2, 1.6, 0.5],
-                          [-0.4, -0.5, -0.2, -2.2, -0.3, 2.0, 1.0]], locked=("panda_finger_joint1", "panda_finger_joint2")),
+                          [-0.4, -0.5, -0.2, -2.2, -0.3, 2.0, 1.0]],
+                  locked=("panda_finger_joint1", "panda_finger_joint2")),
 }
 EPS, DT = 1e-3, 1e-3
 
@@ -130,7 +131,7 @@ def bench_mujoco(robot, cycle, m, cycles: int, repeats: int) -> tuple[float, flo
     from mujoco import rollout
 
     n = robot.nv
-    steps = int(round(cycle.durations[0] / DT))
+    steps = round(cycle.durations[0] / DT)
     tg = DT * np.arange(1, steps + 1)
     out = {}
 
