@@ -65,6 +65,7 @@ def simulate(
     record_every: int = 10,
     divergence_bound: float = 50.0,
     divergence_growth: float = 10.0,
+    start_in_equilibrium: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> Results:
     """Run ``cycles`` cycles of ``controller`` on ``robot``.
@@ -78,8 +79,10 @@ def simulate(
         inner: inner loop; default :class:`~cyclic_arm.inner.HighGainLoop` (ε).
         disturbance: d of (1) [N m]; a :class:`PeriodicTorque` without period gets T.
         q0: initial configuration [rad]; default the last point plus ``initial_offset``.
-            The robot starts at rest and in equilibrium: the inner loop is initialised
-            to deliver c(q0, 0) + d(0), the torque that holds it there.
+            The robot starts at rest.
+        start_in_equilibrium: initialise the inner loop to deliver c(q0, 0) + d(0), the
+            torque that holds the robot at rest (default). With False the loop starts
+            from zero torque and gravity or d accelerate the robot at t = 0.
         initial_offset: offset from the last point [rad] when ``q0`` is not given.
         record: keep a trajectory (t, q, q̇, f).
         record_every: decimation of the recorded trajectory [steps].
@@ -123,9 +126,9 @@ def simulate(
     vlim, elim = robot.velocity_limit, robot.effort_limit
 
     d0 = disturbance.torque(0.0, q, v) if disturbance is not None else np.zeros(n)
-    f_hold = robot.nonlinear_effects(q, v) + d0  # the robot starts at rest, in equilibrium
+    f_hold = robot.nonlinear_effects(q, v) + d0 if start_in_equilibrium else np.zeros(n)
     inner.reset(q, v, f_hold)
-    z = inner.measure(q, v, np.zeros(n))
+    z = inner.measure(q, v, robot.forward_dynamics(q, v, f_hold - d0))
     controller.reset(z)
 
     r = cycle.r

@@ -156,3 +156,15 @@ def test_wrong_point_dimension_and_limits(two_link, ur5):
         run(two_link, ca.Cycle(points=UR5_POINTS, durations=[1, 1, 1]))
     with pytest.raises(ca.ConfigError, match="outside the joint limits"):
         run(two_link, ca.Cycle(points=[[4.0, 0.0], [0.0, 0.0]], durations=[1, 1]))
+
+
+def test_start_out_of_equilibrium_measures_gravity_acceleration(ur5):
+    cyc = ca.Cycle(points=UR5_POINTS, durations=[1.0, 1.0, 1.0])
+    ctrl = ca.CyclicController(cyc)
+    res = ca.simulate(ur5, ctrl, cycles=1, start_in_equilibrium=False, record=True, record_every=1)
+    # with zero initial torque the arm falls: after one step it moved by about dt²·B⁻¹(−g), far more than held
+    q0 = np.asarray(cyc.points[-1])
+    fall = ur5.forward_dynamics(q0, np.zeros(6), np.zeros(6))
+    moved = res.trajectory.q[0] - q0
+    assert np.max(np.abs(fall)) > 1.0
+    np.testing.assert_allclose(np.sign(moved[np.abs(fall) > 1.0]), np.sign(fall[np.abs(fall) > 1.0]))
