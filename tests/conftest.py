@@ -17,6 +17,26 @@ PANDA_POINTS = [
 PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
 
 
+def scenario_text(*, eps: float = 1e-3, gain: float = 0.5, cycles: int = 3, disturbance: bool = False) -> str:
+    """TOML of the paper arm's 3-point cycle (the issue's scenario), for parser and CLI tests."""
+    text = f"""\
+[robot]
+name = "two_link_paper"
+
+[cycle]
+points = [[0.7853981634, -0.7853981634], [0.7853981634, 0.0], [0.0, 0.0]]
+durations = [1.0, 1.0, 1.0]
+
+[controller]
+eps = {eps!r}
+gain = {gain!r}
+basis = "poly3"
+"""
+    if disturbance:
+        text += "\n[disturbance]\namplitude = [0.5, 0.3]\noffset = [0.0, 0.2]\n"
+    return text + f"\n[simulation]\ncycles = {cycles}\ndt = 1e-3\ninitial_offset = [0.05, -0.05]\n"
+
+
 @pytest.fixture(scope="session")
 def two_link() -> ca.Robot:
     return ca.load_robot("two_link_paper")

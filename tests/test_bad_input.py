@@ -5,33 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import scenario_text
 
 import cyclic_arm as ca
 from cyclic_arm.cli import main
 from cyclic_arm.robot import _bundled_urdf
 
-BASE = """\
-[robot]
-name = "two_link_paper"
-
-[cycle]
-points = [[0.7853981634, -0.7853981634], [0.7853981634, 0.0], [0.0, 0.0]]
-durations = [1.0, 1.0, 1.0]
-
-[controller]
-eps = 1e-3
-gain = 0.5
-basis = "poly3"
-
-[disturbance]
-amplitude = [0.5, 0.3]
-offset = [0.0, 0.2]
-
-[simulation]
-cycles = 2
-dt = 1e-3
-initial_offset = [0.05, -0.05]
-"""
+BASE = scenario_text(cycles=2, disturbance=True)
 
 MASSLESS = "massless"
 BROKEN = "broken"
@@ -64,9 +44,9 @@ SCENARIO_CASES = [
     ("duration-zero", "durations = [1.0, 1.0, 1.0]", "durations = [1.0, 0.0, 1.0]", "cycle.durations[1]"),
     ("duration-negative", "durations = [1.0, 1.0, 1.0]", "durations = [-1.0, 1.0, 1.0]", "cycle.durations[0]"),
     ("duration-nan", "durations = [1.0, 1.0, 1.0]", "durations = [1.0, 1.0, nan]", "cycle.durations[2]"),
-    ("eps-zero", "eps = 1e-3", "eps = 0.0", "controller.eps"),
-    ("eps-negative", "eps = 1e-3", "eps = -1e-3", "controller.eps"),
-    ("eps-string", "eps = 1e-3", 'eps = "small"', "controller.eps"),
+    ("eps-zero", "eps = 0.001", "eps = 0.0", "controller.eps"),
+    ("eps-negative", "eps = 0.001", "eps = -1e-3", "controller.eps"),
+    ("eps-string", "eps = 0.001", 'eps = "small"', "controller.eps"),
     ("gain-too-large", "gain = 0.5", "gain = 2.0", "controller.gain"),
     ("gain-zero", "gain = 0.5", "gain = 0.0", "controller.gain"),
     ("gain-nan", "gain = 0.5", "gain = nan", "controller.gain"),

@@ -6,22 +6,9 @@ import sys
 import time
 
 import pytest
+from conftest import scenario_text
 
 from cyclic_arm.cli import main
-
-GOOD = """
-[robot]
-name = "two_link_paper"
-[cycle]
-points = [[0.7853981634, -0.7853981634], [0.7853981634, 0.0], [0.0, 0.0]]
-durations = [1.0, 1.0, 1.0]
-[controller]
-eps = {eps}
-gain = 0.5
-[simulation]
-cycles = {cycles}
-initial_offset = [0.05, -0.05]
-"""
 
 
 def write(tmp_path, text, name="s.toml"):
@@ -31,7 +18,7 @@ def write(tmp_path, text, name="s.toml"):
 
 
 def test_run_writes_results(tmp_path, capsys):
-    code = main(["run", write(tmp_path, GOOD.format(eps=1e-3, cycles=5)), "--out", str(tmp_path / "out")])
+    code = main(["run", write(tmp_path, scenario_text(cycles=5)), "--out", str(tmp_path / "out")])
     assert code == 0
     out = capsys.readouterr().out
     assert "position" in out and out.count("\n") > 5
@@ -41,7 +28,7 @@ def test_run_writes_results(tmp_path, capsys):
 
 
 def test_diverging_run_exits_3(tmp_path, capsys):
-    code = main(["run", write(tmp_path, GOOD.format(eps=1e-2, cycles=40)), "--out", str(tmp_path / "out")])
+    code = main(["run", write(tmp_path, scenario_text(eps=1e-2, cycles=40)), "--out", str(tmp_path / "out")])
     assert code == 3
     assert "diverged" in capsys.readouterr().err
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -50,18 +37,18 @@ def test_diverging_run_exits_3(tmp_path, capsys):
 
 BAD = [
     ("[robot", "malformed TOML"),
-    (GOOD.replace('"two_link_paper"', '"nosuchrobot"'), "robot.name: unknown robot"),
-    (GOOD.replace("[0.0, 0.0]]", "[0.0, 0.0, 0.0]]"), "cycle.points"),
-    (GOOD.replace("durations = [1.0, 1.0, 1.0]", "durations = [1.0, 0.0, 1.0]"), "cycle.durations"),
-    (GOOD.replace("[0.0, 0.0]]", "[0.0, 3.5]]"), "outside the joint limits"),
-    (GOOD.replace("gain = 0.5", "gain = 2.0"), "controller.gain"),
-    (GOOD.replace("gain = 0.5", "gain = 0.5\nbasis = \"none\""), "controller.basis"),
+    (scenario_text().replace('"two_link_paper"', '"nosuchrobot"'), "robot.name: unknown robot"),
+    (scenario_text().replace("[0.0, 0.0]]", "[0.0, 0.0, 0.0]]"), "cycle.points"),
+    (scenario_text().replace("durations = [1.0, 1.0, 1.0]", "durations = [1.0, 0.0, 1.0]"), "cycle.durations"),
+    (scenario_text().replace("[0.0, 0.0]]", "[0.0, 3.5]]"), "outside the joint limits"),
+    (scenario_text().replace("gain = 0.5", "gain = 2.0"), "controller.gain"),
+    (scenario_text().replace("basis = \"poly3\"", "basis = \"none\""), "controller.basis"),
 ]
 
 
 @pytest.mark.parametrize("text, match", BAD)
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, text, match):
-    code = main(["run", write(tmp_path, text.format(eps=1e-3, cycles=3))])
+    code = main(["run", write(tmp_path, text)])
     assert code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
@@ -75,7 +62,7 @@ def test_singular_basis_exits_2(tmp_path, capsys, monkeypatch):
 
     singular = basis_mod.CallableBasis(lambda t, d: np.hstack([t * np.eye(2)] * 3), 2, 6, name="singular")
     monkeypatch.setitem(basis_mod.__dict__, "Poly3Basis", lambda m: singular)
-    code = main(["run", write(tmp_path, GOOD.format(eps=1e-3, cycles=3))])
+    code = main(["run", write(tmp_path, scenario_text())])
     err = capsys.readouterr().err
     assert code == 2 and "condition number" in err and err.count("\n") == 1
 
@@ -107,7 +94,7 @@ def test_console_script_demo_subprocess(tmp_path):
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupted_run_keeps_completed_cycles(tmp_path, sig, code):
-    path = write(tmp_path, GOOD.format(eps=1e-3, cycles=5000))
+    path = write(tmp_path, scenario_text(cycles=5000))
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "cyclic_arm.cli", "run", path, "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -1,21 +1,11 @@
 import numpy as np
 import pytest
+from conftest import scenario_text
 
 import cyclic_arm as ca
 from cyclic_arm.scenario import build, load_scenario, parse_scenario
 
-BASE = """
-[robot]
-name = "two_link_paper"
-[cycle]
-points = [[0.7853981634, -0.7853981634], [0.7853981634, 0.0], [0.0, 0.0]]
-durations = [1.0, 1.0, 1.0]
-[controller]
-eps = 1e-3
-gain = 0.5
-[simulation]
-cycles = 3
-"""
+BASE = scenario_text()
 
 
 def test_default_scenario_loads_and_builds():
@@ -47,8 +37,8 @@ def test_urdf_path_relative_to_scenario(tmp_path):
         ("durations = [1.0, 1.0, 1.0]", "durations = [1.0, nan, 1.0]", "finite"),
         ("[0.0, 0.0]]", "[0.0]]", "cycle.points"),
         ("[0.0, 0.0]]", '[0.0, "a"]]', r"cycle.points\[2\]\[1\]"),
-        ("eps = 1e-3", "eps = 0.0", "controller.eps"),
-        ("eps = 1e-3", "eps = inf", "controller.eps"),
+        ("eps = 0.001", "eps = 0.0", "controller.eps"),
+        ("eps = 0.001", "eps = inf", "controller.eps"),
         ("gain = 0.5", "gain = true", "controller.gain"),
         ("cycles = 3", "cycles = 2.5", "simulation.cycles"),
         ("cycles = 3", "cyclez = 3", "simulation.cyclez"),
@@ -68,7 +58,7 @@ def test_parser_rejects(old, new, match):
         ("[0.0, 0.0]]", "[0.0, 0.0, 0.0]]", ca.ConfigError, "same length"),
         ("[0.0, 0.0]]", "[4.0, 0.0]]", ca.ConfigError, "outside the joint limits"),
         ("gain = 0.5", "gain = 2.5", ca.GainError, "spectral radius"),
-        ('[controller]', '[controller]\nbasis = "poly5"', ca.ConfigError, "unknown basis"),
+        ('basis = "poly3"', 'basis = "poly5"', ca.ConfigError, "unknown basis"),
         ('[controller]', '[controller]\nlaw = "magic"', ca.ConfigError, "unknown law"),
     ],
 )
