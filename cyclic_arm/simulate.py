@@ -66,6 +66,7 @@ def simulate(
     divergence_bound: float = 50.0,
     divergence_growth: float = 10.0,
     start_in_equilibrium: bool = True,
+    guard: Callable[[CyclicController, int, int, np.ndarray, np.ndarray], np.ndarray] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Results:
     """Run ``cycles`` cycles of ``controller`` on ``robot``.
@@ -90,6 +91,10 @@ def simulate(
         divergence_growth: also stop when, for 3 cycles in a row, the max position error
             of a cycle exceeds this factor times the best cycle so far and 0.1 rad (the
             errors keep growing; a single transient overshoot is tolerated).
+        guard: called as ``guard(controller, h, k, z_start, w)`` before interval k of
+            cycle h (0-based) runs; returns the w to send (e.g.
+            :class:`cyclic_arm.guard.LimitGuard`, which scales the update when the planned
+            slow trajectory would violate the limits).
         progress: called as ``progress(done, cycles)`` after each cycle.
 
     Returns:
@@ -155,6 +160,8 @@ def simulate(
                     ns, delta = steps[k], float(cycle.durations[k])
                     tg = time_grids[ns]
                     w = controller.plan(k, z)
+                    if guard is not None:
+                        w = guard(controller, h, k, z, w)
                     ff = inner.feedforward(controller.basis, delta, w, tg)
                     sampled = disturbance is not None and per_step is None
                     b = ff - disturbance.sample(t_now + tg) if sampled else ff.copy()

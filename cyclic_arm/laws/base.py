@@ -79,6 +79,22 @@ class UpdateLaw(ABC):
     def observe(self, k: int, z_end: np.ndarray) -> None:
         """Record the measured state z_{h,k} at the end of interval k."""
 
+    #: whether :meth:`scale_update` is implemented (used by plan guards)
+    supports_scaling: bool = False
+
+    def scale_update(self, k: int, step: float, z_start: np.ndarray) -> np.ndarray:
+        """Replan interval k with its latest update scaled to ``step`` ∈ [0, 1] of its size.
+
+        Call after :meth:`plan` for the same interval (never call ``plan`` twice).
+        ``step = 1`` is the law as designed, ``step = 0`` plans as if the last error had
+        not been seen; the law's integrators keep the scaled update. Used by a guard's
+        line search on the gain.
+
+        Returns:
+            The new w for interval k.
+        """
+        raise NotImplementedError(f"law {self.name!r} does not support scaling its update")
+
     @abstractmethod
     def get_state(self) -> np.ndarray:
         """The law's internal state as one vector."""

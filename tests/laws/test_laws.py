@@ -100,3 +100,33 @@ def test_cycle_matrix_does_not_disturb_a_running_law(paper_cycle):
 def test_unknown_law(paper_cycle):
     with pytest.raises(ca.ConfigError, match=r"valid: lifted-lqr, paper"):
         ca.CyclicController(paper_cycle, law="magic")
+
+
+def test_paper_law_scaled_update_is_a_line_search_on_e(paper_cycle):
+    # scaling the last update by s is law (5) with E replaced by s·E for that point
+    z0 = np.zeros(6)
+    z_meas = np.random.default_rng(8).normal(size=6) * 1e-2
+    full = ca.CyclicController(paper_cycle, gain=0.5)
+    half = ca.CyclicController(paper_cycle, gain=0.25)
+    for ctrl in (full, half):
+        ctrl.reset(z0)
+        ctrl.observe(1, ctrl.targets[1] + z_meas)
+    w_half = half.plan(1, z0)
+    assert full.law.supports_scaling
+    w_scaled = full.law.scale_update(1, 0.5, z0)
+    np.testing.assert_allclose(w_scaled, w_half, rtol=1e-12)
+    np.testing.assert_allclose(full.law.alpha, half.law.alpha, rtol=1e-12)
+    # step 0 plans as if the error had not been seen
+    np.testing.assert_allclose(full.law.scale_update(1, 0.0, z0), ca.CyclicController(paper_cycle).plan(1, z0))
+
+
+def test_lqr_scaled_update_interpolates_between_cycles(paper_cycle):
+    ctrl = ca.CyclicController(paper_cycle, law="lifted-lqr")
+    z0 = ctrl.targets[-1] + 0.01
+    ctrl.reset(z0)
+    nu_before = ctrl.law.nu.copy()
+    w1 = ctrl.plan(0, z0)
+    w0 = ctrl.law.scale_update(0, 0.0, z0)
+    np.testing.assert_allclose(w0, nu_before[:6])
+    w_half = ctrl.law.scale_update(0, 0.5, z0)
+    np.testing.assert_allclose(w_half, 0.5 * (w0 + w1), rtol=1e-12)
