@@ -2,5 +2,6 @@
 
 from .base import InnerLoop
 from .highgain import HighGainLoop
+from .measured import EncoderMeasurement
 
-__all__ = ["HighGainLoop", "InnerLoop"]
+__all__ = ["EncoderMeasurement", "HighGainLoop", "InnerLoop"]

@@ -4,15 +4,17 @@
 """
 
 from .base import Design, UpdateLaw, slow_cycle_matrix, slow_radius
+from .internal import InternalStateLaw
 from .lqr import LiftedLQRLaw
 from .paper import PaperLaw, gain_matrices
 
 #: Registered laws: name -> class (each has a one-line ``description``).
-LAWS: dict[str, type[UpdateLaw]] = {cls.name: cls for cls in (PaperLaw, LiftedLQRLaw)}
+LAWS: dict[str, type[UpdateLaw]] = {cls.name: cls for cls in (PaperLaw, LiftedLQRLaw, InternalStateLaw)}
 
 __all__ = [
     "LAWS",
     "Design",
+    "InternalStateLaw",
     "LiftedLQRLaw",
     "PaperLaw",
     "UpdateLaw",
