@@ -235,8 +235,15 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
         raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r} has {n} joints), "
                           f"got {sc.cycle.n}", field="cycle.points")
     sc.cycle.check_limits(robot.lower, robot.upper)
+    opts = dict(sc.controller.options)
+    if sc.controller.law == "eps-corrected" and not {"L", "P"} <= set(opts):
+        # a model-based law: its corrected maps are computed from the robot here (issue 9)
+        from .design.epsilon import corrected_maps
+
+        extra = {k: _num(opts.pop(k), f"controller.options.{k}") for k in ("scale", "accel_lag") if k in opts}
+        opts.update(corrected_maps(robot, sc.cycle, sc.controller.eps, basis=sc.controller.basis, **extra))
     ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
-                            law_options=sc.controller.options)
+                            law_options=opts)
     dist = None
     if sc.disturbance is not None:
         dist = PeriodicTorque.build(n, **sc.disturbance)

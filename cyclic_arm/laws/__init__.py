@@ -4,16 +4,20 @@
 """
 
 from .base import Design, UpdateLaw, slow_cycle_matrix, slow_radius
+from .corrected import EpsilonCorrectedLaw
 from .internal import InternalStateLaw
 from .lqr import LiftedLQRLaw
 from .paper import PaperLaw, gain_matrices
 
 #: Registered laws: name -> class (each has a one-line ``description``).
-LAWS: dict[str, type[UpdateLaw]] = {cls.name: cls for cls in (PaperLaw, LiftedLQRLaw, InternalStateLaw)}
+LAWS: dict[str, type[UpdateLaw]] = {
+    cls.name: cls for cls in (PaperLaw, LiftedLQRLaw, InternalStateLaw, EpsilonCorrectedLaw)
+}
 
 __all__ = [
     "LAWS",
     "Design",
+    "EpsilonCorrectedLaw",
     "InternalStateLaw",
     "LiftedLQRLaw",
     "PaperLaw",

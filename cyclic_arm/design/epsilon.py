@@ -1,0 +1,149 @@
+r"""The first-order term in ε of the cycle map Λ, from the robot model (route (i) of issue 9).
+
+With Section 2's loop f = −(q̇ − η)/ε and (1), B q̈ + c + d = f, the velocity is exactly
+q̇ = η − ε (B q̈ + c + d). On the slow manifold q̇ = η + O(ε) and q̈ = η̇ + O(ε), so to
+first order
+
+    q̇ = η − ε (h + d),   h(t) = B(q*) η̇* + c(q*, η*) = RNEA(q*, η*, η̇*),
+
+along the slow solution (q*, η*, η̇*) of an interval driven by u = λ(t) w from the start
+state x_s = (q_s, η_s, η̇_s):
+
+    q*(t) = q_s + t η_s + t²/2 η̇_s + I₂(t) w,  η*(t) = η_s + t η̇_s + I₁(t) w,  η̇*(t) = η̇_s + I₀(t) w,
+
+with I_j the iterated integrals of λ. The measured slow state at the interval end is then
+
+    z_end = [q*(δ) − ε ∫₀^δ h dt;  η*(δ) − ε h(δ);  η̇*(δ) − ε ḣ(δ⁻) − τ_a u(δ⁻)] + (terms in d),
+
+where τ_a is an optional lag of the acceleration measurement (the simulator's q̈ is the
+last step's Δq̇/dt, which lags by τ_a = dt/2). Its Jacobians with respect to x_s and w,
+taken at the nominal point of each interval (x_s = z_{k−1}^d, w = w_k⁰), are the corrected
+maps L̃_k = L_k + ε L_k^{(1)} and P̃_k = P_k + ε P_k^{(1)}. The disturbance d is unknown; it
+enters only as a constant per point, which the law's integrators absorb.
+
+The Jacobians are taken by central differences of this first-order end state (the
+expression is evaluated with RNEA through :class:`~cyclic_arm.robot.Robot`; ∫h by
+Gauss–Legendre quadrature, ḣ(δ⁻) by a one-sided three-point difference in time).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..controller import CyclicController
+from ..cycle import Cycle
+from ..errors import ConfigError
+from ..robot import Robot
+from ..slow.basis import Basis, gauss_nodes, iterated_integrals
+
+__all__ = ["corrected_maps", "first_order_end_state"]
+
+_TRIPLE = ("position", "velocity", "acceleration")
+
+
+class _Interval:
+    """Precomputed integrals of λ on one interval of length δ [s]."""
+
+    def __init__(self, basis: Basis, delta: float, panels: int, tau: float) -> None:
+        self.delta = float(delta)
+        self.nodes, self.weights = gauss_nodes(0.0, self.delta, panels)
+        self.I = [iterated_integrals(basis, self.delta, self.nodes, j) for j in range(3)]
+        self.tau = float(tau)
+        ends = self.delta - self.tau * np.arange(3.0)
+        self.I_end = [iterated_integrals(basis, self.delta, ends, j) for j in range(3)]
+        self.lam_end = basis(self.delta, self.delta)
+
+    @staticmethod
+    def state(t: np.ndarray, ints: list[np.ndarray], xs: np.ndarray, w: np.ndarray, n: int):
+        qs, vs, acs = xs[:n], xs[n : 2 * n], xs[2 * n :]
+        t = t[:, None]
+        q = qs + t * vs + 0.5 * t**2 * acs + ints[2] @ w
+        v = vs + t * acs + ints[1] @ w
+        a = acs + ints[0] @ w
+        return q, v, a
+
+
+def first_order_end_state(
+    robot: Robot, iv: _Interval, xs: np.ndarray, w: np.ndarray, eps: float, accel_lag: float = 0.0
+) -> np.ndarray:
+    """Measured z at the interval end to first order in ε (disturbance left out).
+
+    Args:
+        robot: the robot model.
+        iv: precomputed integrals of the interval.
+        xs: start state (q_s [rad], η_s [rad/s], η̇_s [rad/s²]), shape (3n,).
+        w: the interval's control parameters.
+        eps: ε of the high-gain loop.
+        accel_lag: lag τ_a of the acceleration measurement [s].
+    """
+    n = robot.nv
+    q, v, a = _Interval.state(iv.nodes, iv.I, xs, w, n)
+    h_int = sum(wt * robot.inverse_dynamics(qi, vi, ai) for wt, qi, vi, ai in zip(iv.weights, q, v, a, strict=True))
+    qe, ve, ae = _Interval.state(iv.delta - iv.tau * np.arange(3.0), iv.I_end, xs, w, n)
+    h = [robot.inverse_dynamics(qe[j], ve[j], ae[j]) for j in range(3)]
+    h_dot = (3.0 * h[0] - 4.0 * h[1] + h[2]) / (2.0 * iv.tau)
+    u_end = iv.lam_end @ w
+    return np.concatenate([qe[0] - eps * h_int, ve[0] - eps * h[0], ae[0] - eps * h_dot - accel_lag * u_end])
+
+
+def corrected_maps(
+    robot: Robot,
+    cycle: Cycle,
+    eps: float,
+    *,
+    basis: str | Basis = "poly3",
+    scale: float = 1.0,
+    accel_lag: float = 0.0,
+    panels: int = 4,
+    step: float = 1e-6,
+) -> dict[str, list[np.ndarray]]:
+    r"""Corrected maps L̃_k, P̃_k for the ``eps-corrected`` law, as its options ``{"L", "P"}``.
+
+    Args:
+        robot: the robot model (the plant's, or an approximation of it).
+        cycle: the cycle (points q_k^d [rad], durations δ_k [s]).
+        eps: ε of the high-gain loop.
+        basis: the control basis (as for :class:`~cyclic_arm.controller.CyclicController`).
+        scale: fraction of the first-order term to apply (1 = the full first-order term).
+        accel_lag: lag of the acceleration measurement [s] (dt/2 for the simulator's q̈).
+        panels: Gauss–Legendre panels for ∫h.
+        step: central-difference step.
+
+    Raises:
+        ConfigError: a non-positive ε, a negative scale or lag, or a robot/cycle mismatch.
+    """
+    if not (np.isfinite(eps) and eps > 0):
+        raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
+    if not (np.isfinite(scale) and scale >= 0):
+        raise ConfigError(f"must be finite and >= 0, got {scale}", field="controller.options.scale")
+    if not (np.isfinite(accel_lag) and accel_lag >= 0):
+        raise ConfigError(f"must be finite and >= 0 s, got {accel_lag}", field="controller.options.accel_lag")
+    if cycle.n != robot.nv:
+        raise ConfigError(f"each point must have {robot.nv} joint values, got {cycle.n}", field="cycle.points")
+    ref = CyclicController(cycle, basis=basis)
+    if ref.slow.blocks != _TRIPLE:
+        raise ConfigError("the ε-correction is derived for Section 2's triple integrator", field="controller")
+    d = ref.design
+    w0 = d.nominal_controls()
+    big_l, big_p = [], []
+    cache: dict[float, _Interval] = {}
+    for k in range(d.r):
+        delta = float(cycle.durations[k])
+        if delta not in cache:
+            cache[delta] = _Interval(ref.basis, delta, panels, tau=min(1e-4, delta / 100))
+        iv = cache[delta]
+        xs = d.targets[k - 1]
+
+        def end(x: np.ndarray, w: np.ndarray, iv: _Interval = iv) -> np.ndarray:
+            return first_order_end_state(robot, iv, x, w, eps, accel_lag)
+
+        jx = np.zeros((d.N, d.N))
+        jw = np.zeros((d.N, d.N))
+        for i in range(d.N):
+            e = np.zeros(d.N)
+            e[i] = step
+            jx[:, i] = (end(xs + e, w0[k]) - end(xs - e, w0[k])) / (2 * step)
+            jw[:, i] = (end(xs, w0[k] + e) - end(xs, w0[k] - e)) / (2 * step)
+        big_l.append(d.L[k] + scale * (jx - d.L[k]))
+        big_p.append(d.P[k] + scale * (jw - d.P[k]))
+    return {"L": big_l, "P": big_p}
