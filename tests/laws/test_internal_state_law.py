@@ -131,3 +131,13 @@ def test_ur5_needs_at_most_half_the_cycles_of_law5():
     assert n_fast is not None and n_base is not None
     assert 2 * n_fast <= n_base
     assert fast.cycles_to(1e-6) <= 8
+
+
+def test_all_blocks_measured_is_law5(two_link):
+    """With every block measured and E = 0.5 I the law is law (5): identical runs."""
+    dist = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
+    kw = dict(cycles=4, eps=1e-3, dt=1e-3, disturbance=dist, initial_offset=np.array([0.05, -0.05]))
+    a = ca.simulate(two_link, paper_controller("internal-state", gain=0.5,
+                                               measured=["position", "velocity", "acceleration"]), **kw)
+    b = ca.simulate(two_link, paper_controller("paper"), **kw)
+    np.testing.assert_allclose(a.states, b.states, rtol=0, atol=1e-12)
