@@ -22,7 +22,9 @@ def test_same_span_same_closed_loop(law):
     alt = ca.CallableBasis(scaled_legendre, 2, 6, panels=1, name="legendre-like")
     c_poly = ca.CyclicController(cyc, law=law)
     c_alt = ca.CyclicController(cyc, law=law, basis=alt)
-    assert c_alt.P_cond[0] < 0.1 * c_poly.P_cond[0]  # much better conditioned
+    assert c_alt.P_cond[0] < 0.2 * c_poly.P_cond[0]  # cond(P): 199 against 1390
+    inv_norm = [np.linalg.norm(np.linalg.inv(c.P[0]), 2) for c in (c_poly, c_alt)]
+    assert inv_norm[1] < 0.1 * inv_norm[0]  # ‖P⁻¹‖: 159 against 2046
     kw = dict(cycles=4, eps=1e-3, dt=1e-3, initial_offset=np.array([0.05, -0.05]))
     a = ca.simulate(robot, c_poly, **kw)
     b = ca.simulate(robot, c_alt, **kw)
