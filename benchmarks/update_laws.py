@@ -3,7 +3,7 @@
 Writes a Markdown table file (default docs/laws/laws.md) and the raw numbers as JSON next
 to it. Every number is measured by simulation here; nothing is copied from elsewhere.
 
-    PYTHONPATH=. python benchmarks/update_laws.py            # about 2 to 3 minutes on one core
+    PYTHONPATH=. python benchmarks/update_laws.py            # about 4 to 5 minutes on one core
     PYTHONPATH=. python benchmarks/update_laws.py --quick    # fewer ε values, shorter runs
 """
 
@@ -30,9 +30,11 @@ LAWS = {
     "internal-state": ("internal-state", None),
     "eps-corrected": ("eps-corrected", {"scale": 1.0}),
     "eps-corrected, scale 0.5": ("eps-corrected", {"scale": 0.5}),
+    "eps-corrected, Padé": ("eps-corrected", {"form": "pade"}),
 }
 NEEDS_MODEL = {"paper": "no", "lifted-lqr": "no", "internal-state": "no",
-               "eps-corrected": "yes (RNEA)", "eps-corrected, scale 0.5": "yes (RNEA)"}
+               "eps-corrected": "yes (RNEA)", "eps-corrected, scale 0.5": "yes (RNEA)",
+               "eps-corrected, Padé": "yes (RNEA)"}
 
 ROBOTS = {
     "two-link": dict(

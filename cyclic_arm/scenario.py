@@ -240,7 +240,10 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
         # a model-based law: its corrected maps are computed from the robot here (issue 9)
         from .design.epsilon import corrected_maps
 
-        extra = {k: _num(opts.pop(k), f"controller.options.{k}") for k in ("scale", "accel_lag") if k in opts}
+        extra: dict[str, Any] = {k: _num(opts.pop(k), f"controller.options.{k}") for k in ("scale", "accel_lag")
+                                 if k in opts}
+        if "form" in opts:
+            extra["form"] = _str(opts.pop("form"), "controller.options.form")
         opts.update(corrected_maps(robot, sc.cycle, sc.controller.eps, basis=sc.controller.basis, **extra))
     ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
                             law_options=opts)

@@ -93,6 +93,7 @@ def corrected_maps(
     *,
     basis: str | Basis = "poly3",
     scale: float = 1.0,
+    form: str = "linear",
     accel_lag: float = 0.0,
     panels: int = 4,
     step: float = 1e-6,
@@ -105,13 +106,21 @@ def corrected_maps(
         eps: ε of the high-gain loop.
         basis: the control basis (as for :class:`~cyclic_arm.controller.CyclicController`).
         scale: fraction of the first-order term to apply (1 = the full first-order term).
+        form: ``"linear"``: L̃ = L + εL⁽¹⁾, P̃ = P + εP⁽¹⁾ (the truncated series);
+            ``"pade"``: the [0/1] Padé resummation of the same first-order term,
+            P̃ = P (I − εP⁻¹P⁽¹⁾)⁻¹ and L̃ = (I − εL⁽¹⁾L⁻¹)⁻¹ L, which agrees to first order
+            and does not overshoot when ε‖P⁻¹P⁽¹⁾‖ is not small (a lag 1/(1 + εBs) is
+            of this form). Neither needs more of the model than the first-order term.
         accel_lag: lag of the acceleration measurement [s] (dt/2 for the simulator's q̈).
         panels: Gauss–Legendre panels for ∫h.
         step: central-difference step.
 
     Raises:
-        ConfigError: a non-positive ε, a negative scale or lag, or a robot/cycle mismatch.
+        ConfigError: a non-positive ε, a negative scale or lag, an unknown form, or a
+            robot/cycle mismatch.
     """
+    if form not in ("linear", "pade"):
+        raise ConfigError(f"unknown form {form!r}; valid: linear, pade", field="controller.options.form")
     if not (np.isfinite(eps) and eps > 0):
         raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
     if not (np.isfinite(scale) and scale >= 0):
@@ -144,6 +153,12 @@ def corrected_maps(
             e[i] = step
             jx[:, i] = (end(xs + e, w0[k]) - end(xs - e, w0[k])) / (2 * step)
             jw[:, i] = (end(xs, w0[k] + e) - end(xs, w0[k] - e)) / (2 * step)
-        big_l.append(d.L[k] + scale * (jx - d.L[k]))
-        big_p.append(d.P[k] + scale * (jw - d.P[k]))
+        dl, dp = scale * (jx - d.L[k]), scale * (jw - d.P[k])  # ε L⁽¹⁾, ε P⁽¹⁾
+        if form == "linear":
+            big_l.append(d.L[k] + dl)
+            big_p.append(d.P[k] + dp)
+        else:
+            eye = np.eye(d.N)
+            big_l.append(np.linalg.solve(eye - dl @ np.linalg.inv(d.L[k]), d.L[k]))
+            big_p.append(d.P[k] @ np.linalg.inv(eye - np.linalg.solve(d.P[k], dp)))
     return {"L": big_l, "P": big_p}

@@ -5,7 +5,7 @@ Same integrator and start state as :class:`~cyclic_arm.laws.internal.InternalSta
     z̃ = M z_start + (I − M) ŷ,   w = P̃_k⁻¹(α_k − L̃_k z̃),   α_{h+1,k} = α_{h,k} + E_k (z_k^d − z_{h,k}),
 
 but with the maps of the recursion replaced by L̃_k = L_k + ε L_k^{(1)} and
-P̃_k = P_k + ε P_k^{(1)}: the first-order term in ε of the map Λ (Section 2: "This map
+P̃_k = P_k + ε P_k^{(1)} (or their Padé form): the first-order term in ε of the map Λ (Section 2: "This map
 can be developed in a power series of ε"), linearised along the slow solution. The law
 only receives the matrices; they are computed from the robot by
 :func:`cyclic_arm.design.epsilon.corrected_maps` (the scenario runner does this when

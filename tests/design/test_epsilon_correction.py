@@ -107,3 +107,43 @@ initial_offset = [0.05, -0.05]
     with pytest.raises(ConfigError) as exc:
         run_scenario(parse_scenario(text.replace("scale = 0.5", 'scale = "half"')))
     assert exc.value.field == "controller.options.scale"
+
+
+def test_pade_form_agrees_to_first_order(robot, cycle):
+    """Padé and truncated forms differ by O(ε²): a tenth of ε gives about a hundredth of the gap."""
+    gaps = []
+    for eps in (1e-3, 1e-4):
+        lin = corrected_maps(robot, cycle, eps)
+        pade = corrected_maps(robot, cycle, eps, form="pade")
+        gaps.append(max(np.abs(a - b).max() for a, b in zip(lin["P"], pade["P"], strict=True)))
+    assert 50 < gaps[0] / gaps[1] < 200
+    with pytest.raises(ConfigError, match="unknown form"):
+        corrected_maps(robot, cycle, 1e-3, form="taylor2")
+
+
+def test_pade_converges_where_the_truncated_form_diverges(robot, cycle):
+    assert _run(robot, cycle, 3e-2, 12).diverged  # the error grows from 1e-2 to > 10 rad by cycle 10
+    res = _run(robot, cycle, 3e-2, 16, form="pade")
+    assert not res.diverged and res.cycles_to(1e-6) <= 12
+
+
+def _scaled_inertia(robot, factors):
+    import pinocchio as pin
+
+    model = pin.Model(robot.model)
+    for j, f in enumerate(factors, start=1):
+        inertia = model.inertias[j]
+        model.inertias[j] = pin.Inertia(inertia.mass * f, inertia.lever, inertia.inertia * f)
+    return ca.Robot(name="perturbed", model=model)
+
+
+def test_robust_to_a_wrong_model(robot, cycle):
+    """Maps from a model with link 1 30% heavier and link 2 30% lighter still give 3 cycles at ε = 1e-3."""
+    wrong = _scaled_inertia(robot, (1.3, 0.7))
+    assert not np.allclose(wrong.mass_matrix(np.zeros(2)), robot.mass_matrix(np.zeros(2)))
+    opts = corrected_maps(wrong, cycle, 1e-3)
+    ctrl = ca.CyclicController(cycle, law="eps-corrected", law_options=opts)
+    dist = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
+    res = ca.simulate(robot, ctrl, cycles=6, eps=1e-3, dt=1e-3, disturbance=dist,
+                      initial_offset=np.array([0.05, -0.05]))
+    assert res.cycles_to(1e-6) <= 3
