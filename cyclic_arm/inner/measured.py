@@ -11,10 +11,11 @@ least-squares polynomial fit of degree ``degree`` (a one-sided Savitzky–Golay 
 For N samples of white noise of standard deviation σ the estimates have standard
 deviations of order σ/√N, σ√N/(N T_w) and σ√N/(N T_w²) for q, q̇, q̈ (T_w the window
 length, times a factor set by the degree); the fit has a bias of order q^{(degree+1)}
-T_w^{degree+1−i} for the i-th derivative. Quantisation error is deterministic and, on a
-converged cycle, T-periodic, so the integrators of the update law see it as a constant
-measurement offset: the true error settles at the level of the estimation error, it is
-not integrated up.
+T_w^{degree+1−i} for the i-th derivative. Quantisation error is bounded (±resolution/2 per
+reading), and the update law's integrators settle where the *estimated* errors vanish on
+average, so the true error stays at the level of the estimation error unless the law
+amplifies it: law (5) and the lifted LQR feed the estimated q̈ back through P_k⁻¹ (see
+docs/laws/laws.md for the measured levels).
 
 Inner loop only: the wrapped loop keeps its damping, feed-forward and integrators. To get
 a reading at every step the wrapper declares a sampled loop with zero position gain
