@@ -98,7 +98,7 @@ def test_cycle_matrix_does_not_disturb_a_running_law(paper_cycle):
 
 
 def test_unknown_law(paper_cycle):
-    with pytest.raises(ca.ConfigError, match=r"valid: lifted-lqr, paper"):
+    with pytest.raises(ca.ConfigError, match=r"valid: eps-corrected, internal-state, lifted-lqr, paper"):
         ca.CyclicController(paper_cycle, law="magic")
 
 
