@@ -14,6 +14,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from .errors import CyclicArmError
 from .results import Results
 
@@ -60,10 +62,21 @@ class _Progress:
 
 
 def format_table(res: Results) -> str:
-    """Per-cycle table of the max error over points, one column per slow-state block."""
-    head = f"{'cycle':>5}  " + "  ".join(f"{b:>13}" for b in res.blocks)
+    """Per-cycle table of the max error over points, one column per slow-state block.
+
+    When the measurement is imperfect (sensor faults), a last column gives the error of the
+    true joint positions.
+    """
+    cols = [res.max_errors()]
+    names = list(res.blocks)
+    if res.true_position is not None and res.cycles and not np.allclose(
+        res.true_position, res.errors[res.blocks[0]], rtol=0, atol=1e-15
+    ):
+        cols.append(res.true_position.max(axis=1)[:, None])
+        names.append("true position")
+    head = f"{'cycle':>5}  " + "  ".join(f"{b:>13}" for b in names)
     rows = [head, "-" * len(head)]
-    for h, row in enumerate(res.max_errors()):
+    for h, row in enumerate(np.hstack(cols)):
         rows.append(f"{h + 1:>5}  " + "  ".join(f"{x:>13.3e}" for x in row))
     return "\n".join(rows)
 

@@ -49,6 +49,9 @@ class Results:
         wall_time_s: wall time of the simulation [s]; steps: simulated steps.
         meta: scenario-level facts (eps, gain, law, dt, …) for the summary.
         trajectory: decimated trajectory when recorded.
+        true_position: (cycles, r) max-abs error of the *true* joint positions at the
+            interval ends [rad]; differs from ``errors["position"]`` when the measurement
+            is imperfect (encoder quantisation, noise, dropped samples).
     """
 
     robot: str
@@ -68,6 +71,7 @@ class Results:
     steps: int = 0
     meta: dict[str, Any] = field(default_factory=dict)
     trajectory: Trajectory | None = None
+    true_position: np.ndarray | None = None
 
     @property
     def cycles(self) -> int:
@@ -124,6 +128,10 @@ class Results:
                 **self.meta,
                 "errors": {b: self.errors[b] for b in self.blocks},
                 "final": self.final(),
+                **({} if self.true_position is None else {
+                    "true_position": self.true_position,
+                    "final_true_position": float(self.true_position[-1].max()) if self.cycles else None,
+                }),
                 "diverged": self.diverged,
                 "interrupted": self.interrupted,
                 "stop_reason": self.stop_reason,
@@ -146,6 +154,8 @@ class Results:
         }
         for b in self.blocks:
             arrays[f"errors_{b}"] = self.errors[b]
+        if self.true_position is not None:
+            arrays["true_position"] = self.true_position
         if self.trajectory is not None:
             for key in ("t", "q", "v", "tau"):
                 arrays[f"traj_{key}"] = getattr(self.trajectory, key)
@@ -166,7 +176,8 @@ class Results:
             if "traj_t" in z:
                 traj = Trajectory(z["traj_t"], z["traj_q"], z["traj_v"], z["traj_tau"])
             known = {"robot", "nv", "r", "cycles", "errors", "final", "diverged", "interrupted", "stop_reason",
-                     "max_limit_violation", "limit_violation", "wall_time_s", "steps"}
+                     "max_limit_violation", "limit_violation", "wall_time_s", "steps", "true_position",
+                     "final_true_position"}
             return cls(
                 robot=summ["robot"],
                 nv=summ["nv"],
@@ -185,4 +196,5 @@ class Results:
                 steps=summ["steps"],
                 meta={k: v for k, v in summ.items() if k not in known},
                 trajectory=traj,
+                true_position=z["true_position"] if "true_position" in z else None,
             )

@@ -36,6 +36,7 @@ _TABLES = {
     "controller": {"eps", "gain", "basis", "law", "options"},
     "disturbance": {"amplitude", "offset", "phase", "period"},
     "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound"},
+    "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
 }
 
 
@@ -83,6 +84,7 @@ class Scenario:
     simulation: SimulationSpec
     disturbance: dict[str, Any] | None = None
     base_dir: Path = Path(".")
+    sensors: dict[str, Any] | None = None
 
 
 # ------------------------------------------------------------------ validators
@@ -207,7 +209,11 @@ def parse_scenario(text: str, *, name: str = "scenario", base_dir: str | Path = 
         record_every=_num(sim.get("record_every", 10), "simulation.record_every", positive=True, integer=True),
         divergence_bound=_num(sim.get("divergence_bound", 50.0), "simulation.divergence_bound", positive=True),
     )
-    return Scenario(name, robot, cycle, controller, simulation, disturbance, base)
+    sensors = None
+    if "sensors" in doc:
+        sen = _table(doc, "sensors", False)
+        sensors = {k: _num(v, f"sensors.{k}", integer=k in ("seed", "degree")) for k, v in sen.items()}
+    return Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -252,6 +258,16 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
     dist = None
     if sc.disturbance is not None:
         dist = PeriodicTorque.build(n, **sc.disturbance)
+    inner = None
+    if sc.sensors is not None:
+        # sensor faults (issue 8): z is estimated from an encoder read at every step
+        from .inner import EncoderMeasurement, HighGainLoop
+        from .sensors import Encoder
+
+        enc_keys = ("resolution", "noise_std", "dropout", "seed")
+        encoder = Encoder(**{k: v for k, v in sc.sensors.items() if k in enc_keys})
+        fit = {k: v for k, v in sc.sensors.items() if k in ("window", "degree")}
+        inner = EncoderMeasurement(HighGainLoop(sc.controller.eps, n), encoder, dt=sc.simulation.dt, **fit)
     off = sc.simulation.initial_offset
     if off is not None and len(off) != n:
         raise ConfigError(f"must have {n} entries, got {len(off)}", field="simulation.initial_offset")
@@ -264,6 +280,7 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
         "record": sc.simulation.record,
         "record_every": sc.simulation.record_every,
         "divergence_bound": sc.simulation.divergence_bound,
+        "inner": inner,
     }
     return robot, ctrl, kwargs
 

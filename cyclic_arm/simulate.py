@@ -139,6 +139,7 @@ def simulate(
     r = cycle.r
     nz = controller.targets.shape[1]
     states = np.zeros((cycles, r, nz))
+    true_pos = np.zeros((cycles, r))
     torques = np.zeros((cycles, r, n))
     controls = np.zeros((cycles, r, controller.basis.size))
     viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
@@ -175,6 +176,7 @@ def simulate(
                     step_count += ns
                     z = inner.measure(x[:n].copy(), x[n:].copy(), a)
                     states[h, k] = z
+                    true_pos[h, k] = np.max(np.abs(x[:n] - cycle.points[k]))
                     torques[h, k] = ftraj[-1]
                     controls[h, k] = w
                     excess = np.maximum(Q - upper, lower - Q)
@@ -202,7 +204,7 @@ def simulate(
         interrupted, reason = True, "interrupted"
     wall = time.perf_counter() - wall0
 
-    states, torques, controls = states[:done], torques[:done], controls[:done]
+    states, torques, controls, true_pos = states[:done], torques[:done], controls[:done], true_pos[:done]
     blocks = controller.slow.blocks
     dev = np.abs(states - controller.targets[None]) if done else np.zeros((0, r, nz))
     errors = {b: dev[:, :, i * n : (i + 1) * n].max(axis=2) for i, b in enumerate(blocks)}
@@ -234,4 +236,5 @@ def simulate(
             "inner_loop": type(inner).__name__,
         },
         trajectory=trajectory,
+        true_position=true_pos,
     )
