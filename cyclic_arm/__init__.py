@@ -3,12 +3,13 @@
 Layers, each importing only those below it (data flows down):
 
     cli                      scenario files, argparse, progress, exit codes
+    experiments              Section 4's two-link experiment (cyclic-arm paper)
     scenario                 TOML -> validated settings -> robot, controller, run
     simulate                 semi-implicit closed loop on Pinocchio; returns Results
     controller               CyclicController: slow model + basis + update law
       laws                   law (5) and lifted-form laws (UpdateLaw contract)
       slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω)
-      inner                  InnerLoop contract; Section 2's high-gain loop
+      inner                  InnerLoop contract; Section 2's high-gain loop, Section 4's PD loops
     robot, disturbance       Pinocchio wrapper (B, c, g, ABA, RNEA, limits), d(q̇, q, t)
     sensors                  encoders (quantisation, noise, dropouts), velocity estimation
     results, io, errors      plain data, atomic writes, CyclicArmError hierarchy
@@ -27,13 +28,13 @@ from .errors import (
     RobotNotFound,
     SimulationError,
 )
-from .inner import HighGainLoop, InnerLoop
+from .inner import HighGainLoop, InnerLoop, PDLoop
 from .laws import LAWS, LiftedLQRLaw, PaperLaw, UpdateLaw
 from .results import Results, Trajectory
 from .robot import Robot, available_robots, load_robot
 from .sensors import Differentiator, Encoder
 from .simulate import simulate
-from .slow import Basis, CallableBasis, Poly3Basis, SlowModel, lift, triple_integrator
+from .slow import Basis, CallableBasis, Poly3Basis, SlowModel, lift, pd_loop_model, triple_integrator
 
 __version__ = "0.1.0"
 
@@ -55,6 +56,7 @@ __all__ = [
     "HighGainLoop",
     "InnerLoop",
     "LiftedLQRLaw",
+    "PDLoop",
     "PaperLaw",
     "PeriodicTorque",
     "Poly3Basis",
@@ -70,6 +72,7 @@ __all__ = [
     "available_robots",
     "lift",
     "load_robot",
+    "pd_loop_model",
     "simulate",
     "triple_integrator",
 ]

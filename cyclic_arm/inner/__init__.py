@@ -2,5 +2,6 @@
 
 from .base import InnerLoop
 from .highgain import HighGainLoop
+from .pd import PDLoop
 
-__all__ = ["HighGainLoop", "InnerLoop"]
+__all__ = ["HighGainLoop", "InnerLoop", "PDLoop"]
