@@ -1,4 +1,4 @@
-"""Command-line interface: ``cyclic-arm run | demo | robots | laws``.
+"""Command-line interface: ``cyclic-arm run | demo | paper | robots | laws``.
 
 Exit codes: 0 finished, 2 bad input (one line on stderr: ``error: field: problem``),
 3 diverged, 130 interrupted by SIGINT, 143 by SIGTERM. Completed cycles of an
@@ -98,6 +98,28 @@ def _run(scenario: str, cycles: int | None, out: str | None) -> int:
     return _report(res, Path(out) if out else None)
 
 
+def _paper(cycles: int, out: str, ideal: bool) -> int:
+    from .experiments import format_paper, run_paper, write_paper
+
+    prog = _Progress("paper")
+    try:
+        report = run_paper(cycles, ideal=ideal, progress=prog)
+    finally:
+        prog.close()
+    if report.pd.results.cycles == 0:
+        print(f"no cycle completed: {report.pd.results.stop_reason}", file=sys.stderr)
+        return EXIT_SIGINT if report.pd.results.interrupted else EXIT_DIVERGED
+    print(format_paper(report))
+    paths = write_paper(report, out)
+    print(f"wrote {len(paths)} files into {out}: " + ", ".join(p.name for p in paths))
+    if report.pd.results.interrupted or (report.generic is not None and report.generic.results.interrupted):
+        return EXIT_SIGINT
+    if report.pd.results.diverged:
+        print(f"diverged: {report.pd.results.stop_reason}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return EXIT_OK
+
+
 def _robots() -> int:
     from .robot import available_robots
 
@@ -127,6 +149,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="run the embedded default: the paper's two-link arm on its cycle")
     demo.add_argument("--cycles", type=int, help="number of cycles (default 40)")
     demo.add_argument("--out", help="directory for result.npz and summary.json")
+    paper = sub.add_parser("paper", help="reproduce Section 4's two-link experiment (figures 3-8, summary.json)")
+    paper.add_argument("--cycles", type=int, default=50, help="number of cycles (default 50)")
+    paper.add_argument("--out", default="runs/paper", help="directory for fig3-8.png and summary.json (default runs/paper)")
+    paper.add_argument("--ideal", action="store_true", help="exact encoder and true velocity (no quantisation)")
     sub.add_parser("robots", help="list the robot names that can be loaded")
     sub.add_parser("laws", help="list the update laws")
     return p
@@ -143,9 +169,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
-        if args.command in ("run", "demo"):
+        if args.command in ("run", "demo", "paper"):
             if args.cycles is not None and args.cycles < 1:
                 raise SystemExit(_bad("--cycles: must be a positive integer"))
+        if args.command == "paper":
+            code = _paper(args.cycles, args.out, args.ideal)
+        elif args.command in ("run", "demo"):
             scenario = args.scenario if args.command == "run" else "two_link_paper"
             code = _run(scenario, args.cycles, args.out)
         elif args.command == "robots":
