@@ -101,6 +101,8 @@ def _run(scenario: str, cycles: int | None, out: str | None) -> int:
 def _paper(cycles: int, out: str, ideal: bool) -> int:
     from .experiments import format_paper, run_paper, write_paper
 
+    if Path(out).exists() and not Path(out).is_dir():
+        return _bad(f"--out: {out!r} exists and is not a directory")
     prog = _Progress("paper")
     try:
         report = run_paper(cycles, ideal=ideal, progress=prog)
@@ -110,7 +112,10 @@ def _paper(cycles: int, out: str, ideal: bool) -> int:
         print(f"no cycle completed: {report.pd.results.stop_reason}", file=sys.stderr)
         return EXIT_SIGINT if report.pd.results.interrupted else EXIT_DIVERGED
     print(format_paper(report))
-    paths = write_paper(report, out)
+    try:
+        paths = write_paper(report, out)
+    except OSError as exc:
+        return _bad(f"--out: cannot write into {out!r}: {exc.strerror or exc}")
     print(f"wrote {len(paths)} files into {out}: " + ", ".join(p.name for p in paths))
     if report.pd.results.interrupted or (report.generic is not None and report.generic.results.interrupted):
         return EXIT_SIGINT
@@ -151,7 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", help="directory for result.npz and summary.json")
     paper = sub.add_parser("paper", help="reproduce Section 4's two-link experiment (figures 3-8, summary.json)")
     paper.add_argument("--cycles", type=int, default=50, help="number of cycles (default 50)")
-    paper.add_argument("--out", default="runs/paper", help="directory for fig3-8.png and summary.json (default runs/paper)")
+    paper.add_argument("--out", default="runs/paper", help="output directory (default runs/paper)")
     paper.add_argument("--ideal", action="store_true", help="exact encoder and true velocity (no quantisation)")
     sub.add_parser("robots", help="list the robot names that can be loaded")
     sub.add_parser("laws", help="list the update laws")

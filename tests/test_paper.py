@@ -80,3 +80,11 @@ def test_cli_paper_rejects_bad_cycles(capsys):
         main(["paper", "--cycles", "0"])
     assert exc.value.code == 2
     assert "--cycles" in capsys.readouterr().err
+
+
+def test_cli_paper_rejects_a_file_as_out(tmp_path, capsys):
+    target = tmp_path / "file.txt"
+    target.write_text("x")
+    assert main(["paper", "--cycles", "1", "--out", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a directory" in err

@@ -190,10 +190,28 @@ class PaperReport:
 
     pd: SchemeRun
     generic: SchemeRun | None
-    ideal: bool
-    bandwidth: float
+    inner: PDLoop
     sampled_model: bool
     dt: float
+
+    @property
+    def ideal(self) -> bool:
+        """True when the PD run measured the exact position and the true velocity."""
+        return self.inner.ideal
+
+    @property
+    def sensors(self) -> str:
+        """The PD run's sensors, in words."""
+        enc = self.inner.encoder
+        if enc is None or enc.ideal:
+            pos = "exact position"
+        elif enc.resolution > 0:
+            pos = f"encoder of π/{np.pi / enc.resolution:.0f} rad"
+        else:
+            pos = f"encoder with noise {enc.noise_std:g} rad"
+        diff = self.inner.differentiator
+        vel = "true velocity" if diff is None else f"first-order differentiator at {diff.omega:g} rad/s"
+        return f"{pos}, {vel}"
 
     @property
     def figure_cycle(self) -> int:
@@ -219,9 +237,7 @@ class PaperReport:
             "sq_errors": pd.pop("sq_errors"),
             "settings": {
                 "ideal_sensors": self.ideal,
-                "encoder_resolution_rad": None if self.ideal else RESOLUTION,
-                "velocity_estimate": "true velocity" if self.ideal else
-                f"first-order high-gain differentiator of the encoder, {self.bandwidth:g} rad/s",
+                "sensors": self.sensors,
                 "sample_time_s": SAMPLE_TIME,
                 "Kd": list(KD),
                 "Kp": list(KP),
@@ -294,7 +310,7 @@ def run_paper(
         gctrl = CyclicController(cycle, gain=GAIN, basis="poly3")
         gres = simulate(robot, gctrl, eps=GENERIC_EPS, progress=prog(cycles), **common)
         generic = SchemeRun(f"Section 2: high gain, eps = {GENERIC_EPS:g}", gres, end_errors(gres, cycle, dt))
-    return PaperReport(pd, generic, ideal, float(bandwidth), sampled_model, float(dt))
+    return PaperReport(pd, generic, inner, sampled_model, float(dt))
 
 
 def write_paper(report: PaperReport, out: str | Path) -> list[Path]:
@@ -304,7 +320,7 @@ def write_paper(report: PaperReport, out: str | Path) -> list[Path]:
     out = Path(out)
     res, c = report.pd.results, report.figure_cycle
     durations = paper_cycle().durations
-    mode = "ideal sensors" if report.ideal else "quantised encoder"
+    mode = "ideal sensors" if report.ideal else "quantised encoder"  # short, for the titles
     paths = []
     signals = (("fig3", "q", "Link positions"), ("fig4", "v", "Link velocities"), ("fig5", "tau", "Motor torques"))
     for name, sig, what in signals:
@@ -323,8 +339,7 @@ def format_paper(report: PaperReport) -> str:
     """The printed report: errors per cycle, the checks, and the comparison table."""
     c = report.figure_cycle
     sq = report.pd.errors.sq()
-    mode = "ideal sensors" if report.ideal else "quantised encoder, differentiated velocity"
-    lines = [f"Section 4 experiment ({mode})", "sum over joints of squared errors at the points 1 / 2 / 3"]
+    lines = [f"Section 4 experiment ({report.sensors})", "sum over joints of squared errors at the points 1 / 2 / 3"]
     head = f"{'cycle':>5}  {'position [rad²]':>32}  {'velocity [(rad/s)²]':>32}  {'torque [(N m)²]':>32}"
     lines += [head, "-" * len(head)]
     n = report.pd.results.cycles
@@ -353,7 +368,7 @@ def _comparison(report: PaperReport) -> str:
         ("inner loop", ["f = -Kd v - Kp(th - r), Kd = (2, 0.8), Kp = (20, 2)",
                         f"f = -(v - eta)/eps, 1/eps = {1 / GENERIC_EPS:g}"]),
         ("slow model", ["decoupled diag(J1+J2, J2) + loops, L1 = 0", "triple integrator, law (5) with L1"]),
-        ("sensors", ["exact" if report.ideal else "quantised encoder, differentiator", "exact q, v, a"]),
+        ("sensors", [report.sensors, "exact q, v, a"]),
         ("cycle 1 max sum pos² [rad²]", [f"{max(s['sq_errors']['position'][0]):.2e}" for s in summ]),
         (f"cycle {c} max sum pos² [rad²]", [f"{max(s['at_figure_cycle']['position_sq']):.2e}" for s in summ]),
         ("last 10 cycles max sum pos²", [f"{s['last_10_cycles_max']['position']:.2e}" for s in summ]),
