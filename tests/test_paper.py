@@ -88,3 +88,16 @@ def test_cli_paper_rejects_a_file_as_out(tmp_path, capsys):
     assert main(["paper", "--cycles", "1", "--out", str(target)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not a directory" in err
+
+
+def test_cli_paper_interrupted_before_a_cycle(tmp_path, monkeypatch, capsys):
+    """Ctrl-C during the first cycle: exit 130, one line, nothing half-written."""
+    import pinocchio
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(pinocchio, "aba", interrupt)  # the simulator's step
+    assert main(["paper", "--cycles", "2", "--out", str(tmp_path / "out")]) == 130
+    assert "no cycle completed" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -134,6 +134,9 @@ def end_errors(
         torque: f(t_k) from the true velocities (cycles, r, n); default ``res.torques``
             (the torque at the end of each interval's last step).
     """
+    shape = (res.cycles, cycle.r, cycle.n)
+    if res.cycles == 0:  # e.g. interrupted during the first cycle
+        return EndErrors(np.zeros(shape), np.zeros(shape), np.zeros(shape))
     if res.trajectory is None:
         raise ConfigError("the run has no recorded trajectory (record=True)", field="experiment")
     steps = np.cumsum(np.tile(interval_steps(cycle.durations, dt), res.cycles))
@@ -141,7 +144,6 @@ def end_errors(
     idx = np.searchsorted(rec, steps)
     if np.any(idx >= rec.size) or np.any(rec[np.minimum(idx, rec.size - 1)] != steps):
         raise ConfigError("the recorded trajectory does not contain every interval end", field="experiment")
-    shape = (res.cycles, cycle.r, cycle.n)
     q = res.trajectory.q[idx].reshape(shape)
     v = res.trajectory.v[idx].reshape(shape)
     tau = res.torques if torque is None else torque(v)
