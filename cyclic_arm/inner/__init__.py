@@ -3,5 +3,6 @@
 from .base import InnerLoop
 from .highgain import HighGainLoop
 from .measured import EncoderMeasurement
+from .pd import PDLoop
 
-__all__ = ["EncoderMeasurement", "HighGainLoop", "InnerLoop"]
+__all__ = ["EncoderMeasurement", "HighGainLoop", "InnerLoop", "PDLoop"]
