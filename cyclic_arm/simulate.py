@@ -133,7 +133,8 @@ def simulate(
     d0 = disturbance.torque(0.0, q, v) if disturbance is not None else np.zeros(n)
     f_hold = robot.nonlinear_effects(q, v) + d0 if start_in_equilibrium else np.zeros(n)
     inner.reset(q, v, f_hold)
-    z = inner.measure(q, v, robot.forward_dynamics(q, v, f_hold - d0))
+    a0 = np.zeros(n) if start_in_equilibrium else robot.forward_dynamics(q, v, f_hold - d0)
+    z = inner.measure(q, v, a0)
     controller.reset(z)
 
     r = cycle.r
