@@ -15,7 +15,7 @@ import numpy as np
 
 from .io import atomic_write_json, atomic_write_npz
 
-__all__ = ["Results", "Trajectory"]
+__all__ = ["HybridTrajectory", "Results", "Trajectory"]
 
 
 @dataclass
@@ -26,6 +26,21 @@ class Trajectory:
     q: np.ndarray
     v: np.ndarray
     tau: np.ndarray
+
+
+@dataclass
+class HybridTrajectory(Trajectory):
+    """A constrained run's trajectory: also q̈ [rad/s²] (T, n), the normal force χ [N] (T, m),
+    the tangential reaction r^t [N m] (T, n) and the disturbance d [N m] (T, n), each taken
+    at the state (q, v) where the step's dynamics were solved.
+
+    Only the fields of :class:`Trajectory` are written by :meth:`Results.save`.
+    """
+
+    a: np.ndarray | None = None
+    chi: np.ndarray | None = None
+    rt: np.ndarray | None = None
+    d: np.ndarray | None = None
 
 
 @dataclass

@@ -2,5 +2,6 @@
 
 from .base import InnerLoop
 from .highgain import HighGainLoop
+from .hybrid import HybridHighGainLoop
 
-__all__ = ["HighGainLoop", "InnerLoop"]
+__all__ = ["HighGainLoop", "HybridHighGainLoop", "InnerLoop"]

@@ -1,16 +1,22 @@
 """Slow level: slow models (A, V, L_k, P_k), control bases λ_k and the lifted form."""
 
-from .basis import Basis, CallableBasis, Poly3Basis, iterated_integrals, make_basis
+from .basis import Basis, BlockBasis, BumpBasis, CallableBasis, Poly3Basis, iterated_integrals, make_basis
+from .hybrid import HYBRID_BLOCKS, hybrid_basis, hybrid_model
 from .lifted import LiftedSystem, lift
 from .model import COND_LIMIT, SlowModel, triple_integrator
 
 __all__ = [
     "COND_LIMIT",
+    "HYBRID_BLOCKS",
     "Basis",
+    "BlockBasis",
+    "BumpBasis",
     "CallableBasis",
     "LiftedSystem",
     "Poly3Basis",
     "SlowModel",
+    "hybrid_basis",
+    "hybrid_model",
     "iterated_integrals",
     "lift",
     "make_basis",

@@ -21,7 +21,16 @@ import numpy as np
 
 from ..errors import BasisError, ConfigError
 
-__all__ = ["Basis", "CallableBasis", "Poly3Basis", "gauss_nodes", "iterated_integrals", "make_basis"]
+__all__ = [
+    "Basis",
+    "BlockBasis",
+    "BumpBasis",
+    "CallableBasis",
+    "Poly3Basis",
+    "gauss_nodes",
+    "iterated_integrals",
+    "make_basis",
+]
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 
@@ -78,6 +87,49 @@ class Poly3Basis(Basis):
         eye = np.eye(self.m)
         for j in range(3):
             out[:, :, j * self.m : (j + 1) * self.m] = t[:, None, None] ** (j + 1) * eye
+        return out
+
+
+class BumpBasis(Basis):
+    r"""μ(t) = 6 t (δ − t) / δ³ · I: one parameter per channel, zero at both ends, ∫₀^δ μ = I.
+
+    It drives Section 3's one-integrator force channel u̇_χ = μ ω: since μ vanishes at
+    t = 0 and t = δ, χ̇ = 0 at every t_k, and Π_k = ∫μ_k = I is invertible.
+    """
+
+    name = "bump"
+
+    def __init__(self, m: int) -> None:
+        super().__init__(m, m)
+
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        t = np.asarray(t, float)
+        shape = 6.0 * t * (delta - t) / delta**3
+        return shape[:, None, None] * np.eye(self.m)[None]
+
+
+class BlockBasis(Basis):
+    r"""Block-diagonal λ = diag(λ⁽¹⁾, λ⁽²⁾, …): each part drives its own channels with its own w.
+
+    Used for Section 3's stacked slow input (σ_ζ, σ_χ) = (λ_k w, μ_k ω).
+    """
+
+    def __init__(self, *parts: Basis) -> None:
+        if not parts:
+            raise ConfigError("a block basis needs at least one part", field="controller.basis")
+        super().__init__(sum(p.m for p in parts), sum(p.size for p in parts))
+        self.parts = tuple(parts)
+        self.panels = max(p.panels for p in parts)
+        self.name = "+".join(p.name for p in parts)
+
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        t = np.asarray(t, float)
+        out = np.zeros((t.size, self.m, self.size))
+        r = c = 0
+        for p in self.parts:
+            out[:, r : r + p.m, c : c + p.size] = p.evaluate(t, delta)
+            r += p.m
+            c += p.size
         return out
 
 

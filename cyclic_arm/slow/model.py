@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from ..errors import BasisError
+from ..errors import BasisError, ConfigError
 from .basis import Basis, gauss_nodes
 
 __all__ = ["COND_LIMIT", "SlowModel", "triple_integrator"]
@@ -37,6 +37,8 @@ class SlowModel:
             ``("position", "velocity", "acceleration")``.
         target: map from an equilibrium point q_k^d (n,) to the target slow state z_k^d (N,).
         name: short description.
+        block_sizes: sizes of the blocks when they differ (e.g. Section 3's stacked
+            (ρ, φ) = ([ζ; ζ̇; ζ̈], χ) with sizes (n−m, n−m, n−m, m)); default: equal blocks.
     """
 
     A: np.ndarray
@@ -44,6 +46,15 @@ class SlowModel:
     blocks: tuple[str, ...]
     target: Callable[[np.ndarray], np.ndarray] = field(repr=False)
     name: str = "slow model"
+    block_sizes: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.block_sizes is not None:
+            sizes = tuple(int(b) for b in self.block_sizes)
+            if len(sizes) != len(self.blocks) or sum(sizes) != self.A.shape[0] or min(sizes) < 1:
+                raise ConfigError(f"block_sizes {sizes} must give one positive size per block, summing to N = {self.A.shape[0]}",
+                                  field="slow_model")
+            object.__setattr__(self, "block_sizes", sizes)
 
     @property
     def N(self) -> int:  # noqa: N802 - the paper's symbol
@@ -57,8 +68,20 @@ class SlowModel:
 
     @property
     def n(self) -> int:
-        """Block size (number of joints)."""
-        return self.N // len(self.blocks)
+        """Size of an equilibrium point, the input of ``target``.
+
+        For equal blocks it is the block size (the number of joints); with
+        ``block_sizes`` it is the number of slow inputs (one channel per coordinate).
+        """
+        if self.block_sizes is None:
+            return self.N // len(self.blocks)
+        return self.m
+
+    def block_slices(self) -> dict[str, slice]:
+        """Block name -> slice of the slow state."""
+        sizes = self.block_sizes if self.block_sizes is not None else (self.N // len(self.blocks),) * len(self.blocks)
+        edges = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        return {b: slice(int(edges[i]), int(edges[i + 1])) for i, b in enumerate(self.blocks)}
 
     def transition(self, delta: float) -> np.ndarray:
         """L = e^{Aδ} for an interval of δ [s]."""

@@ -1,0 +1,219 @@
+r"""Built-in constraints on a frame's origin p(q): plane, sphere and line (Section 3).
+
+Each uses Pinocchio's frame kinematics (placements, LOCAL_WORLD_ALIGNED Jacobian J_p and
+the classical acceleration p̈₀ = J̇_p q̇ at q̈ = 0), with rows normalised so that the
+normal force χ is in newtons and points along the gradient of v:
+
+* plane  v = n'p − offset                 (m = 1; unit normal n; χ > 0 pushes along n),
+* sphere v = |p − c| − R                  (m = 1; χ > 0 pushes outwards),
+* line   v = U'(p − c)                    (m = 2; U an orthonormal basis of the plane ⟂ d).
+
+The frame constraints keep their own ``pin.Data``; the robot's model is never mutated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ConfigError
+from ..robot import Robot
+from .base import Constraint
+
+__all__ = ["FrameConstraint", "FrameLine", "FramePlane", "FrameSphere", "make_constraint"]
+
+
+def _unit(vec, fld: str) -> np.ndarray:
+    arr = np.asarray(vec, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"must be 3 finite numbers, got {np.asarray(vec).tolist()}", field=fld)
+    norm = float(np.linalg.norm(arr))
+    if norm < 1e-12:
+        raise ConfigError("must be a non-zero vector", field=fld)
+    return arr / norm
+
+
+def _point(vec, fld: str) -> np.ndarray:
+    arr = np.asarray(vec, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"must be 3 finite numbers [m], got {np.asarray(vec).tolist()}", field=fld)
+    return arr
+
+
+class FrameConstraint(Constraint):
+    """Base of the frame-point constraints: v(q) = φ(p(q)) for a map φ: ℝ³ → ℝᵐ.
+
+    Subclasses give φ(p), its gradient Φ(p) (m×3) and the second-order term
+    ṗ'∇²φ ṗ; then ∂v/∂q = Φ J_p and drift = Φ p̈₀ + ṗ'∇²φ ṗ.
+
+    Args:
+        robot: the arm.
+        frame: frame whose origin is constrained.
+        m: number of rows.
+    """
+
+    def __init__(self, robot: Robot, frame: str, m: int) -> None:
+        super().__init__(robot.nv, m)
+        self.robot = robot
+        self.frame = frame
+        self.frame_index = robot.frame_id(frame)
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._zero = np.zeros(robot.nv)
+
+    # -- geometry of φ, implemented by subclasses
+    def _phi(self, p: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _grad(self, p: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _curv(self, p: np.ndarray, pdot: np.ndarray) -> np.ndarray:
+        """ṗ'∇²φ ṗ per row (zero for affine φ)."""
+        return np.zeros(self.m)
+
+    # -- kinematics
+    def _position_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        model, data, fid = self._model, self._data, self.frame_index
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacement(model, data, fid)
+        jp = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        return np.array(data.oMf[fid].translation), np.array(jp)
+
+    def frame_position(self, q: np.ndarray) -> np.ndarray:
+        """p(q) [m] in the base frame."""
+        return self._position_jacobian(np.asarray(q, float))[0]
+
+    def value(self, q: np.ndarray) -> np.ndarray:
+        model, data, fid = self._model, self._data, self.frame_index
+        pin.forwardKinematics(model, data, np.asarray(q, float))
+        pin.updateFramePlacement(model, data, fid)
+        return self._phi(np.array(data.oMf[fid].translation))
+
+    def value_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p, jp = self._position_jacobian(np.asarray(q, float))
+        return self._phi(p), self._grad(p) @ jp
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        return self.value_jacobian(q)[1]
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q = np.asarray(q, float)
+        v = np.asarray(v, float)
+        p, jp = self._position_jacobian(q)
+        model, data, fid = self._model, self._data, self.frame_index
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        acc0 = np.array(pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear)
+        grad = self._grad(p)
+        pdot = jp @ v
+        return self._phi(p), grad @ jp, grad @ acc0 + self._curv(p, pdot)
+
+    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.evaluate(q, v)[2]
+
+    def tangent_projector(self, q: np.ndarray) -> np.ndarray:
+        """I − ΦᵀΦ at p(q): the projector onto the surface's tangent space in ℝ³ (orthonormal rows)."""
+        p = self.frame_position(q)
+        g = self._grad(p)
+        return np.eye(3) - g.T @ g
+
+
+class FramePlane(FrameConstraint):
+    r"""The frame origin on the plane n'p = offset: v = n'p − offset (m = 1).
+
+    Args:
+        robot: the arm; frame: constrained frame.
+        normal: plane normal (normalised here); χ > 0 is a push along it.
+        offset: signed distance of the plane from the base origin along n [m].
+    """
+
+    def __init__(self, robot: Robot, frame: str, normal, offset: float = 0.0) -> None:
+        super().__init__(robot, frame, 1)
+        self.normal = _unit(normal, "constraint.normal")
+        if not np.isfinite(offset):
+            raise ConfigError(f"must be finite, got {offset}", field="constraint.offset")
+        self.offset = float(offset)
+        self.name = f"plane n = {np.round(self.normal, 6).tolist()}, offset {self.offset:g} m (frame {frame!r})"
+
+    def _phi(self, p: np.ndarray) -> np.ndarray:
+        return np.array([self.normal @ p - self.offset])
+
+    def _grad(self, p: np.ndarray) -> np.ndarray:
+        return self.normal[None, :]
+
+
+class FrameSphere(FrameConstraint):
+    r"""The frame origin on the sphere |p − c| = R: v = |p − c| − R (m = 1).
+
+    Args:
+        robot: the arm; frame: constrained frame.
+        center: c [m]; radius: R > 0 [m].
+    """
+
+    def __init__(self, robot: Robot, frame: str, center, radius: float) -> None:
+        super().__init__(robot, frame, 1)
+        self.center = _point(center, "constraint.center")
+        if not (np.isfinite(radius) and radius > 0):
+            raise ConfigError(f"must be finite and > 0 m, got {radius}", field="constraint.radius")
+        self.radius = float(radius)
+        self.name = f"sphere c = {self.center.tolist()}, R = {self.radius:g} m (frame {frame!r})"
+
+    def _phi(self, p: np.ndarray) -> np.ndarray:
+        return np.array([np.linalg.norm(p - self.center) - self.radius])
+
+    def _grad(self, p: np.ndarray) -> np.ndarray:
+        d = p - self.center
+        return (d / max(np.linalg.norm(d), 1e-300))[None, :]
+
+    def _curv(self, p: np.ndarray, pdot: np.ndarray) -> np.ndarray:
+        d = p - self.center
+        rho = max(float(np.linalg.norm(d)), 1e-300)
+        u = d / rho
+        return np.array([(pdot @ pdot - (u @ pdot) ** 2) / rho])
+
+
+class FrameLine(FrameConstraint):
+    r"""The frame origin on the line c + t·d: v = U'(p − c), U (3×2) orthonormal ⟂ d (m = 2).
+
+    Args:
+        robot: the arm; frame: constrained frame.
+        center: a point c of the line [m]; direction: d (normalised here).
+    """
+
+    def __init__(self, robot: Robot, frame: str, center, direction) -> None:
+        super().__init__(robot, frame, 2)
+        self.center = _point(center, "constraint.center")
+        self.direction = _unit(direction, "constraint.direction")
+        # orthonormal complement of d: the last two left singular vectors of d
+        u, _, _ = np.linalg.svd(self.direction[:, None])
+        self.U = u[:, 1:3]
+        self.name = f"line c = {self.center.tolist()}, d = {np.round(self.direction, 6).tolist()} (frame {frame!r})"
+
+    def _phi(self, p: np.ndarray) -> np.ndarray:
+        return self.U.T @ (p - self.center)
+
+    def _grad(self, p: np.ndarray) -> np.ndarray:
+        return self.U.T
+
+
+def make_constraint(robot: Robot, kind: str, frame: str, **geometry) -> FrameConstraint:
+    """A built-in constraint by name: ``"plane"`` (normal, offset), ``"sphere"`` (center,
+    radius) or ``"line"`` (center, direction).
+
+    Raises:
+        ConfigError: unknown kind or missing/extra geometry keys.
+        RobotNotFound: unknown frame (the message lists the valid frames).
+    """
+    kinds = {"plane": (FramePlane, {"normal"}, {"offset"}), "sphere": (FrameSphere, {"center", "radius"}, set()),
+             "line": (FrameLine, {"center", "direction"}, set())}
+    if kind not in kinds:
+        raise ConfigError(f"unknown constraint kind {kind!r}; valid: {', '.join(kinds)}", field="constraint.kind")
+    cls, required, optional = kinds[kind]
+    missing = sorted(required - set(geometry))
+    if missing:
+        raise ConfigError(f"a {kind} needs {', '.join(sorted(required))}", field=f"constraint.{missing[0]}")
+    extra = sorted(set(geometry) - required - optional)
+    if extra:
+        raise ConfigError(f"not used by a {kind} (it takes {', '.join(sorted(required | optional))})",
+                          field=f"constraint.{extra[0]}")
+    return cls(robot, frame, **geometry)

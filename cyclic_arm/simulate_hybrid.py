@@ -1,0 +1,298 @@
+r"""Closed-loop simulation of a hybrid force/position cycle on a rigid bilateral surface.
+
+The plant is (7), B q̈ + c + d = f + (∂v/∂q)'χ + r^t, on the true surface v(q) = 0; the
+motor torque is law (10) built on the controller's model (ṽ, s̃), which may differ. Law
+(10) is affine in the velocity and in the force, f = f₀ − D q̇ − C χ
+(:class:`~cyclic_arm.inner.HybridHighGainLoop`), and χ reacts to f instantaneously, so
+each step solves the algebraic force loop exactly together with the constrained
+dynamics, treating the stiff damping implicitly (D q̇ at q̇_{n+1} = q̇_n + dt q̈):
+
+    [[B + dt·D,  C − J'], [J, 0]] [q̈; χ] = [f₀ − D q̇ − c − d + r^t;  −drift − 2α J q̇ − α² v(q)],
+
+with J = ∂v/∂q and drift = (d/dt ∂v/∂q)·q̇ of the true surface, and a Baumgarte term α.
+Then q̇ ← q̇ + dt q̈, q ← q + dt q̇ (semi-implicit Euler), and q is projected back onto
+v(q) = 0 by minimum-norm Newton steps (post-stabilisation), so |v(q)| stays at rounding
+level. Time-dependent terms are taken at t_{n+1}, as in :func:`cyclic_arm.simulate`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv
+
+from .constraint.base import Constraint, project
+from .constraint.reaction import TangentialReaction
+from .disturbance import Disturbance, PeriodicTorque
+from .errors import ConfigError, SimulationError
+from .hybrid_controller import HybridCycleController
+from .inner.hybrid import HybridHighGainLoop
+from .results import HybridTrajectory, Results
+from .robot import Robot
+from .simulate import interval_steps
+
+__all__ = ["simulate_hybrid"]
+
+
+def simulate_hybrid(
+    robot: Robot,
+    controller: HybridCycleController,
+    constraint: Constraint | None = None,
+    *,
+    cycles: int = 40,
+    eps: float = 1e-3,
+    dt: float = 1e-3,
+    disturbance: Disturbance | None = None,
+    tangential: TangentialReaction | None = None,
+    q0: np.ndarray | None = None,
+    initial_offset: np.ndarray | None = None,
+    initial_force: np.ndarray | None = None,
+    baumgarte: float | None = None,
+    projection_tol: float = 1e-12,
+    record: bool = False,
+    record_every: int = 10,
+    divergence_bound: float = 50.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> Results:
+    """Run ``cycles`` hybrid cycles of ``controller`` on ``robot`` constrained to ``constraint``.
+
+    Args:
+        robot: the plant.
+        controller: the hybrid cycle controller (its ``constraint`` is the model ṽ).
+        constraint: the true surface v; default the controller's model.
+        cycles: number of cycles.
+        eps: ε of law (10).
+        dt: integration step [s]; must divide every δ_k.
+        disturbance: d of (1) [N m]; a :class:`PeriodicTorque` without period gets T.
+        tangential: optional tangential reaction r^t (e.g. viscous friction).
+        q0: initial configuration [rad], projected onto v = 0; default the last point
+            plus ``initial_offset``. The arm starts at rest, in equilibrium, pressing
+            with ``initial_force`` [N] (default χ_r^d).
+        baumgarte: α [1/s] of the stabilisation term; default 0.25/dt.
+        projection_tol: |v(q)| [m] above which q is projected back after a step.
+        record: keep a :class:`~cyclic_arm.results.HybridTrajectory` every ``record_every`` steps.
+        divergence_bound: stop as diverged when the ζ error exceeds this [rad], or when a
+            cycle's error exceeds 1e3 times the best so far and 0.1 rad.
+        progress: called as ``progress(done, cycles)`` after each cycle.
+
+    Returns:
+        Results with blocks ``tangent`` (max-abs error of ρ = [ζ; ζ̇; ζ̈]) and ``force``
+        (max-abs χ error [N]); ``meta["max_constraint_violation"]`` is max |v(q)| [m] over
+        all steps.
+    """
+    true = controller.constraint if constraint is None else constraint
+    model_c = controller.constraint
+    n, m = robot.nv, true.m
+    if true.n != n or model_c.n != n or model_c.m != m:
+        raise ConfigError(f"constraint and controller must be for {n} joints and the same m; got true "
+                          f"(n={true.n}, m={true.m}), model (n={model_c.n}, m={model_c.m})", field="constraint")
+    if int(cycles) != cycles or cycles < 1:
+        raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
+    cycles = int(cycles)
+    durations = controller.durations
+    steps = interval_steps(durations, dt)
+    period = float(np.sum(durations))
+    if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
+        disturbance = disturbance.with_period(period)
+    same = model_c is true
+    chart = controller.chart
+    inner = HybridHighGainLoop(eps, chart.independent, n, m)
+    alpha = 0.25 / dt if baumgarte is None else float(baumgarte)
+
+    if q0 is None:
+        off = np.zeros(n) if initial_offset is None else np.asarray(initial_offset, float)
+        if off.shape != (n,) or not np.all(np.isfinite(off)):
+            raise ConfigError(f"must be {n} finite values [rad]", field="simulation.initial_offset")
+        q0 = controller.joint_points[-1] + off
+    q0 = np.asarray(q0, float)
+    if q0.shape != (n,) or not np.all(np.isfinite(q0)):
+        raise ConfigError(f"q0 must be {n} finite values [rad]", field="simulation.q0")
+    q = project(true, q0, field="simulation.q0")
+    v = np.zeros(n)
+    chi = controller.forces[-1].copy() if initial_force is None else np.asarray(initial_force, float).reshape(m)
+
+    mdl, data = robot.model, robot.model.createData()
+    crba, nle = pin.crba, pin.nonLinearEffects
+    lower, upper = robot.lower, robot.upper
+    vlim, elim = robot.velocity_limit, robot.effort_limit
+
+    # start at rest, in equilibrium: f + J'χ₀ = c(q0, 0) + d(0)
+    _, jac0 = true.value_jacobian(q)
+    jt0 = jac0 if same else model_c.jacobian(q)
+    d0 = disturbance.torque(0.0, q, v) if disturbance is not None else np.zeros(n)
+    f_hold = np.array(nle(mdl, data, q, v)) + d0 - jac0.T @ chi
+    inner.reset(f_hold, chart.tangent_from_jacobian(jt0), jt0, chi)
+    z = inner.measure(q, v, np.zeros(n), chi)
+    controller.reset(z)
+
+    r = controller.cycle.r
+    nz = controller.targets.shape[1]
+    p = n - m
+    states = np.zeros((cycles, r, nz))
+    torques = np.zeros((cycles, r, n))
+    controls = np.zeros((cycles, r, controller.basis.size))
+    viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
+    max_violation = float(np.max(np.abs(true.value(q))))
+    max_defect = 0.0
+    projections = 0
+    traj: list[tuple[np.ndarray, ...]] = []
+    diverged, interrupted, reason = False, False, None
+    best = np.inf
+    done = 0
+    t_now = 0.0
+    step_count = 0
+    a = np.zeros(n)
+    f = f_hold.copy()
+    zeros_n = np.zeros(n)
+    kkt = np.zeros((n + m, n + m), order="F")
+    lower_idx = np.tril_indices(n, -1)
+    rhs = np.zeros(n + m)
+    time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
+    wall0 = time.perf_counter()
+    try:
+        with np.errstate(all="ignore"):
+            for h in range(cycles):
+                for k in range(r):
+                    ns, delta = steps[k], float(durations[k])
+                    tg = time_grids[ns]
+                    w = controller.plan(k, z)
+                    uz, uc = inner.feedforward(controller.basis, delta, w, tg)
+                    dgrid = None
+                    if disturbance is not None and disturbance.time_only:
+                        dgrid = disturbance.sample(t_now + tg)
+                    rec = [] if record else None
+                    qmin, qmax = q.copy(), q.copy()
+                    vmax = np.abs(v)
+                    fmax = np.abs(f)
+                    for j in range(ns):
+                        val, jac, drift = true.evaluate(q, v)
+                        viol_c = float(np.abs(val).max())
+                        if viol_c > max_violation:
+                            max_violation = viol_c
+                        jt = jac if same else model_c.jacobian(q)
+                        s_mat = chart.tangent_from_jacobian(jt)
+                        f0, dmat, cmat = inner.law(s_mat, jt, uz[j], uc[j])
+                        bmat = crba(mdl, data, q)
+                        bmat[lower_idx] = bmat.T[lower_idx]  # CRBA fills the upper triangle
+                        hvec = nle(mdl, data, q, v)
+                        if dgrid is not None:
+                            dj = dgrid[j]
+                        elif disturbance is not None:
+                            dj = disturbance.torque(t_now + tg[j], q, v)
+                        else:
+                            dj = zeros_n
+                        rt = tangential.torque(q, v) if tangential is not None else zeros_n
+                        kkt[:n, :n] = bmat + dt * dmat
+                        kkt[:n, n:] = cmat - jac.T
+                        kkt[n:, :n] = jac
+                        rhs[:n] = f0 - dmat @ v - hvec - dj + rt
+                        rhs[n:] = -drift - 2.0 * alpha * (jac @ v) - alpha * alpha * val
+                        _, _, sol, info = dgesv(kkt, rhs)
+                        if info != 0:
+                            raise np.linalg.LinAlgError(f"constrained-dynamics matrix is singular (dgesv info {info})")
+                        a, chi = sol[:n], sol[n:]
+                        v_new = v + dt * a
+                        f = f0 - dmat @ v_new - cmat @ chi
+                        if record and (j + 1) % record_every == 0:
+                            rec.append((t_now + tg[j], q.copy(), v.copy(), f.copy(), a.copy(), chi.copy(),
+                                        np.array(rt, float), np.array(dj, float)))
+                        v = v_new
+                        q = q + dt * v
+                        # post-stabilisation: one minimum-norm Newton step back onto v(q) = 0
+                        val, jac = true.value_jacobian(q)
+                        defect = float(np.abs(val).max())
+                        if defect > max_defect:
+                            max_defect = defect
+                        if defect > projection_tol:
+                            q = q - jac.T @ np.linalg.solve(jac @ jac.T, val) if m > 1 else q - jac[0] * (val[0] / (jac[0] @ jac[0]))
+                            projections += 1
+                        np.minimum(qmin, q, out=qmin)
+                        np.maximum(qmax, q, out=qmax)
+                        np.maximum(vmax, np.abs(v), out=vmax)
+                        np.maximum(fmax, np.abs(f), out=fmax)
+                    if rec:
+                        traj.append(tuple(np.array([x[i] for x in rec]) for i in range(8)))
+                    t_now += delta
+                    step_count += ns
+                    z = inner.measure(q, v, a, chi)
+                    states[h, k] = z
+                    torques[h, k] = f
+                    controls[h, k] = w
+                    viol["position"] = max(viol["position"], float(np.max(np.maximum(qmax - upper, lower - qmin))))
+                    viol["velocity"] = max(viol["velocity"], float(np.max(vmax - vlim, initial=0.0)))
+                    viol["effort"] = max(viol["effort"], float(np.max(fmax - elim, initial=0.0)))
+                    viol["position"] = max(viol["position"], 0.0)
+                    if not np.all(np.isfinite(z)):
+                        diverged, reason = True, f"non-finite state in cycle {h + 1}, interval {k + 1}"
+                        break
+                    controller.observe(k, z)
+                if diverged:
+                    break
+                err = float(np.max(np.abs(states[h, :, :p] - controller.targets[:, :p])))
+                best = min(best, err)
+                if err > divergence_bound or (err > 1e3 * best and err > 0.1):
+                    diverged = True
+                    reason = f"ζ error {err:.3g} rad in cycle {h + 1} (best so far {best:.3g})"
+                done = h + 1
+                if progress is not None:
+                    progress(done, cycles)
+                if diverged:
+                    break
+    except KeyboardInterrupt:
+        interrupted, reason = True, "interrupted"
+    except np.linalg.LinAlgError as exc:
+        if done == 0 and step_count == 0:
+            raise SimulationError(f"the constrained dynamics are singular at the start: {exc}",
+                                  field="constraint") from exc
+        diverged, reason = True, f"singular constrained dynamics in cycle {done + 1}: {exc}"
+    except Exception as exc:  # a projection that fails mid-run means the run has left the surface
+        from .errors import ConstraintError
+
+        if not isinstance(exc, ConstraintError):
+            raise
+        diverged, reason = True, f"lost the surface in cycle {done + 1}: {exc.message}"
+    wall = time.perf_counter() - wall0
+    max_violation = max(max_violation, float(np.abs(true.value(q)).max()))
+
+    states, torques, controls = states[:done], torques[:done], controls[:done]
+    dev = np.abs(states - controller.targets[None]) if done else np.zeros((0, r, nz))
+    errors = {"tangent": dev[:, :, : 3 * p].max(axis=2), "force": dev[:, :, 3 * p :].max(axis=2)}
+    trajectory = None
+    if record and traj:
+        cols = [np.concatenate([part[i] for part in traj]) for i in range(8)]
+        trajectory = HybridTrajectory(cols[0], cols[1], cols[2], cols[3], a=cols[4], chi=cols[5], rt=cols[6], d=cols[7])
+    return Results(
+        robot=robot.name,
+        nv=n,
+        r=r,
+        blocks=("tangent", "force"),
+        errors=errors,
+        states=states,
+        targets=controller.targets,
+        torques=torques,
+        controls=controls,
+        diverged=diverged,
+        interrupted=interrupted,
+        stop_reason=reason,
+        limit_violation=viol,
+        wall_time_s=wall,
+        steps=step_count,
+        meta={
+            "eps": eps,
+            "gain": controller.gain if np.ndim(controller.gain) == 0 else np.asarray(controller.gain).tolist(),
+            "law": controller.law_name,
+            "basis": controller.basis.name,
+            "dt": dt,
+            "inner_loop": "HybridHighGainLoop",
+            "constraint": true.name,
+            "constraint_model": model_c.name,
+            "independent_joints": controller.independent.tolist(),
+            "max_constraint_violation": max_violation,
+            "max_constraint_defect_before_projection": max_defect,
+            "projections": projections,
+        },
+        trajectory=trajectory,
+    )
