@@ -74,6 +74,8 @@ def _report(res: Results, out: Path | None) -> int:
     print("final (max over points, last cycle): " + ", ".join(f"{b} {fin[b]:.3e}" for b in res.blocks))
     print(f"max joint-limit violation: {res.limit_violation.get('position', 0.0):.3g} rad; "
           f"wall time {res.wall_time_s:.2f} s for {res.steps} steps")
+    if "max_constraint_violation" in res.meta:
+        print(f"max constraint violation |v(q)|: {res.meta['max_constraint_violation']:.3g} m")
     if out is not None:
         res.save(out)
         print(f"wrote {out / 'result.npz'} and {out / 'summary.json'}")

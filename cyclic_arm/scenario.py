@@ -1,7 +1,8 @@
 """Scenario files: TOML -> validated frozen settings -> robot, controller and run.
 
 A scenario has the tables ``[robot]``, ``[cycle]``, ``[controller]``, optional
-``[disturbance]`` and ``[simulation]``. Every value is checked here, and every problem
+``[disturbance]``, ``[simulation]`` and ``[constraint]`` (a constrained arm, Section 3:
+see :mod:`cyclic_arm.hybrid_scenario`; then ``[cycle] forces`` is required). Every value is checked here, and every problem
 raises :class:`~cyclic_arm.errors.ConfigError` naming the field (``table.key``).
 Unknown keys are refused, so a typo never passes silently. Nothing is ``eval``-ed.
 """
@@ -32,10 +33,12 @@ DEFAULT_SCENARIO = "two_link_paper"
 
 _TABLES = {
     "robot": {"name", "urdf", "package_dirs", "locked_joints", "gravity"},
-    "cycle": {"points", "durations"},
+    "cycle": {"points", "durations", "forces"},
     "controller": {"eps", "gain", "basis", "law", "options"},
     "disturbance": {"amplitude", "offset", "phase", "period"},
     "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound"},
+    "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
+                   "independent"},
 }
 
 
@@ -74,7 +77,10 @@ class SimulationSpec:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario; ``disturbance`` is None when the table is absent."""
+    """A validated scenario; ``disturbance`` and ``constraint`` are None when their table is absent.
+
+    ``forces`` holds ``[cycle] forces`` (χ_k^d [N], r tuples of m) for a constrained arm.
+    """
 
     name: str
     robot: RobotSpec
@@ -83,6 +89,8 @@ class Scenario:
     simulation: SimulationSpec
     disturbance: dict[str, Any] | None = None
     base_dir: Path = Path(".")
+    constraint: Any = None
+    forces: tuple[tuple[float, ...], ...] | None = None
 
 
 # ------------------------------------------------------------------ validators
@@ -205,7 +213,18 @@ def parse_scenario(text: str, *, name: str = "scenario", base_dir: str | Path = 
         record_every=_num(sim.get("record_every", 10), "simulation.record_every", positive=True, integer=True),
         divergence_bound=_num(sim.get("divergence_bound", 50.0), "simulation.divergence_bound", positive=True),
     )
-    return Scenario(name, robot, cycle, controller, simulation, disturbance, base)
+    constraint, forces = None, None
+    if "constraint" in doc:
+        from .hybrid_scenario import parse_constraint, parse_forces
+
+        constraint = parse_constraint(doc["constraint"])
+        if "forces" not in cyc:
+            raise ConfigError("missing key (a [constraint] scenario needs the normal forces χ_k^d [N])",
+                              field="cycle.forces")
+        forces = parse_forces(cyc["forces"], cycle.r)
+    elif "forces" in cyc:
+        raise ConfigError("forces are only used with a [constraint] table", field="cycle.forces")
+    return Scenario(name, robot, cycle, controller, simulation, disturbance, base, constraint, forces)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -257,7 +276,15 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
 
 
 def run_scenario(sc: Scenario, *, cycles: int | None = None, progress=None, record: bool | None = None) -> Results:
-    """Build and simulate a scenario; ``cycles``/``record`` override the file."""
+    """Build and simulate a scenario; ``cycles``/``record`` override the file.
+
+    A scenario with a ``[constraint]`` table runs the hybrid scheme of Section 3
+    (:func:`cyclic_arm.hybrid_scenario.run_hybrid`).
+    """
+    if sc.constraint is not None:
+        from .hybrid_scenario import run_hybrid
+
+        return run_hybrid(sc, cycles=cycles, progress=progress, record=record)
     robot, ctrl, kwargs = build(sc)
     if cycles is not None:
         kwargs["cycles"] = cycles
