@@ -10,9 +10,10 @@ dynamics, treating the stiff damping implicitly (D q̇ at q̇_{n+1} = q̇_n + dt
     [[B + dt·D,  C − J'], [J, 0]] [q̈; χ] = [f₀ − D q̇ − c − d + r^t;  −drift − 2α J q̇ − α² v(q)],
 
 with J = ∂v/∂q and drift = (d/dt ∂v/∂q)·q̇ of the true surface, and a Baumgarte term α.
-Then q̇ ← q̇ + dt q̈, q ← q + dt q̇ (semi-implicit Euler), and q is projected back onto
-v(q) = 0 by minimum-norm Newton steps (post-stabilisation), so |v(q)| stays at rounding
-level. Time-dependent terms are taken at t_{n+1}, as in :func:`cyclic_arm.simulate`.
+Then q̇ ← q̇ + dt q̈, q ← q + dt q̇ (semi-implicit Euler); q is projected back onto
+v(q) = 0 by a minimum-norm Newton step and q̇ onto the tangent space, J q̇ = 0
+(post-stabilisation), so |v(q)| stays at rounding level and the Baumgarte term is
+only a safeguard. Time-dependent terms are taken at t_{n+1}, as in :func:`cyclic_arm.simulate`.
 """
 
 from __future__ import annotations
@@ -168,10 +169,13 @@ def simulate_hybrid(
                     vmax = np.abs(v)
                     fmax = np.abs(f)
                     for j in range(ns):
-                        val, jac, drift = true.evaluate(q, v)
+                        val, jac = true.value_jacobian(q)
                         viol_c = float(np.abs(val).max())
                         if viol_c > max_violation:
                             max_violation = viol_c
+                        # velocity post-stabilisation: remove the normal component J q̇
+                        v = v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v) if m > 1 else v - jac[0] * ((jac[0] @ v) / (jac[0] @ jac[0]))
+                        drift = true.drift(q, v)
                         jt = jac if same else model_c.jacobian(q)
                         s_mat = chart.tangent_from_jacobian(jt)
                         f0, dmat, cmat = inner.law(s_mat, jt, uz[j], uc[j])

@@ -109,7 +109,14 @@ class FrameConstraint(Constraint):
         return self._phi(p), grad @ jp, grad @ acc0 + self._curv(p, pdot)
 
     def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self.evaluate(q, v)[2]
+        """(d/dt ∂v/∂q)·q̇ = Φ p̈₀ + ṗ'∇²φ ṗ, from one kinematics pass [m/s²]."""
+        model, data, fid = self._model, self._data, self.frame_index
+        pin.forwardKinematics(model, data, np.asarray(q, float), np.asarray(v, float), self._zero)
+        pin.updateFramePlacement(model, data, fid)
+        p = np.array(data.oMf[fid].translation)
+        pdot = np.array(pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear)
+        acc0 = np.array(pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear)
+        return self._grad(p) @ acc0 + self._curv(p, pdot)
 
     def tangent_projector(self, q: np.ndarray) -> np.ndarray:
         """I − ΦᵀΦ at p(q): the projector onto the surface's tangent space in ℝ³ (orthonormal rows)."""
