@@ -95,8 +95,8 @@ class HybridCycleController:
         else:
             ind = np.array(sorted(int(i) for i in independent), dtype=int)
         self.chart = Chart(constraint, projected[-1], ind)
-        for k, (q, jac) in enumerate(zip(projected, jacs)):
-            cond = float(np.linalg.cond(jac[:, self.chart.dependent]))
+        for k, (q, jac) in enumerate(zip(projected, jacs, strict=True)):
+            cond = self.chart.condition(q)
             if not cond < PARTITION_COND_LIMIT:
                 raise ConstraintError(f"the partition ζ = q{(self.chart.independent + 1).tolist()} is ill-conditioned "
                                       f"at point {k + 1} (cond J_D = {cond:.3g}); give other independent joints",

@@ -104,9 +104,12 @@ class Chart:
         return np.asarray(q, float)[self.independent]
 
     def condition(self, q: np.ndarray) -> float:
-        """Condition number of J_D at q (∞ when singular)."""
-        jd = self.constraint.jacobian(q)[:, self.dependent]
-        return float(np.linalg.cond(jd))
+        """σ_max(J) / σ_min(J_D) at q: the conditioning of the partition (∞ when J_D is singular).
+
+        Relative to the whole Jacobian, so that it is meaningful for m = 1 too.
+        """
+        score = _score(self.constraint.jacobian(q), tuple(self.dependent.tolist()))
+        return float(1.0 / score) if score > 0 else float("inf")
 
     def s(self, zeta: np.ndarray, q_guess: np.ndarray | None = None, *, max_iter: int = 30) -> np.ndarray:
         """s(ζ): the configuration with q_I = ζ on the surface, by Newton on q_D.
