@@ -8,8 +8,11 @@ Layers, each importing only those below it (data flows down):
     controller               CyclicController: slow model + basis + update law
       laws                   law (5) and lifted-form laws (UpdateLaw contract)
       slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω)
-      inner                  InnerLoop contract; Section 2's high-gain loop
-    robot, disturbance       Pinocchio wrapper (B, c, g, ABA, RNEA, limits), d(q̇, q, t)
+      inner                  InnerLoop contract; Section 2's high-gain loop; law (10)
+    simulate_hybrid          constrained plant (rigid surface, force loop solved per step)
+    hybrid_controller        HybridCycleController: (ζ, χ) cycles on the stacked slow model
+    robot, constraint        Pinocchio wrapper; surfaces v(q), charts s(ζ), M, N, R, G
+    disturbance              d(q̇, q, t)
     sensors                  encoders (quantisation, noise, dropouts), velocity estimation
     results, io, errors      plain data, atomic writes, CyclicArmError hierarchy
 """
@@ -27,12 +30,14 @@ from .errors import (
     RobotNotFound,
     SimulationError,
 )
-from .inner import HighGainLoop, InnerLoop
+from .hybrid_controller import HybridCycleController
+from .inner import HighGainLoop, HybridHighGainLoop, InnerLoop
 from .laws import LAWS, LiftedLQRLaw, PaperLaw, UpdateLaw
 from .results import Results, Trajectory
 from .robot import Robot, available_robots, load_robot
 from .sensors import Differentiator, Encoder
 from .simulate import simulate
+from .simulate_hybrid import simulate_hybrid
 from .slow import Basis, CallableBasis, Poly3Basis, SlowModel, lift, triple_integrator
 
 __version__ = "0.1.0"
@@ -53,6 +58,8 @@ __all__ = [
     "Encoder",
     "GainError",
     "HighGainLoop",
+    "HybridCycleController",
+    "HybridHighGainLoop",
     "InnerLoop",
     "LiftedLQRLaw",
     "PaperLaw",
@@ -71,5 +78,6 @@ __all__ = [
     "lift",
     "load_robot",
     "simulate",
+    "simulate_hybrid",
     "triple_integrator",
 ]

@@ -232,6 +232,12 @@ def simulate_hybrid(
                     if not np.all(np.isfinite(z)):
                         diverged, reason = True, f"non-finite state in cycle {h + 1}, interval {k + 1}"
                         break
+                    if not chart.well_conditioned(q):
+                        diverged = True
+                        reason = (f"the arm left the chart's domain in cycle {h + 1}, interval {k + 1}: "
+                                  f"ζ = q{(chart.independent + 1).tolist()} is ill-conditioned there "
+                                  f"(σ_max(J)/σ_min(J_D) = {chart.condition(q):.3g})")
+                        break
                     controller.observe(k, z)
                 if diverged:
                     break
