@@ -28,7 +28,8 @@ args = parser.parse_args()
 def cases():
     two = ca.load_robot("two_link_paper")
     wall = FramePlane(two, "tip", [-1.0, 0.0, 0.0], -0.6)
-    yield "two_link_paper / wall", two, wall, [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]], np.array([0.05, -0.05])
+    pts = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
+    yield "two_link_paper / wall", two, wall, pts, np.array([0.05, -0.05])
     panda = ca.load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
     table = FramePlane(panda, "panda_hand_tcp", [0.0, 0.0, 1.0], 0.45)
     pts = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],

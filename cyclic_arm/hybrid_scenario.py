@@ -136,7 +136,8 @@ def parse_forces(raw: Any, r: int) -> tuple[tuple[float, ...], ...]:
 
 
 def _make(robot: Robot, kind: str, frame: str, geo: dict[str, Any]) -> FrameConstraint:
-    return make_constraint(robot, kind, frame, **{k: (np.array(v) if isinstance(v, tuple) else v) for k, v in geo.items()})
+    kwargs = {k: (np.array(v) if isinstance(v, tuple) else v) for k, v in geo.items()}
+    return make_constraint(robot, kind, frame, **kwargs)
 
 
 def build_hybrid(sc) -> tuple[Robot, HybridCycleController, dict[str, Any]]:

@@ -70,11 +70,13 @@ def simulate_hybrid(
         disturbance: d of (1) [N m]; a :class:`PeriodicTorque` without period gets T.
         tangential: optional tangential reaction r^t (e.g. viscous friction).
         q0: initial configuration [rad], projected onto v = 0; default the last point
-            plus ``initial_offset``. The arm starts at rest, in equilibrium, pressing
-            with ``initial_force`` [N] (default χ_r^d).
+            plus ``initial_offset``. The arm starts at rest and in equilibrium.
+        initial_offset: offset of q0 from the last point [rad] when ``q0`` is not given.
+        initial_force: normal force [N] the arm presses with at t = 0 (default χ_r^d).
         baumgarte: α [1/s] of the stabilisation term; default 0.25/dt.
         projection_tol: |v(q)| [m] above which q is projected back after a step.
-        record: keep a :class:`~cyclic_arm.results.HybridTrajectory` every ``record_every`` steps.
+        record: keep a :class:`~cyclic_arm.results.HybridTrajectory`.
+        record_every: decimation of the recorded trajectory [steps].
         divergence_bound: stop as diverged when the ζ error exceeds this [rad], or when a
             cycle's error exceeds 1e3 times the best so far and 0.1 rad.
         progress: called as ``progress(done, cycles)`` after each cycle.
@@ -174,7 +176,10 @@ def simulate_hybrid(
                         if viol_c > max_violation:
                             max_violation = viol_c
                         # velocity post-stabilisation: remove the normal component J q̇
-                        v = v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v) if m > 1 else v - jac[0] * ((jac[0] @ v) / (jac[0] @ jac[0]))
+                        if m > 1:
+                            v = v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v)
+                        else:
+                            v = v - jac[0] * ((jac[0] @ v) / (jac[0] @ jac[0]))
                         drift = true.drift(q, v)
                         jt = jac if same else model_c.jacobian(q)
                         s_mat = chart.tangent_from_jacobian(jt)
@@ -211,7 +216,10 @@ def simulate_hybrid(
                         if defect > max_defect:
                             max_defect = defect
                         if defect > projection_tol:
-                            q = q - jac.T @ np.linalg.solve(jac @ jac.T, val) if m > 1 else q - jac[0] * (val[0] / (jac[0] @ jac[0]))
+                            if m > 1:
+                                q = q - jac.T @ np.linalg.solve(jac @ jac.T, val)
+                            else:
+                                q = q - jac[0] * (val[0] / (jac[0] @ jac[0]))
                             projections += 1
                         np.minimum(qmin, q, out=qmin)
                         np.maximum(qmax, q, out=qmax)
@@ -273,7 +281,8 @@ def simulate_hybrid(
     trajectory = None
     if record and traj:
         cols = [np.concatenate([part[i] for part in traj]) for i in range(8)]
-        trajectory = HybridTrajectory(cols[0], cols[1], cols[2], cols[3], a=cols[4], chi=cols[5], rt=cols[6], d=cols[7])
+        trajectory = HybridTrajectory(cols[0], cols[1], cols[2], cols[3],
+                                      a=cols[4], chi=cols[5], rt=cols[6], d=cols[7])
     return Results(
         robot=robot.name,
         nv=n,

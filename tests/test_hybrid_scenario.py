@@ -47,7 +47,7 @@ def test_shipped_scenarios_parse():
 
 def test_build_hybrid_uses_model_and_friction():
     sc = _parse('friction = 0.5\n[constraint.model]\nnormal = [-0.99, -0.1, 0.0]')
-    robot, ctrl, kw = build_hybrid(sc)
+    _, ctrl, kw = build_hybrid(sc)
     assert kw["constraint"] is not ctrl.constraint
     np.testing.assert_allclose(ctrl.constraint.offset, -0.6)  # inherited from the true plane
     assert kw["tangential"].coefficient == 0.5
@@ -63,7 +63,8 @@ def test_build_hybrid_uses_model_and_friction():
         ("", "forces = [5.0, 10.0]", "cycle.forces", "one entry per point"),
         ("", "forces = [5.0, 'a', 5.0]", "cycle.forces[1]", "number"),
         ("[constraint.model]\nspin = 2", "forces = [5.0, 10.0, 5.0]", "constraint.model.spin", "unknown key"),
-        ("[constraint.model]\nnormal = [0.0, 0.0]", "forces = [5.0, 10.0, 5.0]", "constraint.model.normal", "3 entries"),
+        ("[constraint.model]\nnormal = [0.0, 0.0]", "forces = [5.0, 10.0, 5.0]", "constraint.model.normal",
+         "3 entries"),
     ],
 )
 def test_constraint_table_errors(extra, forces, field, match):

@@ -112,7 +112,7 @@ def test_lifted_lqr_on_stacked_state(robot, wall):
 
 def test_refusals(robot, wall):
     flat = FramePlane(robot, "tip", [0.0, 0.0, 1.0], 0.0)  # the planar arm cannot push on it: ∂ṽ/∂q = 0
-    with pytest.raises(ConstraintError, match="G̃ .* rank-deficient"):
+    with pytest.raises(ConstraintError, match=r"G̃ .* rank-deficient"):
         HybridCycleController(flat, POINTS, FORCES, [1.0, 1.0, 1.0])
     far = FramePlane(robot, "tip", [-1.0, 0.0, 0.0], -1.5)
     with pytest.raises(ConstraintError, match="cannot project") as exc:

@@ -150,6 +150,7 @@ class CallableConstraint(Constraint):
         self.name = name
 
     def value(self, q: np.ndarray) -> np.ndarray:
+        """v(q) from the user function, checked to have shape (m,) [m]."""
         val = np.atleast_1d(np.asarray(self._fn(np.asarray(q, float)), float))
         if val.shape != (self.m,):
             raise ConstraintError(f"constraint function returned shape {val.shape}, expected ({self.m},)",
@@ -157,6 +158,7 @@ class CallableConstraint(Constraint):
         return val
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """∂v/∂q: the user Jacobian, or finite differences (:func:`fd_jacobian`)."""
         if self._jac is not None:
             jac = np.asarray(self._jac(np.asarray(q, float)), float).reshape(self.m, self.n)
         else:
@@ -164,6 +166,7 @@ class CallableConstraint(Constraint):
         return jac
 
     def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(d/dt ∂v/∂q)·q̇: the user drift, or finite differences (:func:`fd_drift`)."""
         if self._drift is not None:
             return np.asarray(self._drift(np.asarray(q, float), np.asarray(v, float)), float).reshape(self.m)
         return fd_drift(self.value, q, v, self._jac)

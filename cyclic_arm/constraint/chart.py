@@ -96,7 +96,7 @@ class Chart:
 
     @property
     def dim(self) -> int:
-        """n − m, the dimension of ζ."""
+        """Dimension n − m of ζ."""
         return int(self.independent.size)
 
     def zeta(self, q: np.ndarray) -> np.ndarray:
@@ -112,7 +112,7 @@ class Chart:
         return float(1.0 / score) if score > 0 else float("inf")
 
     def s(self, zeta: np.ndarray, q_guess: np.ndarray | None = None, *, max_iter: int = 30) -> np.ndarray:
-        """s(ζ): the configuration with q_I = ζ on the surface, by Newton on q_D.
+        """Chart map ζ ↦ q: the configuration with q_I = ζ on the surface, by Newton on q_D.
 
         Raises:
             ConstraintError: when J_D is singular or Newton does not converge.

@@ -61,7 +61,8 @@ class Decomposition:
         chi = np.linalg.solve(self.R, self.N @ zdd - rhs[p:])
         return zdd, chi
 
-    def accelerations(self, f: np.ndarray, gamma: np.ndarray, rt: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def accelerations(self, f: np.ndarray, gamma: np.ndarray,
+                      rt: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         r"""(ζ̈ [rad/s²], χ [N]) for motor torque f, γ = c + d + B w and tangential reaction r^t [N m]."""
         rhs = np.asarray(f, float) - np.asarray(gamma, float)
         if rt is not None:
@@ -73,7 +74,9 @@ def decompose(B: np.ndarray, S: np.ndarray, J: np.ndarray) -> Decomposition:
     """M, N, R, G at one point, with full-rank checks.
 
     Args:
-        B: inertia matrix (n×n) [kg m²]; S: ∂s/∂ζ (n×(n−m)); J: ∂v/∂q (m×n).
+        B: inertia matrix (n×n) [kg m²].
+        S: ∂s/∂ζ (n×(n−m)).
+        J: ∂v/∂q (m×n) [m/rad].
 
     Raises:
         ConstraintError: when G is rank-deficient or M, R are not positive definite.

@@ -85,19 +85,23 @@ class FrameConstraint(Constraint):
         return self._position_jacobian(np.asarray(q, float))[0]
 
     def value(self, q: np.ndarray) -> np.ndarray:
+        """v(q) = φ(p(q)) [m], from one placement pass."""
         model, data, fid = self._model, self._data, self.frame_index
         pin.forwardKinematics(model, data, np.asarray(q, float))
         pin.updateFramePlacement(model, data, fid)
         return self._phi(np.array(data.oMf[fid].translation))
 
     def value_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(v(q), Φ J_p) from one Jacobian pass."""
         p, jp = self._position_jacobian(np.asarray(q, float))
         return self._phi(p), self._grad(p) @ jp
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """∂v/∂q = Φ J_p [m/rad]."""
         return self.value_jacobian(q)[1]
 
     def evaluate(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(v(q), ∂v/∂q, drift) from one Jacobian pass and one velocity/acceleration pass."""
         q = np.asarray(q, float)
         v = np.asarray(v, float)
         p, jp = self._position_jacobian(q)
@@ -204,8 +208,10 @@ class FrameLine(FrameConstraint):
 
 
 def make_constraint(robot: Robot, kind: str, frame: str, **geometry) -> FrameConstraint:
-    """A built-in constraint by name: ``"plane"`` (normal, offset), ``"sphere"`` (center,
-    radius) or ``"line"`` (center, direction).
+    """A built-in constraint by name.
+
+    ``"plane"`` takes normal and offset, ``"sphere"`` center and radius, ``"line"``
+    center and direction.
 
     Raises:
         ConfigError: unknown kind or missing/extra geometry keys.

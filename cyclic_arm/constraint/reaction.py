@@ -41,6 +41,7 @@ class ViscousFriction(TangentialReaction):
         self.coefficient = float(coefficient)
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """r^t = J_p'(−b (I − Φ'Φ) ṗ) at (q, q̇) [N m]."""
         c = self.constraint
         p, jp = c._position_jacobian(np.asarray(q, float))
         g = c._grad(p)

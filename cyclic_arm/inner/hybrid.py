@@ -42,7 +42,7 @@ class HybridHighGainLoop:
         self._select[np.arange(self.p), self.independent] = 1.0
         self._cache: dict[tuple[int, float, int], tuple[np.ndarray, ...]] = {}
 
-    def reset(self, f_hold: np.ndarray, S: np.ndarray, Jt: np.ndarray, chi0: np.ndarray,  # noqa: N803
+    def reset(self, f_hold: np.ndarray, S: np.ndarray, Jt: np.ndarray, chi0: np.ndarray,
               zeta_dot0: np.ndarray | None = None) -> None:
         r"""Set u_ζ, u_χ so that law (10) delivers ``f_hold`` [N m] at rest with force χ₀ [N].
 
@@ -78,7 +78,7 @@ class HybridHighGainLoop:
         self.u_chi = self.u_chi + e0c @ w
         return uz, uc
 
-    def law(self, S: np.ndarray, Jt: np.ndarray, u_zeta: np.ndarray, u_chi: np.ndarray,  # noqa: N803
+    def law(self, S: np.ndarray, Jt: np.ndarray, u_zeta: np.ndarray, u_chi: np.ndarray,
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r"""Law (10) as f = f₀ − D q̇ − C χ: returns (f₀ [N m], D (n×n), C (n×m)).
 

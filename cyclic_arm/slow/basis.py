@@ -103,6 +103,7 @@ class BumpBasis(Basis):
         super().__init__(m, m)
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """μ(t) at times ``t`` [s]: array (len(t), m, m)."""
         t = np.asarray(t, float)
         shape = 6.0 * t * (delta - t) / delta**3
         return shape[:, None, None] * np.eye(self.m)[None]
@@ -123,6 +124,7 @@ class BlockBasis(Basis):
         self.name = "+".join(p.name for p in parts)
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """Block-diagonal λ(t) at times ``t`` [s]: array (len(t), m, p)."""
         t = np.asarray(t, float)
         out = np.zeros((t.size, self.m, self.size))
         r = c = 0

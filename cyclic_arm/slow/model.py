@@ -52,8 +52,10 @@ class SlowModel:
         if self.block_sizes is not None:
             sizes = tuple(int(b) for b in self.block_sizes)
             if len(sizes) != len(self.blocks) or sum(sizes) != self.A.shape[0] or min(sizes) < 1:
-                raise ConfigError(f"block_sizes {sizes} must give one positive size per block, summing to N = {self.A.shape[0]}",
-                                  field="slow_model")
+                raise ConfigError(
+                    f"block_sizes {sizes} must give one positive size per block, summing to N = {self.A.shape[0]}",
+                    field="slow_model",
+                )
             object.__setattr__(self, "block_sizes", sizes)
 
     @property

@@ -38,7 +38,7 @@ def test_tangent_and_second_order_match_finite_differences(two_link, ur5, wall, 
         np.testing.assert_allclose(S, fd, atol=1e-7)
         np.testing.assert_allclose(con.jacobian(q) @ S, 0.0, atol=1e-13)  # S spans the tangent space
         zd = rng.normal(size=chart.dim)
-        def d2(hh):
+        def d2(hh, chart=chart, z0=z0, zd=zd, q=q):
             return (chart.s(z0 + hh * zd, q) - 2 * q + chart.s(z0 - hh * zd, q)) / hh**2
 
         fd2 = (4 * d2(1e-3) - d2(2e-3)) / 3  # Richardson: O(h⁴) truncation, 1e-13/h² rounding

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cyclic_arm import ConfigError, CyclicController, Cycle
+from cyclic_arm import ConfigError, Cycle, CyclicController
 from cyclic_arm.slow import BlockBasis, BumpBasis, Poly3Basis, SlowModel, hybrid_basis, hybrid_model, triple_integrator
 
 
@@ -31,7 +31,7 @@ def test_bump_basis_closed_forms():
 
 
 @pytest.mark.parametrize(("p", "m"), [(1, 1), (5, 1), (4, 2)])
-def test_stacked_L_P_closed_form(p, m):
+def test_stacked_l_p_closed_form(p, m):
     model = hybrid_model(p, m)
     basis = hybrid_basis(p, m)
     assert model.N == 3 * p + m and model.m == p + m and model.n == p + m
