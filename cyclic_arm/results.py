@@ -32,8 +32,9 @@ class Trajectory:
 class HybridTrajectory(Trajectory):
     """A constrained run's trajectory, with the terms of (7) at each sample.
 
-    Also q̈ [rad/s²] (T, n), the normal force χ [N] (T, m), the tangential reaction r^t [N m] (T, n) and the disturbance d [N m] (T, n), each taken
-    at the state (q, v) where the step's dynamics were solved.
+    Also q̈ [rad/s²] (T, n), the normal force χ [N] (T, m), the tangential reaction
+    r^t [N m] (T, n) and the disturbance d [N m] (T, n), each taken at the state (q, v)
+    where the step's dynamics were solved.
 
     Only the fields of :class:`Trajectory` are written by :meth:`Results.save`.
     """
