@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cyclic_arm import ConfigError, ConstraintError, HybridCycleController, PeriodicTorque, load_robot, simulate_hybrid
-from cyclic_arm.constraint import FramePlane, ViscousFriction
+from cyclic_arm.constraint import FrameLine, FramePlane, ViscousFriction
 
 # tip heights ≈ 0.3, 0.6, 0.45 m on x = 0.6 m; ζ = q1 stays ≥ 0.9 rad from the chart's fold at q1 = −1.91 rad
 POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
@@ -123,3 +123,18 @@ def test_refusals(robot, wall):
     fold = [np.arccos(-1 / 3), -np.arccos(-1 / 3)]  # link 2 along x: ∂x/∂q2 = 0, ζ = q1 is singular there
     with pytest.raises(ConstraintError, match="ill-conditioned"):
         HybridCycleController(wall, [fold, *POINTS[1:]], FORCES, [1.0, 1.0, 1.0], independent=[0])
+
+
+def test_ur5_on_a_line_two_force_components():
+    """m = 2: the tool on a line, two normal-force components per point."""
+    ur5 = load_robot("ur5")
+    q0 = np.array([0.0, -1.2, 1.6, -1.97, -1.57, 0.0])
+    line = FrameLine(ur5, "tool0", ur5.frame_position(q0, "tool0"), [0.0, 1.0, 0.0])
+    pts = [q0 + np.array([0.2, 0, 0, 0, 0, 0.3]), q0, q0 + np.array([-0.2, 0.05, -0.05, 0.1, 0, 0])]
+    ctrl = HybridCycleController(line, pts, [[3.0, 2.0], [5.0, -2.0], [3.0, 0.0]], [1.0, 1.0, 1.0])
+    assert ctrl.targets.shape == (3, 3 * 4 + 2)
+    res = simulate_hybrid(ur5, ctrl, cycles=4, initial_offset=np.r_[0.02, np.zeros(5)])
+    tan, force = res.errors["tangent"].max(axis=1), res.errors["force"].max(axis=1)
+    assert not res.diverged
+    assert tan[-1] < 0.4 * tan[0] and force[-1] < 0.4 * force[0]
+    assert res.meta["max_constraint_violation"] < 1e-9
