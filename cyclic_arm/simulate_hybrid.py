@@ -38,6 +38,14 @@ from .simulate import interval_steps
 __all__ = ["simulate_hybrid"]
 
 
+class _LeftChartError(Exception):
+    """Raised inside the step loop when the chart's dependent block J_D becomes singular."""
+
+    def __init__(self, q: np.ndarray) -> None:
+        super().__init__("left the chart")
+        self.q = np.array(q)
+
+
 def simulate_hybrid(
     robot: Robot,
     controller: HybridCycleController,
@@ -53,6 +61,7 @@ def simulate_hybrid(
     initial_force: np.ndarray | None = None,
     baumgarte: float | None = None,
     projection_tol: float = 1e-12,
+    chart_limit: float = 1e2,
     record: bool = False,
     record_every: int = 10,
     divergence_bound: float = 50.0,
@@ -75,6 +84,9 @@ def simulate_hybrid(
         initial_force: normal force [N] the arm presses with at t = 0 (default χ_r^d).
         baumgarte: α [1/s] of the stabilisation term; default 0.25/dt.
         projection_tol: |v(q)| [m] above which q is projected back after a step.
+        chart_limit: stop as diverged when σ_max(J̃)/σ_min(J̃_D) of the controller's chart
+            exceeds this (checked every step for m = 1, at interval ends otherwise): law (10)
+            uses ∂s̃/∂ζ, which blows up at the chart's fold.
         record: keep a :class:`~cyclic_arm.results.HybridTrajectory`.
         record_every: decimation of the recorded trajectory [steps].
         divergence_bound: stop as diverged when the ζ error exceeds this [rad], or when a
@@ -102,6 +114,7 @@ def simulate_hybrid(
         disturbance = disturbance.with_period(period)
     same = model_c is true
     chart = controller.chart
+    dep0 = int(chart.dependent[0])
     inner = HybridHighGainLoop(eps, chart.independent, n, m)
     alpha = 0.25 / dt if baumgarte is None else float(baumgarte)
 
@@ -182,6 +195,8 @@ def simulate_hybrid(
                             v = v - jac[0] * ((jac[0] @ v) / (jac[0] @ jac[0]))
                         drift = true.drift(q, v)
                         jt = jac if same else model_c.jacobian(q)
+                        if m == 1 and (jt[0, dep0] * chart_limit) ** 2 < jt[0] @ jt[0]:
+                            raise _LeftChartError(q)
                         s_mat = chart.tangent_from_jacobian(jt)
                         f0, dmat, cmat = inner.law(s_mat, jt, uz[j], uc[j])
                         bmat = crba(mdl, data, q)
@@ -240,7 +255,7 @@ def simulate_hybrid(
                     if not np.all(np.isfinite(z)):
                         diverged, reason = True, f"non-finite state in cycle {h + 1}, interval {k + 1}"
                         break
-                    if not chart.well_conditioned(q):
+                    if not chart.well_conditioned(q, limit=chart_limit):
                         diverged = True
                         reason = (f"the arm left the chart's domain in cycle {h + 1}, interval {k + 1}: "
                                   f"ζ = q{(chart.independent + 1).tolist()} is ill-conditioned there "
@@ -261,6 +276,12 @@ def simulate_hybrid(
                     break
     except KeyboardInterrupt:
         interrupted, reason = True, "interrupted"
+    except _LeftChartError as exc:
+        diverged = True
+        reason = (f"the arm left the chart's domain in cycle {done + 1}: ζ = q{(chart.independent + 1).tolist()} "
+                  f"is ill-conditioned at q = {np.round(exc.q, 4).tolist()} (σ_max(J)/σ_min(J_D) > "
+                  f"{chart_limit:.0e}); move the cycle points away from there or choose other "
+                  "independent joints")
     except np.linalg.LinAlgError as exc:
         if done == 0 and step_count == 0:
             raise SimulationError(f"the constrained dynamics are singular at the start: {exc}",

@@ -138,3 +138,14 @@ def test_ur5_on_a_line_two_force_components():
     assert not res.diverged
     assert tan[-1] < 0.4 * tan[0] and force[-1] < 0.4 * force[0]
     assert res.meta["max_constraint_violation"] < 1e-9
+
+
+def test_leaving_the_chart_domain_stops_the_run(robot, wall):
+    """Points near the chart's fold (link 2 along x at q1 = −1.91 rad) and an aggressive law:
+    the run stops with a clear reason instead of producing NaN."""
+    near_fold = [[-1.249, 2.014], [-0.411, 1.499], [-1.818, 2.094]]  # the last point is 0.09 rad from the fold
+    ctrl = HybridCycleController(wall, near_fold, FORCES, [1.0, 1.0, 1.0], law="lifted-lqr",
+                                 law_options={"q_int": 1.0})
+    res = simulate_hybrid(robot, ctrl, cycles=3, initial_offset=[0.05, -0.05])
+    assert res.diverged and "left the chart's domain" in res.stop_reason
+    assert res.cycles < 3
