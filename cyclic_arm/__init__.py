@@ -4,13 +4,14 @@ Layers, each importing only those below it (data flows down):
 
     cli                      scenario files, argparse, progress, exit codes
     scenario                 TOML -> validated settings -> robot, controller, run
+      hybrid_scenario        the [constraint] table and the hybrid run (Section 3)
     simulate                 semi-implicit closed loop on Pinocchio; returns Results
+      simulate_hybrid        constrained plant, force loop of law (10) solved per step
     controller               CyclicController: slow model + basis + update law
+      hybrid_controller      HybridCycleController: (ζ, χ) cycles on the stacked slow model
       laws                   law (5) and lifted-form laws (UpdateLaw contract)
-      slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω)
+      slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω), (ρ, χ) model
       inner                  InnerLoop contract; Section 2's high-gain loop; law (10)
-    simulate_hybrid          constrained plant (rigid surface, force loop solved per step)
-    hybrid_controller        HybridCycleController: (ζ, χ) cycles on the stacked slow model
     robot, constraint        Pinocchio wrapper; surfaces v(q), charts s(ζ), M, N, R, G
     disturbance              d(q̇, q, t)
     sensors                  encoders (quantisation, noise, dropouts), velocity estimation

@@ -11,7 +11,7 @@ except ``frame`` and ``friction``; missing keys are taken from the true surface)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -43,7 +43,6 @@ class ConstraintSpec:
     model_kind: str | None = None
     model_geometry: dict[str, Any] | None = None
     independent: tuple[int, ...] | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def _geometry(tab: dict[str, Any], kind: str, prefix: str, base: dict[str, Any] | None = None) -> dict[str, Any]:

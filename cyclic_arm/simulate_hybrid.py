@@ -287,12 +287,6 @@ def simulate_hybrid(
             raise SimulationError(f"the constrained dynamics are singular at the start: {exc}",
                                   field="constraint") from exc
         diverged, reason = True, f"singular constrained dynamics in cycle {done + 1}: {exc}"
-    except Exception as exc:  # a projection that fails mid-run means the run has left the surface
-        from .errors import ConstraintError
-
-        if not isinstance(exc, ConstraintError):
-            raise
-        diverged, reason = True, f"lost the surface in cycle {done + 1}: {exc.message}"
     wall = time.perf_counter() - wall0
     max_violation = max(max_violation, float(np.abs(true.value(q)).max()))
 
