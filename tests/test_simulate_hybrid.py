@@ -149,3 +149,30 @@ def test_leaving_the_chart_domain_stops_the_run(robot, wall):
     res = simulate_hybrid(robot, ctrl, cycles=3, initial_offset=[0.05, -0.05])
     assert res.diverged and "left the chart's domain" in res.stop_reason
     assert res.cycles < 3
+
+
+def test_force_fed_back_one_sample_late_diverges(robot, wall):
+    """Why the force loop is solved inside the step: with χ taken from the previous step,
+    law (10) multiplies the force error by about −1/ε per step."""
+    from cyclic_arm.inner import HybridHighGainLoop
+
+    ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
+    eps, dt, n = 1e-3, 1e-3, 2
+    loop = HybridHighGainLoop(eps, ctrl.independent, n, 1)
+    q, v = ctrl.joint_points[-1].copy(), np.zeros(n)
+    J = wall.jacobian(q)
+    S = ctrl.chart.tangent(q)
+    chi_late = np.array([5.0 + 1e-6])  # a 1 µN error in the delayed reading
+    loop.reset(robot.nonlinear_effects(q, v) - J.T @ [5.0], S, J, np.array([5.0]))
+    growth = []
+    for _ in range(6):
+        S, J = ctrl.chart.tangent(q), wall.jacobian(q)
+        f0, D, C = loop.law(S, J, loop.u_zeta, loop.u_chi)
+        B, c = robot.mass_matrix(q), robot.nonlinear_effects(q, v)
+        K = np.block([[B + dt * D, -J.T], [J, np.zeros((1, 1))]])
+        sol = np.linalg.solve(K, np.r_[f0 - C @ chi_late - D @ v - c, -wall.drift(q, v)])
+        growth.append(abs(sol[n] - 5.0) / abs(chi_late[0] - 5.0))
+        chi_late = sol[n:]
+    # the error is multiplied by ≈ 1/ε at every step (here within a factor 2): divergence
+    assert min(growth) > 0.5 / eps
+    assert abs(chi_late[0]) > 1e6
