@@ -173,6 +173,7 @@ def test_force_fed_back_one_sample_late_diverges(robot, wall):
         sol = np.linalg.solve(K, np.r_[f0 - C @ chi_late - D @ v - c, -wall.drift(q, v)])
         growth.append(abs(sol[n] - 5.0) / abs(chi_late[0] - 5.0))
         chi_late = sol[n:]
-    # the error is multiplied by ≈ 1/ε at every step (here within a factor 2): divergence
-    assert min(growth) > 0.5 / eps
+    # on the true surface a joint torque −(1/ε)J'δχ is absorbed entirely by the reaction (q̈ is
+    # unchanged), so the delayed error is multiplied by exactly 1/ε at every step: divergence
+    np.testing.assert_allclose(growth, 1.0 / eps, rtol=1e-6)
     assert abs(chi_late[0]) > 1e6
