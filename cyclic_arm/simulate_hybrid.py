@@ -85,8 +85,9 @@ def simulate_hybrid(
         baumgarte: α [1/s] of the stabilisation term; default 0.25/dt.
         projection_tol: |v(q)| [m] above which q is projected back after a step.
         chart_limit: stop as diverged when σ_max(J̃)/σ_min(J̃_D) of the controller's chart
-            exceeds this (checked every step for m = 1, at interval ends otherwise): law (10)
-            uses ∂s̃/∂ζ, which blows up at the chart's fold.
+            exceeds this, or (m = 1) when J̃_D changes sign, i.e. the arm has crossed the
+            chart's fold (checked every step for m = 1, at interval ends otherwise): law (10)
+            uses ∂s̃/∂ζ, which blows up there.
         record: keep a :class:`~cyclic_arm.results.HybridTrajectory`.
         record_every: decimation of the recorded trajectory [steps].
         divergence_bound: stop as diverged when the ζ error exceeds this [rad], or when a
@@ -115,6 +116,7 @@ def simulate_hybrid(
     same = model_c is true
     chart = controller.chart
     dep0 = int(chart.dependent[0])
+    side = float(np.sign(model_c.jacobian(controller.joint_points[-1])[0, dep0])) if m == 1 else 1.0
     inner = HybridHighGainLoop(eps, chart.independent, n, m)
     alpha = 0.25 / dt if baumgarte is None else float(baumgarte)
 
@@ -195,7 +197,8 @@ def simulate_hybrid(
                             v = v - jac[0] * ((jac[0] @ v) / (jac[0] @ jac[0]))
                         drift = true.drift(q, v)
                         jt = jac if same else model_c.jacobian(q)
-                        if m == 1 and (jt[0, dep0] * chart_limit) ** 2 < jt[0] @ jt[0]:
+                        # J̃_D must keep the sign it has on the cycle and stay away from 0 (NaN fails too)
+                        if m == 1 and not jt[0, dep0] * side * chart_limit > np.sqrt(jt[0] @ jt[0]):
                             raise _LeftChartError(q)
                         s_mat = chart.tangent_from_jacobian(jt)
                         f0, dmat, cmat = inner.law(s_mat, jt, uz[j], uc[j])
