@@ -38,6 +38,14 @@ from .simulate import interval_steps
 __all__ = ["simulate_hybrid"]
 
 
+def _tangent_velocity(v: np.ndarray, jac: np.ndarray) -> np.ndarray:
+    """q̇ minus its component along the rows of J: the closest q̇ with J q̇ = 0 [rad/s]."""
+    if jac.shape[0] == 1:
+        row = jac[0]
+        return v - row * ((row @ v) / (row @ row))
+    return v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v)
+
+
 class _LeftChartError(Exception):
     """Raised inside the step loop when the chart's dependent block J_D becomes singular."""
 
@@ -190,11 +198,7 @@ def simulate_hybrid(
                         viol_c = float(np.abs(val).max())
                         if viol_c > max_violation:
                             max_violation = viol_c
-                        # velocity post-stabilisation: remove the normal component J q̇
-                        if m > 1:
-                            v = v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v)
-                        else:
-                            v = v - jac[0] * ((jac[0] @ v) / (jac[0] @ jac[0]))
+                        v = _tangent_velocity(v, jac)  # velocity post-stabilisation: J q̇ = 0
                         drift = true.drift(q, v)
                         jt = jac if same else model_c.jacobian(q)
                         # J̃_D must keep the sign it has on the cycle and stay away from 0 (NaN fails too)
@@ -247,6 +251,7 @@ def simulate_hybrid(
                         traj.append(tuple(np.array([x[i] for x in rec]) for i in range(8)))
                     t_now += delta
                     step_count += ns
+                    v = _tangent_velocity(v, true.jacobian(q))  # as the next step would: measure ζ̇ on the surface
                     z = inner.measure(q, v, a, chi)
                     states[h, k] = z
                     torques[h, k] = f
