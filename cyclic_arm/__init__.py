@@ -5,12 +5,16 @@ Layers, each importing only those below it (data flows down):
     cli                      scenario files, argparse, progress, exit codes
     experiments              Section 4's two-link experiment (cyclic-arm paper)
     scenario                 TOML -> validated settings -> robot, controller, run
+      hybrid_scenario        the [constraint] table and the hybrid run (Section 3)
     simulate                 semi-implicit closed loop on Pinocchio; returns Results
+      simulate_hybrid        constrained plant, force loop of law (10) solved per step
     controller               CyclicController: slow model + basis + update law
+      hybrid_controller      HybridCycleController: (ζ, χ) cycles on the stacked slow model
       laws                   law (5) and lifted-form laws (UpdateLaw contract)
-      slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω)
-      inner                  InnerLoop contract; Section 2's high-gain loop, Section 4's PD loops
-    robot, disturbance       Pinocchio wrapper (B, c, g, ABA, RNEA, limits), d(q̇, q, t)
+      slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω), (ρ, χ) model
+      inner                  InnerLoop contract; Section 2's high-gain loop, Section 4's PD loops, law (10)
+    robot, constraint        Pinocchio wrapper; surfaces v(q), charts s(ζ), M, N, R, G
+    disturbance              d(q̇, q, t)
     sensors                  encoders (quantisation, noise, dropouts), velocity estimation
     results, io, errors      plain data, atomic writes, CyclicArmError hierarchy
 """
@@ -28,12 +32,14 @@ from .errors import (
     RobotNotFound,
     SimulationError,
 )
-from .inner import HighGainLoop, InnerLoop, PDLoop
+from .hybrid_controller import HybridCycleController
+from .inner import HighGainLoop, HybridHighGainLoop, InnerLoop, PDLoop
 from .laws import LAWS, LiftedLQRLaw, PaperLaw, UpdateLaw
 from .results import Results, Trajectory
 from .robot import Robot, available_robots, load_robot
 from .sensors import Differentiator, Encoder
 from .simulate import simulate
+from .simulate_hybrid import simulate_hybrid
 from .slow import Basis, CallableBasis, Poly3Basis, SlowModel, lift, pd_loop_model, triple_integrator
 
 __version__ = "0.1.0"
@@ -54,6 +60,8 @@ __all__ = [
     "Encoder",
     "GainError",
     "HighGainLoop",
+    "HybridCycleController",
+    "HybridHighGainLoop",
     "InnerLoop",
     "LiftedLQRLaw",
     "PDLoop",
@@ -74,5 +82,6 @@ __all__ = [
     "load_robot",
     "pd_loop_model",
     "simulate",
+    "simulate_hybrid",
     "triple_integrator",
 ]

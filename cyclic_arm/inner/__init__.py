@@ -2,7 +2,8 @@
 
 from .base import InnerLoop
 from .highgain import HighGainLoop
+from .hybrid import HybridHighGainLoop
 from .measured import EncoderMeasurement
 from .pd import PDLoop
 
-__all__ = ["EncoderMeasurement", "HighGainLoop", "InnerLoop", "PDLoop"]
+__all__ = ["EncoderMeasurement", "HighGainLoop", "HybridHighGainLoop", "InnerLoop", "PDLoop"]
