@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .errors import CyclicArmError
 from .results import Results
+from .viz.options import ViewOptions, add_view_arguments
 
 __all__ = ["main"]
 
@@ -86,16 +87,21 @@ def _report(res: Results, out: Path | None) -> int:
     return EXIT_OK
 
 
-def _run(scenario: str, cycles: int | None, out: str | None) -> int:
+def _run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | None = None) -> int:
     from .scenario import load_scenario, run_scenario
 
     sc = load_scenario(scenario)
+    view = view if view is not None else ViewOptions()
+    view.check_cycles(cycles if cycles is not None else sc.simulation.cycles)
     prog = _Progress(sc.name)
     try:
-        res = run_scenario(sc, cycles=cycles, progress=prog)
+        res = run_scenario(sc, cycles=cycles, progress=prog, record=True if view.needs_trajectory else None)
     finally:
         prog.close()
-    return _report(res, Path(out) if out else None)
+    code = _report(res, Path(out) if out else None)
+    if not res.interrupted:
+        view.render(res, sc)
+    return code
 
 
 def _robots() -> int:
@@ -124,9 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="scenario TOML file")
     run.add_argument("--cycles", type=int, help="override [simulation] cycles")
     run.add_argument("--out", help="directory for result.npz and summary.json")
+    add_view_arguments(run)
     demo = sub.add_parser("demo", help="run the embedded default: the paper's two-link arm on its cycle")
     demo.add_argument("--cycles", type=int, help="number of cycles (default 40)")
     demo.add_argument("--out", help="directory for result.npz and summary.json")
+    add_view_arguments(demo)
     sub.add_parser("robots", help="list the robot names that can be loaded")
     sub.add_parser("laws", help="list the update laws")
     return p
@@ -147,7 +155,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.cycles is not None and args.cycles < 1:
                 raise SystemExit(_bad("--cycles: must be a positive integer"))
             scenario = args.scenario if args.command == "run" else "two_link_paper"
-            code = _run(scenario, args.cycles, args.out)
+            code = _run(scenario, args.cycles, args.out, ViewOptions.from_args(args))
         elif args.command == "robots":
             code = _robots()
         else:

@@ -54,3 +54,7 @@ class ConstraintError(CyclicArmError, ValueError):
 
 class SimulationError(CyclicArmError, RuntimeError):
     """The simulation cannot proceed (e.g. non-finite dynamics at the first step)."""
+
+
+class VizError(CyclicArmError, RuntimeError):
+    """The viewer cannot start or reach its meshcat server, or a browser cannot render."""

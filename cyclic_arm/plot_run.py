@@ -1,0 +1,57 @@
+"""The figures of one run, written by ``cyclic-arm run --plots DIR``.
+
+Composes the figure functions of :mod:`cyclic_arm.plots` (the same code that draws the
+paper's figures): one semilog convergence plot per slow-state block (errors per point
+per cycle), and the joint positions, velocities and torques of the last cycle with the
+interval ends marked. Reads Results only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigError
+from .plots import plot_convergence, plot_cycle_signal
+from .results import Results
+
+__all__ = ["write_run_plots"]
+
+_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "force": "N", "torque": "N m"}
+
+
+def write_run_plots(res: Results, out_dir: str | Path, durations: Sequence[float] | np.ndarray) -> list[Path]:
+    """Write the run's PNGs into ``out_dir`` and return their paths.
+
+    Files: ``convergence_<block>.png`` for each block of ``res.blocks``, and
+    ``last_cycle_q.png``, ``last_cycle_v.png``, ``last_cycle_tau.png`` when the run has a
+    recorded trajectory.
+
+    Args:
+        res: the run.
+        out_dir: directory to write into (created if missing).
+        durations: the cycle's δ_k [s], to mark the interval ends.
+
+    Raises:
+        ConfigError: the run completed no cycle.
+    """
+    if res.cycles == 0:
+        raise ConfigError("the run completed no cycle: nothing to plot", field="--plots")
+    out = Path(out_dir)
+    paths = []
+    for block in res.blocks:
+        unit = _UNITS.get(block, "")
+        paths.append(plot_convergence(
+            res.errors[block], out / f"convergence_{block}.png",
+            ylabel=f"max |{block} error| [{unit}]", title=f"{res.robot}: {block} error per point",
+        ))
+    if res.trajectory is not None:
+        h = res.cycles
+        for sig in ("q", "v", "tau"):
+            paths.append(plot_cycle_signal(
+                res, h, sig, out / f"last_cycle_{sig}.png", durations=np.asarray(durations, float),
+                title=f"{res.robot}: cycle {h}",
+            ))
+    return paths

@@ -1,0 +1,108 @@
+"""Offline export: one self-contained HTML file holding a meshcat animation of chosen cycles.
+
+The file embeds meshcat's viewer and every scene command; it opens from ``file://``
+with no server. By default it shows the first and the last cycle, one after the other,
+so a viewer sees what the controller learned.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import meshcat
+import meshcat.animation as manim
+import numpy as np
+
+from ..io import atomic_write_bytes
+from ..results import Results
+from ..robot import Robot
+from .clips import CycleClip, cycle_clips
+from .overlay import ConstraintOverlay
+from .recorder import SceneRecorder
+from .scene import CycleScene
+
+__all__ = ["AnimatedScene", "animated_scene", "export_html"]
+
+
+@dataclass
+class AnimatedScene:
+    """A recorded scene with its animation; ``vis`` can still draw into it.
+
+    Attributes:
+        recorder: the in-process window holding every command.
+        vis: the meshcat visualizer bound to ``recorder``.
+        scene: the drawn :class:`CycleScene`.
+        frames: number of animation frames.
+        fps: animation frame rate [1/s].
+    """
+
+    recorder: SceneRecorder
+    vis: meshcat.Visualizer
+    scene: CycleScene
+    frames: int
+    fps: float
+
+    def html(self) -> str:
+        """The self-contained HTML page."""
+        return self.recorder.get_scene(title=f"cyclic_arm: {self.scene.robot.name}")
+
+
+def animated_scene(
+    robot: Robot,
+    res: Results,
+    durations: Sequence[float] | np.ndarray,
+    *,
+    cycles: Sequence[int] | None = None,
+    fps: float = 30.0,
+    overlay: ConstraintOverlay | None = None,
+    ghosts: bool = False,
+    ee_frame: str | None = None,
+    repetitions: int = 100,
+) -> AnimatedScene:
+    """Draw the scene of ``res`` into a recorder and animate the chosen cycles in turn.
+
+    Args:
+        robot: the arm that was simulated.
+        res: its results, recorded with a trajectory.
+        durations: the cycle's δ_k [s].
+        cycles: 1-based cycles to show; default the first and the last.
+        fps: frames per second of the animation [1/s] (the trajectory is resampled,
+            which bounds the file size).
+        overlay: optional constraint surface and normal force.
+        ghosts: draw a translucent arm at each equilibrium point.
+        ee_frame: end-effector frame of the traces and markers; default the last frame.
+        repetitions: how many times the animation loops when the page plays it.
+    """
+    force = None if overlay is None else overlay.force
+    clips: list[CycleClip] = cycle_clips(res, durations, cycles, fps=fps, force=force)
+    recorder = SceneRecorder()
+    vis = meshcat.Visualizer(window=recorder)
+    scene = CycleScene(vis, robot, clips, res.targets[:, : res.nv], ee_frame=ee_frame, overlay=overlay, ghosts=ghosts)
+    scene.show(clips[0].q[0], force=None if clips[0].force is None else clips[0].force[0])
+    anim = manim.Animation(default_framerate=fps)
+    i = 0
+    for clip in clips:
+        for j, q in enumerate(clip.q):
+            frame = anim.at_frame(vis, i)
+            scene.show(q, force=None if clip.force is None else clip.force[j], frame=frame)
+            i += 1
+    vis.set_animation(anim, play=True, repetitions=int(repetitions))
+    return AnimatedScene(recorder, vis, scene, i, fps)
+
+
+def export_html(
+    robot: Robot,
+    res: Results,
+    durations: Sequence[float] | np.ndarray,
+    path: str | Path,
+    **options,
+) -> Path:
+    """Write the animation of :func:`animated_scene` (same keyword options) to ``path``.
+
+    Returns:
+        The path written (atomically).
+    """
+    scene = animated_scene(robot, res, durations, **options)
+    return atomic_write_bytes(path, scene.html().encode("utf-8"))

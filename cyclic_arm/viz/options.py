@@ -1,0 +1,130 @@
+"""The viewing flags of ``cyclic-arm run`` and ``cyclic-arm demo``, and what they do.
+
+``--viz [--speed X] [--no-wait]`` plays the run live in a browser (loopback server);
+``--html FILE [--show-cycles 1,10,40]`` writes a self-contained animated HTML file;
+``--plots DIR`` writes the convergence and last-cycle figures. The CLI only wires these:
+:func:`add_view_arguments` declares them, :meth:`ViewOptions.from_args` checks them
+before the run, and :meth:`ViewOptions.render` acts on the Results after it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from .clips import default_cycles, parse_show_cycles
+
+__all__ = ["ViewOptions", "add_view_arguments"]
+
+
+def add_view_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--viz``, ``--speed``, ``--no-wait``, ``--html``, ``--show-cycles``, ``--plots``."""
+    g = parser.add_argument_group("viewing")
+    g.add_argument("--viz", action="store_true", help="play the run live in a browser (meshcat on 127.0.0.1)")
+    g.add_argument("--speed", type=float, default=1.0, help="live playback speed (2 = twice real time)")
+    g.add_argument("--no-wait", action="store_true",
+                   help="with --viz: play at once and exit, without waiting for a browser or Ctrl-C")
+    g.add_argument("--html", metavar="FILE", help="write a self-contained animated HTML file of the run")
+    g.add_argument("--show-cycles", metavar="LIST", help="cycles to show, e.g. 1,10,40 (default: first and last)")
+    g.add_argument("--plots", metavar="DIR", help="write convergence and last-cycle PNGs into DIR")
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """Validated viewing options.
+
+    Attributes:
+        viz: play live. speed: live playback speed [1]. wait: wait for a browser and Ctrl-C.
+        html: HTML file to write, or None. plots: directory for PNGs, or None.
+        show_cycles: cycles to show (None: the first and the last).
+    """
+
+    viz: bool = False
+    speed: float = 1.0
+    wait: bool = True
+    html: Path | None = None
+    plots: Path | None = None
+    show_cycles: tuple[int, ...] | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> ViewOptions:
+        """Check the flags (before any simulation); raises ConfigError naming the flag."""
+        speed = float(getattr(args, "speed", 1.0))
+        if not (math.isfinite(speed) and speed > 0):
+            raise ConfigError(f"must be a finite number > 0, got {speed:g}", field="--speed")
+        shows = getattr(args, "show_cycles", None)
+        html = getattr(args, "html", None)
+        plots = getattr(args, "plots", None)
+        if html is not None and Path(html).is_dir():
+            raise ConfigError(f"{html!r} is a directory; give a file name such as run.html", field="--html")
+        if plots is not None and Path(plots).exists() and not Path(plots).is_dir():
+            raise ConfigError(f"{plots!r} exists and is not a directory", field="--plots")
+        viz = bool(getattr(args, "viz", False))
+        if shows is not None and not (viz or html):
+            raise ConfigError("only applies with --viz or --html", field="--show-cycles")
+        return cls(
+            viz=viz,
+            speed=speed,
+            wait=not getattr(args, "no_wait", False),
+            html=None if html is None else Path(html),
+            plots=None if plots is None else Path(plots),
+            show_cycles=None if shows is None else parse_show_cycles(shows),
+        )
+
+    @property
+    def active(self) -> bool:
+        """Whether any output was asked for."""
+        return self.viz or self.html is not None or self.plots is not None
+
+    @property
+    def needs_trajectory(self) -> bool:
+        """Whether the run must record its trajectory."""
+        return self.active
+
+    def check_cycles(self, planned: int) -> None:
+        """Refuse ``--show-cycles`` beyond the ``planned`` number of cycles."""
+        if self.show_cycles is not None and max(self.show_cycles) > planned:
+            raise ConfigError(f"cycle {max(self.show_cycles)} is beyond the {planned} cycles of the run",
+                              field="--show-cycles")
+
+    def cycles_for(self, completed: int) -> tuple[int, ...]:
+        """The cycles to show among ``completed`` ones (a stopped run drops the missing)."""
+        if self.show_cycles is None:
+            return default_cycles(completed)
+        kept = tuple(h for h in self.show_cycles if h <= completed)
+        if len(kept) < len(self.show_cycles):
+            sys.stderr.write(f"note: the run completed {completed} cycles; showing {kept or (completed,)}\n")
+        return kept or (completed,)
+
+    def render(self, res: Any, scenario: Any, *, out=print) -> None:
+        """Write the plots and the HTML, then play live, for a finished run of ``scenario``."""
+        if not self.active or res.cycles == 0:
+            return
+        durations = scenario.cycle.durations
+        if self.plots is not None:
+            from ..plot_run import write_run_plots
+
+            paths = write_run_plots(res, self.plots, durations)
+            out(f"wrote {len(paths)} plots into {self.plots}")
+        if self.html is None and not self.viz:
+            return
+        from ..robot import load_robot
+
+        spec = scenario.robot
+        robot = load_robot(spec.source, package_dirs=list(spec.package_dirs) or None,
+                           locked_joints=spec.locked_joints, gravity=spec.gravity)
+        cycles = self.cycles_for(res.cycles)
+        if self.html is not None:
+            from .html import export_html
+
+            path = export_html(robot, res, durations, self.html, cycles=cycles)
+            out(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, cycles {', '.join(map(str, cycles))})")
+        if self.viz:
+            from .live import play_live
+
+            play_live(robot, res, durations, cycles=cycles, speed=self.speed, wait=self.wait, out=out)

@@ -1,0 +1,246 @@
+"""The 3-D scene of a run: arm meshes, equilibrium points, end-effector traces, camera.
+
+:class:`CycleScene` draws into any ``meshcat.Visualizer`` (a live server or the
+offline :class:`~cyclic_arm.viz.recorder.SceneRecorder`) and places the arm with
+:meth:`CycleScene.show`, either directly or into one frame of a meshcat animation.
+It reads the robot for meshes and forward kinematics and the clips for the motion;
+it never touches the simulator.
+"""
+
+from __future__ import annotations
+
+import io
+import warnings
+from collections.abc import Sequence
+
+import meshcat
+import meshcat.geometry as mg
+import meshcat.transformations as mtf
+import numpy as np
+
+from ..robot import Robot
+from .clips import CycleClip
+from .overlay import ConstraintOverlay, _frame_with_axis
+
+__all__ = ["POINT_COLORS", "CycleScene", "camera_offset"]
+
+#: Colours of points 1, 2, 3, … (matplotlib's tab10, as in the plots).
+POINT_COLORS = (0x1F77B4, 0xFF7F0E, 0x2CA02C, 0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x7F7F7F)
+_FIRST, _LAST = np.array([0.85, 0.15, 0.1]), np.array([0.1, 0.6, 0.2])  # trace colours, first → last cycle
+
+ROOT = "cyclic_arm"
+
+
+def _hex(rgb: np.ndarray) -> int:
+    r, g, b = (round(255 * float(np.clip(c, 0, 1))) for c in rgb)
+    return (r << 16) + (g << 8) + b
+
+
+def trace_color(i: int, count: int) -> int:
+    """Colour of the i-th of ``count`` shown cycles: red for the first, green for the last."""
+    s = 0.0 if count <= 1 else i / (count - 1)
+    return _hex((1 - s) * _FIRST + s * _LAST)
+
+
+def camera_offset(points: np.ndarray, *, fov_deg: float = 75.0) -> tuple[np.ndarray, np.ndarray]:
+    """Target and camera offset [m] (world frame) that frame ``points``.
+
+    The camera looks along the normal of the points' best-fit plane (the plane the arm
+    moves in), tilted by about 24° and kept above the target, from a distance at which
+    the points' bounding sphere fills the view.
+
+    Args:
+        points: (N, 3) points to frame [m].
+        fov_deg: vertical field of view of the camera [deg].
+    """
+    p = np.asarray(points, float).reshape(-1, 3)
+    p = p[np.all(np.isfinite(p), axis=1)]
+    if p.shape[0] == 0:
+        p = np.zeros((1, 3))
+    center = 0.5 * (p.min(axis=0) + p.max(axis=0))
+    radius = max(float(np.max(np.linalg.norm(p - center, axis=1))), 0.1)
+    normal = np.array([0.0, 0.0, 1.0])
+    if p.shape[0] >= 3:
+        _, s, vt = np.linalg.svd(p - p.mean(axis=0), full_matrices=False)
+        if s[0] > 1e-9 and s[-1] < 0.3 * s[0]:
+            normal = vt[-1]
+    if normal[2] < 0:
+        normal = -normal
+    tilt = np.array([0.0, -1.0, 0.0]) if abs(normal[2]) > 0.7 else np.array([0.0, 0.0, 1.0])
+    direction = normal + 0.45 * tilt
+    direction /= np.linalg.norm(direction)
+    dist = 1.15 * radius / np.tan(np.radians(fov_deg) / 2)
+    return center, dist * direction
+
+
+def _label_texture(text: str, color: int) -> mg.ImageTexture:
+    """A small PNG with ``text`` in a coloured disc, as a meshcat texture."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    img = Image.new("RGBA", (64, 64), (0, 0, 0, 0))
+    draw = ImageDraw.Draw(img)
+    rgb = ((color >> 16) & 255, (color >> 8) & 255, color & 255, 255)
+    draw.ellipse((2, 2, 62, 62), fill=rgb)
+    try:
+        font = ImageFont.load_default(size=40)
+    except TypeError:  # Pillow < 10.1
+        font = ImageFont.load_default()
+    draw.text((32, 33), text, fill=(255, 255, 255, 255), font=font, anchor="mm")
+    buf = io.BytesIO()
+    img.save(buf, format="PNG")
+    return mg.ImageTexture(image=mg.PngImage(buf.getvalue()))
+
+
+class CycleScene:
+    """Arm, equilibrium points, traces and (optionally) a constraint, in one meshcat scene.
+
+    Args:
+        vis: the meshcat visualizer to draw into.
+        robot: the arm (meshes from its URDF, kinematics for the traces).
+        clips: the cycles to show (see :func:`~cyclic_arm.viz.clips.cycle_clips`).
+        points: (r, n) equilibrium points q_k^d [rad].
+        ee_frame: end-effector frame; default the model's last frame.
+        overlay: optional constraint surface and normal force.
+        ghosts: also draw a translucent arm at each equilibrium point.
+    """
+
+    def __init__(
+        self,
+        vis: meshcat.Visualizer,
+        robot: Robot,
+        clips: Sequence[CycleClip],
+        points: np.ndarray,
+        *,
+        ee_frame: str | None = None,
+        overlay: ConstraintOverlay | None = None,
+        ghosts: bool = False,
+    ) -> None:
+        from pinocchio.visualize import MeshcatVisualizer
+
+        self.vis = vis
+        self.robot = robot
+        self.clips = list(clips)
+        self.points = np.asarray(points, float)
+        self.ee_frame = ee_frame if ee_frame is not None else robot.frame_names[-1]
+        robot.frame_id(self.ee_frame)  # raises RobotNotFound listing the frames
+        self.overlay = overlay
+        with warnings.catch_warnings():  # Pinocchio warns about package dirs it was given
+            warnings.simplefilter("ignore", UserWarning)
+            geom = robot.visual_model()
+        self.arm = MeshcatVisualizer(robot.model, None, geom)
+        self.arm.initViewer(viewer=vis)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
+        self.point_xyz = np.array([self.ee(q) for q in self.points])
+        self.traces = [np.array([self.ee(q) for q in c.samples]) for c in self.clips]
+        self._draw_points()
+        self._draw_traces()
+        if ghosts:
+            self._draw_ghosts(geom)
+        if overlay is not None:
+            self._draw_overlay()
+        self._frame_camera()
+
+    # ------------------------------------------------------------------ pieces
+    def ee(self, q: np.ndarray) -> np.ndarray:
+        """End-effector position at q [m]."""
+        return self.robot.frame_position(np.asarray(q, float), self.ee_frame)
+
+    @property
+    def extent(self) -> float:
+        """Size of the scene: largest distance of a trace point from the base [m]."""
+        pts = np.vstack([self.point_xyz, *self.traces])
+        return max(float(np.max(np.linalg.norm(pts, axis=1))), 0.1)
+
+    def _draw_points(self) -> None:
+        s = 0.025 * self.extent
+        for k, xyz in enumerate(self.point_xyz):
+            color = POINT_COLORS[k % len(POINT_COLORS)]
+            node = self.vis[f"{ROOT}/points/p{k + 1}"]
+            node["marker"].set_object(mg.Sphere(s), mg.MeshLambertMaterial(color=color, opacity=0.8))
+            node["marker"].set_transform(mtf.translation_matrix(xyz))
+            label = mg.MeshBasicMaterial(map=_label_texture(str(k + 1), color), transparent=True)
+            node["label"].set_object(mg.Box([3 * s, 3 * s, 1e-4]), label)
+            node["label"].set_transform(mtf.translation_matrix(xyz + np.array([0.0, 0.0, 3.0 * s])))
+
+    def _draw_traces(self) -> None:
+        for i, (clip, xyz) in enumerate(zip(self.clips, self.traces, strict=True)):
+            color = trace_color(i, len(self.clips))
+            geom = mg.PointsGeometry(np.ascontiguousarray(xyz.T, dtype=np.float32))
+            self.vis[f"{ROOT}/traces/cycle{clip.cycle}"].set_object(
+                mg.Line(geom, mg.LineBasicMaterial(color=color, linewidth=2.0))
+            )
+
+    def _draw_ghosts(self, geom) -> None:
+        from pinocchio.visualize import MeshcatVisualizer
+
+        for k, q in enumerate(self.points):
+            ghost = MeshcatVisualizer(self.robot.model, None, geom)
+            ghost.initViewer(viewer=self.vis)
+            c = POINT_COLORS[k % len(POINT_COLORS)]
+            rgba = [((c >> 16) & 255) / 255, ((c >> 8) & 255) / 255, (c & 255) / 255, 0.25]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                ghost.loadViewerModel(rootNodeName=f"{ROOT}/ghosts/p{k + 1}", visual_color=rgba)
+            ghost.display(q)
+
+    def _draw_overlay(self) -> None:
+        ov = self.overlay
+        node = self.vis[f"{ROOT}/constraint/surface"]
+        node.set_object(mg.Box([ov.size, ov.size, 0.002 * ov.size]),
+                        mg.MeshLambertMaterial(color=ov.color, opacity=0.35))
+        node.set_transform(ov.plane_pose())
+        if ov.force is not None:
+            self.vis[f"{ROOT}/constraint/force"].set_object(
+                mg.Cylinder(1.0, 0.008 * self.extent), mg.MeshLambertMaterial(color=0xCC2222)
+            )
+
+    def _frame_camera(self) -> None:
+        # meshcat 0.3.2's orbit controls always aim at the world origin, so the scene is
+        # shifted to put the framed points' centre there (grid lowered to the base, the
+        # world axes hidden since they no longer mark the base).
+        base = np.zeros((1, 3))
+        target, offset = camera_offset(np.vstack([base, self.point_xyz, *self.traces]))
+        self.camera_target, self.camera_position = target, target + offset
+        self.vis[ROOT].set_transform(mtf.translation_matrix(-target))
+        self.vis["/Grid"].set_transform(mtf.translation_matrix([0.0, 0.0, -float(target[2])]))
+        self.vis["/Axes"].set_property("visible", False)
+        # the camera's own frame is y-up: world (x, y, z) is (x, z, -y) there
+        self.vis["/Cameras/default/rotated/<object>"].set_property(
+            "position", [float(offset[0]), float(offset[2]), float(-offset[1])]
+        )
+
+    # ------------------------------------------------------------------ motion
+    def force_pose(self, q: np.ndarray, force: float) -> tuple[np.ndarray, float]:
+        """Pose of the force arrow (y axis along ±normal, centred) and its length [m]."""
+        ov = self.overlay
+        length = ov.force_scale * float(force)
+        axis = ov.unit_normal * (1.0 if length >= 0 else -1.0)
+        length = max(abs(length), 1e-6)
+        return _frame_with_axis(axis, 1, self.ee(q) + 0.5 * length * axis), length
+
+    def show(self, q: np.ndarray, *, force: float | None = None, frame=None) -> None:
+        """Place the arm (and the force arrow) at q, live or into an animation frame.
+
+        Args:
+            q: joint positions [rad].
+            force: normal force χ [N] for the arrow, if the overlay has one.
+            frame: an animation frame (``Animation.at_frame(vis, i)``); None draws live.
+        """
+        viewer = self.arm.viewer
+        if frame is not None:
+            self.arm.viewer = frame
+        try:
+            self.arm.display(np.asarray(q, float))
+        finally:
+            self.arm.viewer = viewer
+        if force is None or self.overlay is None or self.overlay.force is None:
+            return
+        pose, length = self.force_pose(q, force)
+        if frame is None:
+            self.vis[f"{ROOT}/constraint/force"].set_transform(pose @ np.diag([1.0, length, 1.0, 1.0]))
+        else:
+            node = frame[f"{ROOT}/constraint/force"]
+            node.set_transform(pose)
+            node.set_property("scale", "vector3", [1.0, length, 1.0])

@@ -1,0 +1,204 @@
+"""A meshcat server that listens on 127.0.0.1 only, run as a child process we own.
+
+meshcat's own server (``meshcat-server``, or ``meshcat.Visualizer()`` without a URL)
+calls ``app.listen(port)`` with no address, so its web server listens on every
+interface. This module runs the same bridge (meshcat's ``ZMQWebSocketBridge``: ZeroMQ
+in, WebSocket and static viewer files out) with its web server bound to loopback, and
+its ZeroMQ socket too. :class:`LiveServer` starts it as a child process, reads the two
+URLs it prints, and stops exactly that process (by PID) on exit.
+
+Run by hand: ``python -m cyclic_arm.viz.server`` (Ctrl-C stops it).
+"""
+
+from __future__ import annotations
+
+import os
+import selectors
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ..errors import VizError
+
+__all__ = ["LOOPBACK", "LiveServer", "main"]
+
+LOOPBACK = "127.0.0.1"
+
+
+def _bridge_class():
+    """Return meshcat's bridge class, with a web server that binds to loopback only (imported lazily)."""
+    import tornado.web
+    from meshcat.servers import zmqserver as zs
+
+    class LoopbackApplication(tornado.web.Application):
+        """A tornado application whose ``listen`` ignores the address and uses loopback."""
+
+        def listen(self, port, address=None, **kwargs):  # the address is forced
+            return super().listen(port, address=LOOPBACK, **kwargs)
+
+    class LoopbackBridge(zs.ZMQWebSocketBridge):
+        """The bridge, its web server on 127.0.0.1, plus a ``clients`` query."""
+
+        def make_app(self):
+            return LoopbackApplication([
+                (r"/static/(.*)", zs.StaticFileHandlerNoCache, {"path": zs.VIEWER_ROOT,
+                                                               "default_filename": zs.VIEWER_HTML}),
+                (r"/", zs.WebSocketHandler, {"bridge": self}),
+            ])
+
+        def handle_zmq(self, frames):
+            if frames[0] == b"clients":  # how many browsers are connected
+                self.zmq_socket.send(str(len(self.websocket_pool)).encode())
+                return
+            super().handle_zmq(frames)
+
+    return LoopbackBridge
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the loopback bridge until SIGINT/SIGTERM; prints ``zmq_url=`` and ``web_url=``."""
+    import argparse
+
+    p = argparse.ArgumentParser(description="meshcat server bound to 127.0.0.1 (cyclic_arm)")
+    p.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
+    args = p.parse_args(argv)
+    bridge = _bridge_class()(host=LOOPBACK, port=args.port)
+    print(f"zmq_url={bridge.zmq_url}", flush=True)
+    print(f"web_url={bridge.web_url}", flush=True)
+
+    def stop(signum, frame):
+        bridge.ioloop.asyncio_loop.call_soon_threadsafe(bridge.ioloop.stop)
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    bridge.run()
+    return 0
+
+
+class LiveServer:
+    """The loopback meshcat server as a child process; a context manager.
+
+    Attributes:
+        pid: process id of the server (None until started).
+        zmq_url: where visualizers send commands (``tcp://127.0.0.1:…``).
+        web_url: the page to open in a browser (``http://127.0.0.1:…/static/``).
+    """
+
+    def __init__(self, *, port: int | None = None, timeout: float = 20.0) -> None:
+        self.port = port
+        self.timeout = timeout
+        self.proc: subprocess.Popen | None = None
+        self.zmq_url: str | None = None
+        self.web_url: str | None = None
+        self._log: Path | None = None
+
+    @property
+    def pid(self) -> int | None:
+        """PID of the server process, if started."""
+        return None if self.proc is None else self.proc.pid
+
+    def start(self) -> LiveServer:
+        """Start the server and wait until it has printed its URLs.
+
+        Raises:
+            VizError: the process exited or printed nothing within ``timeout`` [s].
+        """
+        root = str(Path(__file__).resolve().parents[2])  # the directory holding cyclic_arm/
+        env = dict(os.environ)
+        env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "") if env.get("PYTHONPATH") else root
+        cmd = [sys.executable, "-u", "-m", "cyclic_arm.viz.server"]
+        if self.port is not None:
+            cmd += ["--port", str(int(self.port))]
+        fd, log = tempfile.mkstemp(prefix="cyclic_arm_meshcat_", suffix=".log")
+        self._log = Path(log)
+        with os.fdopen(fd, "wb") as err:
+            self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, stdin=subprocess.DEVNULL,
+                                         env=env, start_new_session=True)
+        try:
+            self.zmq_url = self._read_value("zmq_url=")
+            self.web_url = self._read_value("web_url=")
+        except BaseException:
+            self.stop()
+            raise
+        return self
+
+    def _read_value(self, key: str) -> str:
+        assert self.proc is not None and self.proc.stdout is not None
+        deadline = time.monotonic() + self.timeout
+        sel = selectors.DefaultSelector()
+        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        try:
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0 or self.proc.poll() is not None:
+                    break
+                if sel.select(timeout=min(left, 0.5)):
+                    line = self.proc.stdout.readline().decode("utf-8", "replace").strip()
+                    if line.startswith(key):
+                        return line[len(key):]
+                    if not line and self.proc.poll() is not None:
+                        break
+        finally:
+            sel.close()
+        tail = self._log.read_text(errors="replace")[-500:] if self._log and self._log.exists() else ""
+        raise VizError(f"the meshcat server did not report {key[:-1]} within {self.timeout:g} s; "
+                       f"its stderr ends with: {tail.strip()!r}", field="viz")
+
+    def visualizer(self):
+        """A ``meshcat.Visualizer`` connected to this server."""
+        import contextlib
+        import io
+
+        import meshcat
+
+        if self.zmq_url is None:
+            raise VizError("the server is not started", field="viz")
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
+            return meshcat.Visualizer(zmq_url=self.zmq_url)
+
+    def clients(self) -> int:
+        """Number of browsers connected to the server."""
+        import zmq
+
+        ctx = zmq.Context.instance()
+        sock = ctx.socket(zmq.REQ)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.setsockopt(zmq.RCVTIMEO, 2000)
+        try:
+            sock.connect(self.zmq_url)
+            sock.send(b"clients")
+            return int(sock.recv().decode())
+        except zmq.error.Again as exc:
+            raise VizError("the meshcat server does not answer", field="viz") from exc
+        finally:
+            sock.close()
+
+    def stop(self) -> None:
+        """Stop the server process (SIGTERM, then SIGKILL after 5 s) and remove its log."""
+        proc, self.proc = self.proc, None
+        if proc is not None:
+            if proc.poll() is None:
+                proc.terminate()
+                try:
+                    proc.wait(timeout=5.0)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait(timeout=5.0)
+            if proc.stdout is not None:
+                proc.stdout.close()
+        if self._log is not None:
+            self._log.unlink(missing_ok=True)
+            self._log = None
+
+    def __enter__(self) -> LiveServer:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
