@@ -7,6 +7,7 @@
     html       export_html: the animated, self-contained HTML file
     server     LiveServer: meshcat's bridge bound to 127.0.0.1, as a child process
     live       play_live: real-time playback in the browser
+    browser    headless-Chromium screenshots (tests, README images)
     options    the CLI flags --viz, --speed, --no-wait, --html, --show-cycles, --plots
 
 Everything here reads Results (and the robot for meshes and kinematics); nothing
@@ -29,6 +30,8 @@ _EXPORTS = {
     "SceneRecorder": "recorder",
     "animated_scene": "html",
     "camera_offset": "scene",
+    "find_chromium": "browser",
+    "screenshot": "browser",
     "cycle_clips": "clips",
     "default_cycles": "clips",
     "export_html": "html",

@@ -25,6 +25,10 @@ from .server import LiveServer
 __all__ = ["play_clips", "play_live"]
 
 
+def _say(line: str) -> None:
+    print(line, flush=True)
+
+
 def play_clips(
     scene: CycleScene,
     *,
@@ -61,7 +65,7 @@ def play_live(
     overlay: ConstraintOverlay | None = None,
     server: LiveServer | None = None,
     browser_timeout: float | None = None,
-    out: Callable[[str], None] = print,
+    out: Callable[[str], None] = _say,
 ) -> int:
     """Show a run live in the browser.
 

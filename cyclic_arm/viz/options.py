@@ -101,8 +101,12 @@ class ViewOptions:
             sys.stderr.write(f"note: the run completed {completed} cycles; showing {kept or (completed,)}\n")
         return kept or (completed,)
 
-    def render(self, res: Any, scenario: Any, *, out=print) -> None:
+    def render(self, res: Any, scenario: Any, *, out=None) -> None:
         """Write the plots and the HTML, then play live, for a finished run of ``scenario``."""
+        if out is None:
+            def out(line: str) -> None:
+                print(line, flush=True)
+
         if not self.active or res.cycles == 0:
             return
         durations = scenario.cycle.durations

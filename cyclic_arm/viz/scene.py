@@ -69,7 +69,7 @@ def camera_offset(points: np.ndarray, *, fov_deg: float = 75.0) -> tuple[np.ndar
     tilt = np.array([0.0, -1.0, 0.0]) if abs(normal[2]) > 0.7 else np.array([0.0, 0.0, 1.0])
     direction = normal + 0.45 * tilt
     direction /= np.linalg.norm(direction)
-    dist = 1.15 * radius / np.tan(np.radians(fov_deg) / 2)
+    dist = 1.1 * radius / np.sin(np.radians(fov_deg) / 2)  # the bounding sphere fits the view
     return center, dist * direction
 
 

@@ -115,8 +115,9 @@ class LiveServer:
         fd, log = tempfile.mkstemp(prefix="cyclic_arm_meshcat_", suffix=".log")
         self._log = Path(log)
         with os.fdopen(fd, "wb") as err:
+            # bufsize=0: readline must not read ahead of what select() reported
             self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err, stdin=subprocess.DEVNULL,
-                                         env=env, start_new_session=True)
+                                         env=env, start_new_session=True, bufsize=0)
         try:
             self.zmq_url = self._read_value("zmq_url=")
             self.web_url = self._read_value("web_url=")
