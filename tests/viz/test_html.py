@@ -59,9 +59,11 @@ def test_cli_demo_html_with_show_cycles(tmp_path):
     (["--viz", "--speed", "0"], "--speed: must be a finite number > 0"),
     (["--html", "x.html", "--show-cycles", "a"], "'a' is not an integer"),
 ])
-def test_cli_refuses_bad_view_flags_with_exit_2(tmp_path, argv, msg):
-    proc = subprocess.run([sys.executable, "-m", "cyclic_arm.cli", "demo", "--cycles", "2", *argv],
-                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
-    assert proc.returncode == 2
-    assert msg in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+def test_cli_refuses_bad_view_flags_with_exit_2(tmp_path, monkeypatch, capsys, argv, msg):
+    from cyclic_arm.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo", "--cycles", "2", *argv]) == 2
+    err = capsys.readouterr().err
+    assert msg in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.html").exists()
