@@ -13,7 +13,7 @@ def _animation(rec):
     return [a for a in anims if a["type"] == "set_animation"]
 
 
-def test_default_export_shows_first_and_last_cycle_under_10_MB(tmp_path, two_link_robot, default_run,
+def test_default_export_shows_first_and_last_cycle_under_10_mb(tmp_path, two_link_robot, default_run,
                                                                two_link_scenario):
     durs = two_link_scenario.cycle.durations
     path = export_html(two_link_robot, default_run, durs, tmp_path / "run.html")

@@ -28,7 +28,7 @@ async def _scene_messages(url, wait=1.0):
         while True:
             try:
                 m = await asyncio.wait_for(ws.read_message(), wait)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 break
             if m is None:
                 break

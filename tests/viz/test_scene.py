@@ -24,7 +24,7 @@ def _commands(rec):
 
 
 def test_scene_has_arm_markers_and_traces(scene):
-    sc, rec = scene
+    _, rec = scene
     paths = {c["path"] for c in _commands(rec) if c["type"] == "set_object"}
     for name in ("base_link_0", "link1_0", "link1_1", "link2_0", "tip_0"):
         assert f"/meshcat/cyclic_arm/arm/visuals/{name}" in paths
@@ -35,7 +35,7 @@ def test_scene_has_arm_markers_and_traces(scene):
 
 
 def test_markers_sit_at_the_forward_kinematics_of_the_points(scene, two_link_robot, short_run):
-    sc, rec = scene
+    _, rec = scene
     cmds = {c["path"]: c for c in _commands(rec) if c["type"] == "set_transform"}
     l1, l2 = 0.3, 0.7  # link lengths of the paper's arm [m]
     for k, q in enumerate(short_run.targets[:, :2]):
@@ -87,7 +87,7 @@ def test_show_into_an_animation_frame_writes_tracks(scene):
 def test_unknown_end_effector_frame_lists_frames(two_link_robot, short_run, two_link_scenario):
     vis = meshcat.Visualizer(window=SceneRecorder())
     clips = cycle_clips(short_run, two_link_scenario.cycle.durations)
-    with pytest.raises(RobotNotFound, match="valid frames: .*tip"):
+    with pytest.raises(RobotNotFound, match=r"valid frames: .*tip"):
         CycleScene(vis, two_link_robot, clips, short_run.targets[:, :2], ee_frame="hand")
 
 
