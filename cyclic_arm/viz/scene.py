@@ -45,9 +45,9 @@ def trace_color(i: int, count: int) -> int:
 def camera_offset(points: np.ndarray, *, fov_deg: float = 75.0) -> tuple[np.ndarray, np.ndarray]:
     """Target and camera offset [m] (world frame) that frame ``points``.
 
-    The camera looks along the normal of the points' best-fit plane (the plane the arm
-    moves in), tilted by about 24° and kept above the target, from a distance at which
-    the points' bounding sphere fills the view.
+    For a planar motion the camera looks along the plane's normal (kept above the
+    target), tilted by about 24°; otherwise it takes an oblique view from the front
+    right. Its distance makes the points' bounding sphere fill the view.
 
     Args:
         points: (N, 3) points to frame [m].
@@ -59,16 +59,14 @@ def camera_offset(points: np.ndarray, *, fov_deg: float = 75.0) -> tuple[np.ndar
         p = np.zeros((1, 3))
     center = 0.5 * (p.min(axis=0) + p.max(axis=0))
     radius = max(float(np.max(np.linalg.norm(p - center, axis=1))), 0.1)
-    normal = np.array([0.0, 0.0, 1.0])
+    direction = np.array([1.0, -1.3, 0.9])  # an oblique view for arms that move in 3-D
     if p.shape[0] >= 3:
         _, s, vt = np.linalg.svd(p - p.mean(axis=0), full_matrices=False)
-        if s[0] > 1e-9 and s[-1] < 0.3 * s[0]:
-            normal = vt[-1]
-    if normal[2] < 0:
-        normal = -normal
-    tilt = np.array([0.0, -1.0, 0.0]) if abs(normal[2]) > 0.7 else np.array([0.0, 0.0, 1.0])
-    direction = normal + 0.45 * tilt
-    direction /= np.linalg.norm(direction)
+        if s[0] > 1e-9 and s[-1] < 0.05 * s[0]:  # a planar motion: look along its normal
+            normal = vt[-1] if vt[-1][2] >= 0 else -vt[-1]
+            tilt = np.array([0.0, -1.0, 0.0]) if abs(normal[2]) > 0.7 else np.array([0.0, 0.0, 1.0])
+            direction = normal + 0.45 * tilt
+    direction = direction / np.linalg.norm(direction)
     dist = 1.1 * radius / np.sin(np.radians(fov_deg) / 2)  # the bounding sphere fits the view
     return center, dist * direction
 
@@ -168,9 +166,12 @@ class CycleScene:
         for i, (clip, xyz) in enumerate(zip(self.clips, self.traces, strict=True)):
             color = trace_color(i, len(self.clips))
             geom = mg.PointsGeometry(np.ascontiguousarray(xyz.T, dtype=np.float32))
-            self.vis[f"{ROOT}/traces/cycle{clip.cycle}"].set_object(
-                mg.Line(geom, mg.LineBasicMaterial(color=color, linewidth=2.0))
-            )
+            node = self.vis[f"{ROOT}/traces/cycle{clip.cycle}"]
+            node.set_object(mg.Line(geom, mg.LineBasicMaterial(color=color, linewidth=2.0)))
+            # WebGL draws lines one pixel wide: dots along the trace keep it visible
+            rgb = np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255], np.float32) / 255.0
+            dots = mg.PointsGeometry(geom.position, color=np.ascontiguousarray(np.tile(rgb, (xyz.shape[0], 1)).T))
+            node["dots"].set_object(mg.Points(dots, mg.PointsMaterial(size=0.012 * self.extent)))
 
     def _draw_ghosts(self, geom) -> None:
         from pinocchio.visualize import MeshcatVisualizer
