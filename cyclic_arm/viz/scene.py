@@ -132,13 +132,13 @@ class CycleScene:
             self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
         self.point_xyz = np.array([self.ee(q) for q in self.points])
         self.traces = [np.array([self.ee(q) for q in c.samples]) for c in self.clips]
+        self._frame_camera()
         self._draw_points()
         self._draw_traces()
         if ghosts:
             self._draw_ghosts(geom)
         if overlay is not None:
             self._draw_overlay()
-        self._frame_camera()
 
     # ------------------------------------------------------------------ pieces
     def ee(self, q: np.ndarray) -> np.ndarray:
@@ -160,7 +160,17 @@ class CycleScene:
             node["marker"].set_transform(mtf.translation_matrix(xyz))
             label = mg.MeshBasicMaterial(map=_label_texture(str(k + 1), color), transparent=True)
             node["label"].set_object(mg.Box([3 * s, 3 * s, 1e-4]), label)
-            node["label"].set_transform(mtf.translation_matrix(xyz + np.array([0.0, 0.0, 3.0 * s])))
+            node["label"].set_transform(self._facing_camera(xyz + np.array([0.0, 0.0, 3.0 * s])))
+
+    def _facing_camera(self, origin: np.ndarray) -> np.ndarray:
+        """Pose at ``origin`` whose z axis points at the camera, x to the screen's right."""
+        z = self.camera_position - self.camera_target
+        z = z / np.linalg.norm(z)
+        x = np.cross([0.0, 0.0, 1.0], z)
+        x = x / np.linalg.norm(x) if np.linalg.norm(x) > 1e-6 else np.array([1.0, 0.0, 0.0])
+        m = np.eye(4)
+        m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(z, x), z, origin
+        return m
 
     def _draw_traces(self) -> None:
         for i, (clip, xyz) in enumerate(zip(self.clips, self.traces, strict=True)):
