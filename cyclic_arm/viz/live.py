@@ -93,7 +93,10 @@ def play_live(
     own = server is None
     server = LiveServer().start() if own else server
     try:
-        out(f"meshcat viewer: {server.web_url} (server pid {server.pid}, listening on 127.0.0.1 only)")
+        if own:
+            out(f"meshcat viewer: {server.web_url} (server pid {server.pid}, listening on 127.0.0.1 only)")
+        else:
+            out(f"meshcat viewer: {server.web_url} (server at {server.zmq_url})")
         vis = server.visualizer()
         vis.delete()
         scene = CycleScene(vis, robot, clips, res.targets[:, : res.nv], overlay=overlay)

@@ -18,6 +18,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from .clips import default_cycles, parse_show_cycles
+from .server import loopback_zmq_url
 
 __all__ = ["ViewOptions", "add_view_arguments"]
 
@@ -29,6 +30,9 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--speed", type=float, default=1.0, help="live playback speed (2 = twice real time)")
     g.add_argument("--no-wait", action="store_true",
                    help="with --viz: play at once and exit, without waiting for a browser or Ctrl-C")
+    g.add_argument("--viz-server", metavar="ZMQ_URL",
+                   help="with --viz: use a running loopback server (python -m cyclic_arm.viz.server) "
+                        "instead of starting one, e.g. tcp://127.0.0.1:6000")
     g.add_argument("--html", metavar="FILE", help="write a self-contained animated HTML file of the run")
     g.add_argument("--show-cycles", metavar="LIST", help="cycles to show, e.g. 1,10,40 (default: first and last)")
     g.add_argument("--plots", metavar="DIR", help="write convergence and last-cycle PNGs into DIR")
@@ -42,6 +46,7 @@ class ViewOptions:
         viz: play live. speed: live playback speed [1]. wait: wait for a browser and Ctrl-C.
         html: HTML file to write, or None. plots: directory for PNGs, or None.
         show_cycles: cycles to show (None: the first and the last).
+        viz_server: ZeroMQ URL of a running loopback meshcat server to use, or None.
     """
 
     viz: bool = False
@@ -50,6 +55,7 @@ class ViewOptions:
     html: Path | None = None
     plots: Path | None = None
     show_cycles: tuple[int, ...] | None = None
+    viz_server: str | None = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> ViewOptions:
@@ -67,6 +73,11 @@ class ViewOptions:
         viz = bool(getattr(args, "viz", False))
         if shows is not None and not (viz or html):
             raise ConfigError("only applies with --viz or --html", field="--show-cycles")
+        viz_server = getattr(args, "viz_server", None)
+        if viz_server is not None:
+            if not viz:
+                raise ConfigError("only applies with --viz", field="--viz-server")
+            viz_server = loopback_zmq_url(viz_server)
         return cls(
             viz=viz,
             speed=speed,
@@ -74,6 +85,7 @@ class ViewOptions:
             html=None if html is None else Path(html),
             plots=None if plots is None else Path(plots),
             show_cycles=None if shows is None else parse_show_cycles(shows),
+            viz_server=viz_server,
         )
 
     @property
@@ -130,5 +142,7 @@ class ViewOptions:
             out(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, cycles {', '.join(map(str, cycles))})")
         if self.viz:
             from .live import play_live
+            from .server import LiveServer
 
-            play_live(robot, res, durations, cycles=cycles, speed=self.speed, wait=self.wait, out=out)
+            server = None if self.viz_server is None else LiveServer.connect(self.viz_server)
+            play_live(robot, res, durations, cycles=cycles, speed=self.speed, wait=self.wait, out=out, server=server)

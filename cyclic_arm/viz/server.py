@@ -13,6 +13,7 @@ Run by hand: ``python -m cyclic_arm.viz.server`` (Ctrl-C stops it).
 from __future__ import annotations
 
 import os
+import re
 import selectors
 import signal
 import subprocess
@@ -21,11 +22,24 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..errors import VizError
+from ..errors import ConfigError, VizError
 
-__all__ = ["LOOPBACK", "LiveServer", "main"]
+__all__ = ["LOOPBACK", "LiveServer", "loopback_zmq_url", "main"]
 
 LOOPBACK = "127.0.0.1"
+
+
+def loopback_zmq_url(url: str) -> str:
+    """Normalise ``tcp://127.0.0.1:PORT`` or ``tcp://localhost:PORT``; refuse anything else.
+
+    Raises:
+        ConfigError: not a loopback TCP URL with a port.
+    """
+    m = re.fullmatch(r"tcp://(127\.0\.0\.1|localhost):(\d{1,5})", str(url).strip())
+    if m is None or not 0 < int(m.group(2)) < 65536:
+        raise ConfigError(f"must be tcp://127.0.0.1:PORT (a loopback meshcat server), got {url!r}",
+                          field="--viz-server")
+    return f"tcp://{LOOPBACK}:{int(m.group(2))}"
 
 
 def _bridge_class():
@@ -99,6 +113,34 @@ class LiveServer:
     def pid(self) -> int | None:
         """PID of the server process, if started."""
         return None if self.proc is None else self.proc.pid
+
+    @classmethod
+    def connect(cls, zmq_url: str, *, timeout: float = 5.0) -> LiveServer:
+        """Use a server that is already running (e.g. ``python -m cyclic_arm.viz.server``).
+
+        The returned object owns no process: :meth:`stop` leaves that server running.
+
+        Raises:
+            ConfigError: the URL is not ``tcp://127.0.0.1:PORT`` (or ``localhost``).
+            VizError: nothing answers at that URL within ``timeout`` [s].
+        """
+        import zmq
+
+        srv = cls(timeout=timeout)
+        srv.zmq_url = loopback_zmq_url(zmq_url)
+        sock = zmq.Context.instance().socket(zmq.REQ)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.setsockopt(zmq.RCVTIMEO, int(1000 * timeout))
+        try:
+            sock.connect(srv.zmq_url)
+            sock.send(b"url")
+            srv.web_url = sock.recv().decode()
+        except zmq.error.Again as exc:
+            raise VizError(f"no meshcat server answers at {srv.zmq_url} within {timeout:g} s", field="--viz-server") \
+                from exc
+        finally:
+            sock.close()
+        return srv
 
     def start(self) -> LiveServer:
         """Start the server and wait until it has printed its URLs.

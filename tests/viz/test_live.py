@@ -74,3 +74,22 @@ def test_cli_viz_no_wait_plays_and_stops_its_server():
     assert m, proc.stdout
     assert "playing cycle(s) 1, 2 at speed 50" in proc.stdout
     assert not psutil.pid_exists(int(m.group(2)))  # the server it started is gone
+
+
+def test_cli_viz_server_uses_a_running_server_and_leaves_it_running():
+    with LiveServer() as server:
+        proc = subprocess.run([sys.executable, "-m", "cyclic_arm.cli", "demo", "--cycles", "2", "--viz", "--no-wait",
+                               "--speed", "50", "--viz-server", server.zmq_url],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        assert f"(server at {server.zmq_url})" in proc.stdout
+        assert psutil.Process(server.pid).is_running()  # not ours to stop
+        msgs = asyncio.run(_scene_messages(server.web_url.replace("http://", "ws://").replace("/static/", "/")))
+        assert any(m["path"] == "/meshcat/cyclic_arm/arm/visuals/link2_0" for m in msgs)
+
+
+def test_viz_server_must_be_loopback():
+    from cyclic_arm.cli import main
+
+    assert main(["demo", "--viz", "--viz-server", "tcp://10.0.0.1:6000"]) == 2
+    assert main(["demo", "--viz-server", "tcp://127.0.0.1:6000"]) == 2  # without --viz

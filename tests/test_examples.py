@@ -1,0 +1,26 @@
+"""The example scripts run to the end by themselves and write what they say."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script, html", [("two_link_cycle.py", "two_link.html"), ("ur5_cycle.py", "ur5.html")])
+def test_example_runs_and_writes_html_and_plots(tmp_path, script, html):
+    proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--cycles", "2", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (tmp_path / html).stat().st_size > 800_000
+    assert len(list((tmp_path / "plots").glob("*.png"))) == 6
+
+
+def test_examples_have_an_end():
+    for path in EXAMPLES.glob("*.py"):
+        text = path.read_text()
+        assert "argparse.ArgumentParser(description=__doc__" in text, path
+        assert "while True" not in text, path
