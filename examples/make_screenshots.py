@@ -19,7 +19,7 @@ from cyclic_arm.viz import export_html, screenshot
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
 p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs" / "img"), help="output directory")
-p.add_argument("--at", type=float, default=1.5, help="page time of the shot [s]")
+p.add_argument("--at", type=float, default=4.5, help="page time of the shot [s] (in the last cycle: both traces shown)")
 p.add_argument("--size", default="960x600", help="image size WIDTHxHEIGHT [px]")
 args = p.parse_args()
 w, h = (int(v) for v in args.size.split("x"))

@@ -21,7 +21,7 @@ from ..robot import Robot
 from .clips import CycleClip, cycle_clips
 from .overlay import ConstraintOverlay
 from .recorder import SceneRecorder
-from .scene import CycleScene
+from .scene import ROOT, CycleScene
 
 __all__ = ["AnimatedScene", "animated_scene", "export_html"]
 
@@ -83,7 +83,12 @@ def animated_scene(
     scene.show(clips[0].q[0], force=None if clips[0].force is None else clips[0].force[0])
     anim = manim.Animation(default_framerate=fps)
     i = 0
-    for clip in clips:
+    for ci, clip in enumerate(clips):
+        # the traces of the cycles played so far are shown: the first cycle's alone, then
+        # the later ones next to it
+        start = anim.at_frame(vis, i)
+        for cj, other in enumerate(clips):
+            start[f"{ROOT}/traces/cycle{other.cycle}"].set_property("visible", "boolean", cj <= ci)
         for j, q in enumerate(clip.q):
             frame = anim.at_frame(vis, i)
             scene.show(q, force=None if clip.force is None else clip.force[j], frame=frame)

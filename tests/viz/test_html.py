@@ -30,6 +30,12 @@ def test_default_export_shows_first_and_last_cycle_under_10_mb(tmp_path, two_lin
     assert len(keys) == scene.frames
     q = np.array([k["value"] for k in keys])
     assert np.ptp(q, axis=0).max() > 0.1  # the arm turns during the animation
+    # the last cycle's trace appears when its clip starts; the first one's is always shown
+    f = scene.frames // 2
+    for h, expected in ((1, [(0, True), (f, True)]), (40, [(0, False), (f, True)])):
+        (vis,) = tracks[f"/meshcat/cyclic_arm/traces/cycle{h}"]["tracks"]
+        assert vis["name"] == ".visible" and vis["type"] == "boolean"
+        assert [(k["time"], k["value"]) for k in vis["keys"]] == expected
 
 
 def test_show_cycles_selects_clips_and_all_40_still_fit(tmp_path, two_link_robot, default_run, two_link_scenario):
