@@ -25,7 +25,9 @@ class ConstraintOverlay:
         point: a point of the plane in the base frame [m].
         normal: the plane's normal (need not be unit) [1].
         size: side of the square drawn for the plane [m].
-        force: (T,) normal force χ at the recorded trajectory's times [N], or None.
+        force: (T,) normal force χ at the recorded trajectory's times [N], or None; a
+            (T, 1) array (one constraint's column, e.g. a hybrid run's ``chi``) is
+            flattened.
         force_scale: arrow length per newton [m/N].
         color: RGB colour of the plane, 0xRRGGBB.
     """
@@ -50,8 +52,12 @@ class ConstraintOverlay:
             raise ConfigError(f"must be > 0 m/N, got {self.force_scale}", field="overlay.force_scale")
         if self.force is not None:
             f = np.asarray(self.force, float)
+            if f.ndim == 2 and f.shape[1] == 1:
+                f = f[:, 0]
             if f.ndim != 1 or not np.all(np.isfinite(f)):
-                raise ConfigError("must be a 1-D array of finite forces [N]", field="overlay.force")
+                raise ConfigError(f"must be a (T,) or (T, 1) array of finite forces [N], got shape {f.shape}",
+                                  field="overlay.force")
+            object.__setattr__(self, "force", f)
 
     @property
     def unit_normal(self) -> np.ndarray:

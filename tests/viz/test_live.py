@@ -93,3 +93,32 @@ def test_viz_server_must_be_loopback():
 
     assert main(["demo", "--viz", "--viz-server", "tcp://10.0.0.1:6000"]) == 2
     assert main(["demo", "--viz-server", "tcp://127.0.0.1:6000"]) == 2  # without --viz
+
+
+def test_cli_viz_waiting_for_a_browser_stops_its_server_on_sigterm():
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "cyclic_arm.cli", "demo", "--cycles", "1", "--viz"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        pid = None
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            m = re.search(r"server pid (\d+)", line)
+            if m:
+                pid = int(m.group(1))
+            if "open the URL in a browser" in line or not line:
+                break
+        assert pid is not None and psutil.pid_exists(pid)
+        assert all(a.ip == "127.0.0.1" for a in _listening(pid))
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 143
+        assert not psutil.pid_exists(pid)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stdout.close()
+        proc.stderr.close()

@@ -118,3 +118,11 @@ def test_overlay_validation(kw, field):
     with pytest.raises(ConfigError) as err:
         ConstraintOverlay(**args)
     assert err.value.field == field
+
+
+def test_overlay_accepts_one_constraint_column():
+    ov = ConstraintOverlay(point=(0.6, 0, 0), normal=(2.0, 0, 0), force=np.ones((5, 1)))
+    assert ov.force.shape == (5,)
+    np.testing.assert_allclose(ov.unit_normal, [1.0, 0.0, 0.0])
+    with pytest.raises(ConfigError, match="got shape"):
+        ConstraintOverlay(point=(0, 0, 0), normal=(0, 0, 1), force=np.ones((5, 2)))
