@@ -14,11 +14,15 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
 from .clips import default_cycles, parse_show_cycles
 from .server import loopback_zmq_url
+
+if TYPE_CHECKING:
+    from ..results import Results
+    from ..scenario import Scenario
 
 __all__ = ["ViewOptions", "add_view_arguments"]
 
@@ -113,7 +117,7 @@ class ViewOptions:
             sys.stderr.write(f"note: the run completed {completed} cycles; showing {kept or (completed,)}\n")
         return kept or (completed,)
 
-    def render(self, res: Any, scenario: Any, *, out=None) -> None:
+    def render(self, res: Results, scenario: Scenario, *, out=None) -> None:
         """Write the plots and the HTML, then play live, for a finished run of ``scenario``."""
         if out is None:
             def out(line: str) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import io
 import warnings
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import meshcat
 import meshcat.geometry as mg
@@ -21,6 +22,9 @@ import numpy as np
 from ..robot import Robot
 from .clips import CycleClip
 from .overlay import ConstraintOverlay, _frame_with_axis
+
+if TYPE_CHECKING:
+    import pinocchio as pin
 
 __all__ = ["POINT_COLORS", "CycleScene", "camera_offset"]
 
@@ -183,7 +187,7 @@ class CycleScene:
             dots = mg.PointsGeometry(geom.position, color=np.ascontiguousarray(np.tile(rgb, (xyz.shape[0], 1)).T))
             node["dots"].set_object(mg.Points(dots, mg.PointsMaterial(size=0.012 * self.extent)))
 
-    def _draw_ghosts(self, geom) -> None:
+    def _draw_ghosts(self, geom: pin.GeometryModel) -> None:
         from pinocchio.visualize import MeshcatVisualizer
 
         for k, q in enumerate(self.points):

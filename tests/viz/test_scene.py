@@ -126,3 +126,18 @@ def test_overlay_accepts_one_constraint_column():
     np.testing.assert_allclose(ov.unit_normal, [1.0, 0.0, 0.0])
     with pytest.raises(ConfigError, match="got shape"):
         ConstraintOverlay(point=(0, 0, 0), normal=(0, 0, 1), force=np.ones((5, 2)))
+
+
+def test_ghost_arms_stand_at_the_points(two_link_robot, short_run, two_link_scenario):
+    rec = SceneRecorder()
+    vis = meshcat.Visualizer(window=rec)
+    clips = cycle_clips(short_run, two_link_scenario.cycle.durations, (1,), fps=10.0)
+    CycleScene(vis, two_link_robot, clips, short_run.targets[:, :2], ghosts=True)
+    cmds = {c["path"]: c for c in _commands(rec) if c["type"] in ("set_object", "set_transform")}
+    for k in (1, 2, 3):
+        obj = cmds.get(f"/meshcat/cyclic_arm/ghosts/p{k}/visuals/tip_0")
+        assert obj is not None and obj["type"] == "set_transform"
+    ghost_tip = np.array(cmds["/meshcat/cyclic_arm/ghosts/p2/visuals/tip_0"]["matrix"]).reshape(4, 4).T[:3, 3]
+    np.testing.assert_allclose(ghost_tip, two_link_robot.frame_position(short_run.targets[1, :2], "tip"), atol=1e-12)
+    mats = [c for c in _commands(rec) if c["type"] == "set_object" and "/ghosts/" in c["path"]]
+    assert mats and all(m["object"]["materials"][0]["opacity"] == pytest.approx(0.25) for m in mats)
