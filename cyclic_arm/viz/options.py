@@ -42,6 +42,17 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--plots", metavar="DIR", help="write convergence and last-cycle PNGs into DIR")
 
 
+def _ranges(cycles: tuple[int, ...]) -> str:
+    """``(1, 2, 3, 10)`` -> ``"1-3, 10"``."""
+    parts, start = [], None
+    for i, h in enumerate(cycles):
+        start = h if start is None else start
+        if i + 1 == len(cycles) or cycles[i + 1] != h + 1:
+            parts.append(str(h) if start == h else f"{start}-{h}")
+            start = None
+    return ", ".join(parts)
+
+
 @dataclass(frozen=True)
 class ViewOptions:
     """Validated viewing options.
@@ -143,7 +154,7 @@ class ViewOptions:
             from .html import export_html
 
             path = export_html(robot, res, durations, self.html, cycles=cycles)
-            out(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, cycles {', '.join(map(str, cycles))})")
+            out(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, cycles {_ranges(cycles)})")
         if self.viz:
             from .live import play_live
             from .server import LiveServer
