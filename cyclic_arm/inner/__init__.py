@@ -2,5 +2,7 @@
 
 from .base import InnerLoop
 from .highgain import HighGainLoop
+from .measured import EncoderMeasurement
+from .pd import PDLoop
 
-__all__ = ["HighGainLoop", "InnerLoop"]
+__all__ = ["EncoderMeasurement", "HighGainLoop", "InnerLoop", "PDLoop"]

@@ -9,7 +9,8 @@ T-periodic disturbance, constant from cycle to cycle). An integrator per channel
 
 Weighting μ through G makes the design independent of the scaling of the basis.
 The whole ν_{h+1} is computed at the start of cycle h+1, from the complete φ_h.
-Before the first cycle, e_0 = [0, …, 0, z(0) − z_r^d] and σ_0 = 0.
+Before the first cycle, e_0 = [0, …, 0, z(0) − z_r^d] and σ_1 = σ_0 = 0: the initial
+offset is not a cycle error, so it is fed back but not integrated.
 """
 
 from __future__ import annotations
@@ -47,28 +48,49 @@ class LiftedLQRLaw(UpdateLaw):
         self.reset(design.targets[-1])
 
     def reset(self, z0: np.ndarray) -> None:
+        """e_0 = [0, …, 0, z0 − z_r^d], σ = 0, ν = ν⁰."""
         d = self.design
         self.phi = self._phid.copy()
         self.phi[(d.r - 1) * d.N :] = z0
         self.sigma = np.zeros_like(self.phi)
         self.nu = self._nu0.copy()
+        self._nu_prev = self.nu.copy()
+        self._nu_new = self.nu.copy()
+        self._started = False
 
     def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
+        """At k = 0 computes the whole ν_{h+1}; returns its block k."""
         n = self.design.N
         if k == 0:
             e = self.phi - self._phid
+            self._nu_prev = self.nu.copy()
             self.nu = self._nu0 - self.K @ np.concatenate([e, self.sigma])
-            self.sigma = self.sigma + e
+            self._nu_new = self.nu.copy()
+            if self._started:
+                self.sigma = self.sigma + e
+            self._started = True
         return self.nu[k * n : (k + 1) * n].copy()
 
+    supports_scaling = True
+
+    def scale_update(self, k: int, step: float, z_start: np.ndarray) -> np.ndarray:
+        """Block k of ν_{h+1} = ν_h + step (ν_{h+1}^{LQR} − ν_h)."""
+        sl = slice(k * self.design.N, (k + 1) * self.design.N)
+        self.nu[sl] = self._nu_prev[sl] + float(step) * (self._nu_new[sl] - self._nu_prev[sl])
+        return self.nu[sl].copy()
+
     def observe(self, k: int, z_end: np.ndarray) -> None:
+        """Store z_{h,k} in φ_h."""
         n = self.design.N
         self.phi[k * n : (k + 1) * n] = z_end
 
     def get_state(self) -> np.ndarray:
+        """[φ; σ]."""
         return np.concatenate([self.phi, self.sigma])
 
     def set_state(self, x: np.ndarray) -> None:
+        """Set [φ; σ]; the law then integrates every cycle (the steady cycle map)."""
         m = self.phi.size
         self.phi = np.array(x[:m], float)
         self.sigma = np.array(x[m:], float)
+        self._started = True
