@@ -26,7 +26,8 @@ class CyclicController:
     Args:
         cycle: the points q_k^d and durations δ_k.
         gain: E_k for law (5): a scalar (E = gain·I), an N×N matrix or r of them.
-        basis: ``"poly3"`` or a :class:`~cyclic_arm.slow.Basis`.
+        basis: ``"poly3"``, ``"min-energy"``, ``"legendre[:D]"`` or a :class:`~cyclic_arm.slow.Basis`
+            (named bases are built for ``slow_model``).
         law: name in :data:`cyclic_arm.laws.LAWS` (``"paper"``, ``"lifted-lqr"``).
         slow_model: the slow model; default ``triple_integrator(cycle.n)``.
         law_options: extra keyword arguments of the law (e.g. ``use_start_state``).
@@ -55,7 +56,7 @@ class CyclicController:
             raise ConfigError(
                 f"slow model has blocks of {self.slow.n}, the cycle has {cycle.n} joints", field="cycle.points"
             )
-        self.basis = make_basis(basis, self.slow.m)
+        self.basis = make_basis(basis, self.slow.m, A=self.slow.A, V=self.slow.V)
         cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         for d in cycle.durations:
             if float(d) not in cache:

@@ -21,7 +21,18 @@ import numpy as np
 
 from ..errors import BasisError, ConfigError
 
-__all__ = ["Basis", "CallableBasis", "Poly3Basis", "gauss_nodes", "iterated_integrals", "make_basis"]
+__all__ = [
+    "BASES",
+    "Basis",
+    "CallableBasis",
+    "LegendreBasis",
+    "MinEnergyBasis",
+    "Poly3Basis",
+    "expm_grid",
+    "gauss_nodes",
+    "iterated_integrals",
+    "make_basis",
+]
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 
@@ -73,6 +84,7 @@ class Poly3Basis(Basis):
         super().__init__(m, 3 * m)
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """[t·I, t²·I, t³·I] at times ``t`` [s]: array (len(t), m, 3m)."""
         t = np.asarray(t, float)
         out = np.zeros((t.size, self.m, self.size))
         eye = np.eye(self.m)
@@ -89,13 +101,16 @@ class CallableBasis(Basis):
         m: input channels; size: parameters p; panels: quadrature panels.
     """
 
-    def __init__(self, fn: Callable[[float, float], np.ndarray], m: int, size: int, *, panels: int = 8, name: str = "callable") -> None:
+    def __init__(
+        self, fn: Callable[[float, float], np.ndarray], m: int, size: int, *, panels: int = 8, name: str = "callable"
+    ) -> None:
         super().__init__(m, size)
         self._fn = fn
         self.panels = int(panels)
         self.name = name
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """``fn`` at each time of ``t`` [s]: array (len(t), m, p)."""
         vals = np.array([np.asarray(self._fn(float(s), delta), float) for s in np.atleast_1d(t)])
         if vals.shape[1:] != (self.m, self.size):
             raise BasisError(
@@ -103,6 +118,123 @@ class CallableBasis(Basis):
                 field="controller.basis",
             )
         return vals
+
+
+def expm_grid(A: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """e^{A s} for each s in ``s`` [s]: array (len(s), N, N).
+
+    A nilpotent A (a chain of integrators) uses the terminating series Σ_j A^j s^j / j!,
+    exact and vectorised; any other A falls back to :func:`scipy.linalg.expm` per point.
+    """
+    A = np.asarray(A, float)
+    s = np.atleast_1d(np.asarray(s, float))
+    nz = A.shape[0]
+    powers = [np.eye(nz)]
+    for _ in range(nz):
+        powers.append(powers[-1] @ A)
+    if not np.any(powers[nz]):
+        out = np.zeros((s.size, nz, nz))
+        for j in range(nz):
+            out += (s[:, None, None] ** j / factorial(j)) * powers[j][None]
+        return out
+    from scipy.linalg import expm
+
+    return np.array([expm(A * x) for x in s])
+
+
+def _triple_integrator_matrices(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A, V of Section 2's triple integrator for n joints (the default slow model)."""
+    eye, zero = np.eye(n), np.zeros((n, n))
+    a = np.block([[zero, eye, zero], [zero, zero, eye], [zero, zero, zero]])
+    return a, np.vstack([zero, zero, eye])
+
+
+def _check_model(A: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    A, V = np.asarray(A, float), np.asarray(V, float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or V.ndim != 2 or V.shape[0] != A.shape[0]:
+        raise ConfigError(f"slow model needs A (N×N) and V (N×m), got {A.shape} and {V.shape}",
+                          field="controller.basis")
+    return A, V
+
+
+class MinEnergyBasis(Basis):
+    r"""Minimum-energy basis λ(t) = Vᵀ e^{Aᵀ(δ−t)} (p = N parameters).
+
+    Then P = ∫₀^δ e^{A(δ−t)} V Vᵀ e^{Aᵀ(δ−t)} dt is the controllability Gramian W(δ), and
+    u = λ P⁻¹ y is the input of least ∫‖u‖² that steers the slow model from rest by y
+    (the classic minimum-norm steering control). For the triple integrator, λ is
+    [s²/2·I, s·I, I] with s = δ − t: a quadratic polynomial per joint.
+
+    Args:
+        A: N×N slow-model state matrix; V: N×m input matrix.
+    """
+
+    name = "min-energy"
+
+    def __init__(self, A: np.ndarray, V: np.ndarray) -> None:
+        A, V = _check_model(A, V)
+        super().__init__(V.shape[1], A.shape[0])
+        self.A, self.V = A, V
+
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """Vᵀ e^{Aᵀ(δ−t)} at times ``t`` [s]: array (len(t), m, N)."""
+        e = expm_grid(self.A, float(delta) - np.asarray(t, float))  # (T, N, N)
+        return np.swapaxes(e @ self.V, 1, 2)  # Vᵀ e^{Aᵀ s} = (e^{A s} V)ᵀ
+
+
+class LegendreBasis(Basis):
+    r"""Shifted Legendre polynomials of degree ≤ D per channel, spent on minimum ∫‖u‖².
+
+    The raw family is Φ(t) = [P̃_0(t/δ)·I, …, P̃_D(t/δ)·I] (m × m(D+1)), with
+    P̃_j(x) = P_j(2x − 1) orthogonal on [0, 1], so its Gram matrix is
+    G = ∫₀^δ ΦᵀΦ dt = diag(δ/(2j+1)·I). Among the coefficients c with
+    P_Φ c = y (P_Φ = ∫ e^{A(δ−t)} V Φ dt, the steering condition), the one of least
+    ∫‖Φc‖² = cᵀGc is c = G⁻¹P_Φᵀ(P_Φ G⁻¹ P_Φᵀ)⁻¹ y. So the basis is
+    λ(t) = Φ(t) G⁻¹ P_Φᵀ, with p = N parameters and P = P_Φ G⁻¹ P_Φᵀ.
+
+    Args:
+        A: N×N slow-model state matrix; V: N×m input matrix.
+        degree: highest polynomial degree D ≥ 3.
+    """
+
+    def __init__(self, A: np.ndarray, V: np.ndarray, degree: int = 3) -> None:
+        A, V = _check_model(A, V)
+        if isinstance(degree, bool) or int(degree) != degree or degree < 3:
+            raise ConfigError(f"Legendre degree must be an integer ≥ 3, got {degree!r}", field="controller.basis")
+        super().__init__(V.shape[1], A.shape[0])
+        self.A, self.V = A, V
+        self.degree = int(degree)
+        self.name = f"legendre:{self.degree}"
+        self.panels = 1 + (self.degree + A.shape[0]) // 16
+        self._mix: dict[float, np.ndarray] = {}
+
+    def raw(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """Φ(t) at times ``t`` [s] in [0, δ]: array (len(t), m, m(D+1))."""
+        x = 2.0 * np.asarray(t, float) / float(delta) - 1.0
+        leg = np.polynomial.legendre.legvander(x, self.degree)  # (T, D+1)
+        return np.einsum("tj,ik->tijk", leg, np.eye(self.m)).reshape(x.size, self.m, -1)
+
+    def gram(self, delta: float) -> np.ndarray:
+        """G = ∫₀^δ ΦᵀΦ dt, diagonal: δ/(2j+1) for degree j [s]."""
+        return np.diag(np.repeat(float(delta) / (2 * np.arange(self.degree + 1) + 1), self.m))
+
+    def steering_map(self, delta: float) -> np.ndarray:
+        """P_Φ = ∫₀^δ e^{A(δ−t)} V Φ(t) dt: array (N, m(D+1))."""
+        nodes, weights = gauss_nodes(0.0, float(delta), self.panels)
+        e = expm_grid(self.A, float(delta) - nodes) @ self.V  # (Q, N, m)
+        return np.einsum("q,qnm,qmk->nk", weights, e, self.raw(nodes, delta))
+
+    def mixing(self, delta: float) -> np.ndarray:
+        """K = G⁻¹P_Φᵀ, so λ = Φ K: array (m(D+1), N), cached per δ."""
+        key = float(delta)
+        if key not in self._mix:
+            g = np.diag(self.gram(delta))
+            self._mix[key] = self.steering_map(delta).T / g[:, None]
+        return self._mix[key]
+
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """Φ(t) G⁻¹ P_Φᵀ at times ``t`` [s]: array (len(t), m, N)."""
+        return self.raw(t, delta) @ self.mixing(delta)
 
 
 def iterated_integrals(basis: Basis, delta: float, t: np.ndarray, order: int) -> np.ndarray:
@@ -122,12 +254,52 @@ def iterated_integrals(basis: Basis, delta: float, t: np.ndarray, order: int) ->
     return np.einsum("tq,tqij->tij", kern, lam)
 
 
-def make_basis(spec: str | Basis, m: int) -> Basis:
-    """A basis from a name (``"poly3"``) or an existing :class:`Basis` for m channels."""
+#: Basis names accepted by :func:`make_basis` (``legendre`` also as ``legendre:DEGREE``).
+BASES = ("legendre", "min-energy", "poly3")
+
+
+def make_basis(
+    spec: str | Basis,
+    m: int,
+    *,
+    A: np.ndarray | None = None,
+    V: np.ndarray | None = None,
+    degree: int | None = None,
+) -> Basis:
+    """A basis from a name or an existing :class:`Basis` for m channels.
+
+    Args:
+        spec: ``"poly3"``, ``"min-energy"``, ``"legendre"`` (degree 3) or
+            ``"legendre:D"`` (degree D ≥ 3), or a :class:`Basis` instance.
+        m: number of input channels of the slow model.
+        A: state matrix of the slow model ẏ = A y + V u that ``min-energy`` and
+            ``legendre`` are built for; default the triple integrator of Section 2 (n = m).
+        V: input matrix of that slow model (default as for ``A``).
+        degree: Legendre degree (overrides the one in ``spec``).
+    """
     if isinstance(spec, Basis):
         if spec.m != m:
             raise ConfigError(f"basis has {spec.m} channels, the slow model needs {m}", field="controller.basis")
         return spec
-    if spec == "poly3":
+    if not isinstance(spec, str):
+        raise ConfigError(f"basis must be a name or a Basis, got {type(spec).__name__}", field="controller.basis")
+    name, _, opt = spec.partition(":")
+    if name == "poly3" and not opt:
         return Poly3Basis(m)
-    raise ConfigError(f"unknown basis {spec!r}; valid: poly3, or a Basis instance", field="controller.basis")
+    if name in ("min-energy", "legendre"):
+        if A is None or V is None:
+            A, V = _triple_integrator_matrices(m)
+        if name == "min-energy" and not opt:
+            return MinEnergyBasis(A, V)
+        if name == "legendre":
+            if degree is None:
+                try:
+                    degree = int(opt) if opt else 3
+                except ValueError:
+                    raise ConfigError(f"bad Legendre degree {opt!r} in {spec!r}; write e.g. 'legendre:5'",
+                                      field="controller.basis") from None
+            return LegendreBasis(A, V, degree)
+    raise ConfigError(
+        f"unknown basis {spec!r}; valid: poly3, min-energy, legendre, legendre:DEGREE (≥ 3), or a Basis instance",
+        field="controller.basis",
+    )

@@ -1,0 +1,1 @@
+"""Design analysis on the slow solution and on Results (Section 2, end)."""
