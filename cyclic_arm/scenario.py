@@ -133,12 +133,19 @@ def _table(doc: dict[str, Any], name: str, required: bool) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------ parsing
-def parse_scenario(text: str, *, name: str = "scenario", base_dir: str | Path = ".") -> Scenario:
-    """Parse and validate scenario TOML ``text``; relative paths resolve against ``base_dir``."""
+def parse_scenario(
+    text: str, *, name: str = "scenario", base_dir: str | Path = ".", ignore_tables: tuple[str, ...] = ()
+) -> Scenario:
+    """Parse and validate scenario TOML ``text``; relative paths resolve against ``base_dir``.
+
+    ``ignore_tables`` names extra top-level tables that a caller reads itself (e.g. a
+    sweep file's ``[sweep]``); they are skipped instead of refused.
+    """
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"malformed TOML: {exc}", field="scenario") from exc
+    doc = {k: v for k, v in doc.items() if k not in ignore_tables}
     unknown = sorted(set(doc) - set(_TABLES))
     if unknown:
         raise ConfigError(f"unknown table; valid tables: {', '.join(sorted(_TABLES))}", field=unknown[0])

@@ -1,0 +1,224 @@
+r"""Region of convergence: the Lyapunov function of the slow closed loop, and a sampling
+estimate on the simulated cycle map (end of Section 2).
+
+For ε = 0 the cycle-to-cycle error dynamics are linear, x_{h+1} = M x_h, with x the
+deviation of (law state, z_{h,r}) from the cycle and M = :func:`slow_cycle_matrix`.
+With ρ(M) < 1 the discrete Lyapunov equation Mᵀ X M − X = −Q has a unique X ≻ 0, and
+V(x) = xᵀ X x decreases by xᵀQx per cycle. For small ε the error dynamics are a
+perturbation of this linear map, so the level sets of V estimate the region of
+convergence [9].
+
+The initial errors considered are those the simulator starts from: the robot at rest,
+in equilibrium, at q_r^d + e. They enter x linearly, x_0 = S e (S from the law's
+``reset``), so V restricted to them is V(e) = eᵀ (SᵀXS) e, an ellipsoid in joint space.
+The sampling estimate draws initial errors on the boundaries of growing level sets
+{V(e) = c}, simulates each on the robot, and reports the largest level whose sampled
+errors (and those of every smaller level) all converged, with the sample counts.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import Executor
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.linalg import solve_discrete_lyapunov
+
+from ..controller import CyclicController
+from ..errors import ConfigError, GainError
+from ..laws import slow_cycle_matrix
+
+__all__ = ["LevelSample", "Lyapunov", "RegionEstimate", "estimate_region", "lyapunov", "run_offset"]
+
+
+@dataclass(frozen=True)
+class Lyapunov:
+    """V(x) = xᵀ X x of the slow closed loop, and its restriction to initial errors.
+
+    Attributes:
+        M: the cycle matrix on (law state, z_{h,r}) deviations.
+        X: solution of Mᵀ X M − X = −Q (symmetric positive definite).
+        Q: the decrease weight.
+        S: map from an initial position error e [rad] to the deviation x_0.
+        Xe: SᵀXS, the quadratic form of V on initial errors [1/rad²].
+    """
+
+    M: np.ndarray
+    X: np.ndarray
+    Q: np.ndarray
+    S: np.ndarray
+    Xe: np.ndarray
+
+    def value(self, e: np.ndarray) -> float:
+        """V at the initial position error ``e`` [rad]."""
+        e = np.asarray(e, float)
+        return float(e @ self.Xe @ e)
+
+    def radii(self, level: float) -> tuple[float, float]:
+        """Smallest and largest Euclidean norm [rad] of the errors with V(e) = ``level``."""
+        lam = np.linalg.eigvalsh(self.Xe)
+        return float(np.sqrt(level / lam[-1])), float(np.sqrt(level / lam[0]))
+
+
+def lyapunov(controller: CyclicController, Q: np.ndarray | None = None) -> Lyapunov:
+    """The discrete Lyapunov function of the slow closed loop of ``controller``.
+
+    Raises:
+        GainError: when the slow closed loop is not geometrically stable (ρ(M) ≥ 1).
+    """
+    law = controller.law
+    M = slow_cycle_matrix(law)
+    rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+    if rho >= 1.0:
+        raise GainError(f"slow closed loop has spectral radius {rho:.4g} ≥ 1: no Lyapunov function",
+                        field="controller.gain")
+    Q = np.eye(M.shape[0]) if Q is None else np.asarray(Q, float)
+    X = solve_discrete_lyapunov(M.T, Q)
+    X = 0.5 * (X + X.T)
+    zr = controller.targets[-1]
+    n = controller.cycle.n
+    saved = law.get_state()
+    law.reset(zr)
+    x_ref = law.get_state()
+    cols = []
+    for j in range(n):
+        z0 = zr.copy()
+        z0[j] += 1.0
+        law.reset(z0)
+        cols.append(np.concatenate([law.get_state() - x_ref, z0 - zr]))
+    law.set_state(saved)
+    S = np.array(cols).T
+    return Lyapunov(M, X, Q, S, S.T @ X @ S)
+
+
+@dataclass(frozen=True)
+class LevelSample:
+    """Outcome of the samples on one level set {V(e) = level}.
+
+    Attributes:
+        level: the value c of V; radius_min/radius_max: its Euclidean extent [rad].
+        samples: number of sampled initial errors; converged: how many converged.
+        worst: largest ratio of final to peak position error among the samples.
+    """
+
+    level: float
+    radius_min: float
+    radius_max: float
+    samples: int
+    converged: int
+    worst: float
+
+
+@dataclass(frozen=True)
+class RegionEstimate:
+    """Sampling estimate of the region of convergence.
+
+    Attributes:
+        levels: per level set, what the samples did (increasing levels).
+        level: largest level c whose sampled errors, and those of all smaller levels,
+            all converged (0 when the first level already fails).
+        eps: ε of the simulations; cycles: cycles simulated per sample.
+        shrink: a sample converged when it did not diverge and its last cycle's position
+            error is ≤ shrink × its peak error over the run.
+    """
+
+    levels: tuple[LevelSample, ...]
+    level: float
+    eps: float
+    cycles: int
+    shrink: float
+
+    def format(self) -> str:
+        """Table of the levels and the estimate."""
+        head = f"{'level V':>11} {'|e| min':>9} {'|e| max':>9} {'samples':>8} {'converged':>10} {'worst ratio':>12}"
+        rows = [head, "-" * len(head)]
+        for s in self.levels:
+            rows.append(f"{s.level:>11.4g} {s.radius_min:>9.4f} {s.radius_max:>9.4f} {s.samples:>8d} "
+                        f"{s.converged:>10d} {s.worst:>12.3g}")
+        total = sum(s.samples for s in self.levels)
+        rows.append(f"estimate: V(e) ≤ {self.level:.4g} ({total} simulated initial errors, ε = {self.eps:g}, "
+                    f"{self.cycles} cycles, converged = final ≤ {self.shrink:g} × peak error)")
+        return "\n".join(rows)
+
+
+def run_offset(scenario, offset: tuple[float, ...], cycles: int) -> tuple[bool, float, float]:
+    """Simulate ``scenario`` from the initial offset ``offset`` [rad].
+
+    Returns:
+        (diverged, final position error, peak position error over the cycles) [rad].
+
+    A top-level function so that process pools and Dask workers can run it.
+    """
+    from ..scenario import run_scenario
+
+    sim = replace(scenario.simulation, initial_offset=tuple(float(x) for x in offset), record=False)
+    res = run_scenario(replace(scenario, simulation=sim), cycles=cycles)
+    e = res.max_errors()[:, 0] if res.cycles else np.array([np.inf])
+    return bool(res.diverged), float(e[-1]), float(np.max(e))
+
+
+def estimate_region(
+    scenario,
+    controller: CyclicController,
+    *,
+    levels: int = 6,
+    samples: int = 8,
+    max_radius: float = 2.0,
+    cycles: int = 25,
+    shrink: float = 0.01,
+    seed: int = 0,
+    executor: Executor | None = None,
+) -> RegionEstimate:
+    """Sample initial errors on growing level sets of V and simulate each.
+
+    Args:
+        scenario: the scenario (robot, cycle, ε, disturbance) to simulate.
+        controller: its controller (for the Lyapunov function).
+        levels: number of level sets, geometrically spaced so the largest reaches
+            ``max_radius`` [rad] along its longest axis and the smallest is 1/16 of it.
+        samples: initial errors per level (uniform directions, seeded).
+        max_radius: Euclidean extent of the largest level set [rad].
+        cycles: cycles per simulation.
+        shrink: a sample converged when it did not diverge and its last cycle's
+            position error is ≤ ``shrink`` × its peak position error over the run (the
+            ε-induced error of the nominal cycle does not scale with e, so the peak,
+            not |e|, is the reference).
+        seed: seed of the directions.
+        executor: runs the simulations (None: serially here).
+    """
+    for name, val in (("levels", levels), ("samples", samples), ("cycles", cycles)):
+        if isinstance(val, bool) or int(val) != val or val < 1:
+            raise ConfigError(f"must be a positive integer, got {val!r}", field=name)
+    if not (np.isfinite(max_radius) and max_radius > 0):
+        raise ConfigError(f"must be > 0 rad, got {max_radius!r}", field="max_radius")
+    if not (0 < shrink < 1):
+        raise ConfigError(f"must be in (0, 1), got {shrink!r}", field="shrink")
+    lyap = lyapunov(controller)
+    lam_min = float(np.linalg.eigvalsh(lyap.Xe)[0])
+    top = max_radius**2 * lam_min
+    cs = top * np.geomspace(1.0 / 256.0, 1.0, int(levels)) if levels > 1 else np.array([top])
+    rng = np.random.default_rng(seed)
+    n = controller.cycle.n
+    offsets = []
+    for c in cs:
+        d = rng.standard_normal((int(samples), n))
+        scale = np.sqrt(c / np.einsum("si,ij,sj->s", d, lyap.Xe, d))
+        offsets.append(d * scale[:, None])
+    flat = [tuple(e) for block in offsets for e in block]
+    args = ([scenario] * len(flat), flat, [int(cycles)] * len(flat))
+    outcomes = list(executor.map(run_offset, *args)) if executor is not None else list(map(run_offset, *args))
+    out, best, ok_so_far, i = [], 0.0, True, 0
+    for c, block in zip(cs, offsets, strict=True):
+        conv, worst = 0, 0.0
+        for e in block:
+            div, fin, peak = outcomes[i]
+            i += 1
+            ratio = fin / peak if np.isfinite(fin) and peak > 0 else (0.0 if fin == 0 else np.inf)
+            worst = max(worst, ratio if not div else np.inf)
+            conv += int(not div and ratio <= shrink)
+        lo, hi = lyap.radii(float(c))
+        out.append(LevelSample(float(c), lo, hi, len(block), conv, worst))
+        ok_so_far = ok_so_far and conv == len(block)
+        if ok_so_far:
+            best = float(c)
+    return RegionEstimate(tuple(out), best, float(scenario.controller.eps), int(cycles), float(shrink))

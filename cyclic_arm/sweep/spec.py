@@ -1,0 +1,130 @@
+"""Sweep files: a scenario plus a ``[sweep]`` table of lists.
+
+    [sweep]
+    eps = [1e-3, 3e-3]                 # high-gain ε
+    gain = [0.5, 1.0]                  # E_k = gain·I
+    basis = ["poly3", "min-energy"]    # any name make_basis accepts
+    amplitude = [0.0, 0.5]             # disturbance amplitude [N m]: a number (every joint) or a list per joint
+
+Every key is optional; a missing key keeps the scenario's value. The combinations are
+the Cartesian product in the order eps, gain, basis, amplitude (the last varies fastest).
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError
+from ..scenario import Scenario, parse_scenario
+
+__all__ = ["SWEEP_KEYS", "SweepPoint", "SweepSpec", "load_sweep", "parse_sweep"]
+
+#: Keys of the ``[sweep]`` table.
+SWEEP_KEYS = ("eps", "gain", "basis", "amplitude")
+
+Amplitude = float | tuple[float, ...] | None
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One combination: index in the product, ε, gain, basis, disturbance amplitude [N m]."""
+
+    index: int
+    eps: float
+    gain: float
+    basis: str
+    amplitude: Amplitude
+
+    def scenario(self, base: Scenario) -> Scenario:
+        """``base`` with this point's values substituted."""
+        ctl = replace(base.controller, eps=self.eps, gain=self.gain, basis=self.basis)
+        dist = base.disturbance
+        if self.amplitude is not None:
+            dist = {**(dist or {}), "amplitude": self.amplitude}
+        return replace(base, controller=ctl, disturbance=dist)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep: the base scenario and the value lists."""
+
+    scenario: Scenario
+    eps: tuple[float, ...]
+    gain: tuple[float, ...]
+    basis: tuple[str, ...]
+    amplitude: tuple[Amplitude, ...]
+
+    def points(self) -> list[SweepPoint]:
+        """All combinations, in product order."""
+        prod = itertools.product(self.eps, self.gain, self.basis, self.amplitude)
+        return [SweepPoint(i, *vals) for i, vals in enumerate(prod)]
+
+
+def _numbers(val: Any, fld: str, *, positive: bool) -> tuple[float, ...]:
+    if not isinstance(val, list) or not val:
+        raise ConfigError("must be a non-empty list", field=fld)
+    out = []
+    for i, x in enumerate(val):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or x != x or x in (float("inf"), float("-inf")):
+            raise ConfigError(f"must be a finite number, got {x!r}", field=f"{fld}[{i}]")
+        if positive and x <= 0:
+            raise ConfigError(f"must be > 0, got {x!r}", field=f"{fld}[{i}]")
+        out.append(float(x))
+    return tuple(out)
+
+
+def _amplitudes(val: Any) -> tuple[Amplitude, ...]:
+    if not isinstance(val, list) or not val:
+        raise ConfigError("must be a non-empty list", field="sweep.amplitude")
+    out: list[Amplitude] = []
+    for i, x in enumerate(val):
+        if isinstance(x, list):
+            out.append(_numbers(x, f"sweep.amplitude[{i}]", positive=False))
+        else:
+            out.append(_numbers([x], f"sweep.amplitude[{i}]", positive=False)[0])
+    return tuple(out)
+
+
+def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".") -> SweepSpec:
+    """Parse and validate a sweep file's text (scenario tables plus ``[sweep]``).
+
+    Raises:
+        ConfigError: on a bad scenario, a missing/unknown ``[sweep]`` key, or bad values.
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"malformed TOML: {exc}", field="sweep") from exc
+    sw = doc.get("sweep")
+    if not isinstance(sw, dict):
+        raise ConfigError("missing [sweep] table of lists (eps, gain, basis, amplitude)", field="sweep")
+    unknown = sorted(set(sw) - set(SWEEP_KEYS))
+    if unknown:
+        raise ConfigError(f"unknown key {unknown[0]!r}; valid keys: {', '.join(SWEEP_KEYS)}", field=f"sweep.{unknown[0]}")
+    sc = parse_scenario(text, name=name, base_dir=base_dir, ignore_tables=("sweep",))
+    eps = _numbers(sw["eps"], "sweep.eps", positive=True) if "eps" in sw else (sc.controller.eps,)
+    gain = _numbers(sw["gain"], "sweep.gain", positive=False) if "gain" in sw else (sc.controller.gain,)
+    if "basis" in sw:
+        if not isinstance(sw["basis"], list) or not sw["basis"] or not all(isinstance(b, str) and b for b in sw["basis"]):
+            raise ConfigError("must be a non-empty list of basis names", field="sweep.basis")
+        basis = tuple(sw["basis"])
+    else:
+        basis = (sc.controller.basis,)
+    amp: tuple[Amplitude, ...] = _amplitudes(sw["amplitude"]) if "amplitude" in sw else (None,)
+    return SweepSpec(sc, eps, gain, basis, amp)
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"sweep file {str(p)!r} does not exist", field="sweep")
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read {str(p)!r}: {exc}", field="sweep") from exc
+    return parse_sweep(text, name=p.stem, base_dir=p.parent)
