@@ -1,7 +1,7 @@
-"""Command-line interface: ``cyclic-arm run | demo | robots | laws``.
+"""Command-line interface: ``cyclic-arm run | demo | robots | laws | check | bases | region | sweep``.
 
 Exit codes: 0 finished, 2 bad input (one line on stderr: ``error: field: problem``),
-3 diverged, 130 interrupted by SIGINT, 143 by SIGTERM. Completed cycles of an
+3 diverged, 4 infeasible plan (``check``), 130 interrupted by SIGINT, 143 by SIGTERM. Completed cycles of an
 interrupted or diverged run are still written when ``--out`` is given.
 """
 
@@ -129,6 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", help="directory for result.npz and summary.json")
     sub.add_parser("robots", help="list the robot names that can be loaded")
     sub.add_parser("laws", help="list the update laws")
+    from .design_cli import add_commands
+
+    add_commands(sub)
     return p
 
 
@@ -137,7 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     state = {"signal": None}
 
-    def on_term(signum, frame):  # noqa: ARG001
+    def on_term(signum, frame):
         state["signal"] = signum
         raise _Terminated()
 
@@ -150,6 +153,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = _run(scenario, args.cycles, args.out)
         elif args.command == "robots":
             code = _robots()
+        elif hasattr(args, "handler"):
+            code = args.handler(args)
         else:
             code = _laws()
     except CyclicArmError as exc:

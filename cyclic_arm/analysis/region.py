@@ -1,5 +1,7 @@
-r"""Region of convergence: the Lyapunov function of the slow closed loop, and a sampling
-estimate on the simulated cycle map (end of Section 2).
+r"""Region of convergence: Lyapunov function of the slow loop, sampled on the cycle map.
+
+End of Section 2: the Lyapunov function of the slow closed loop, and a sampling
+estimate on the simulated cycle map (ε ≠ 0).
 
 For ε = 0 the cycle-to-cycle error dynamics are linear, x_{h+1} = M x_h, with x the
 deviation of (law state, z_{h,r}) from the cycle and M = :func:`slow_cycle_matrix`.
@@ -210,7 +212,7 @@ def estimate_region(
     out, best, ok_so_far, i = [], 0.0, True, 0
     for c, block in zip(cs, offsets, strict=True):
         conv, worst = 0, 0.0
-        for e in block:
+        for _ in block:
             div, fin, peak = outcomes[i]
             i += 1
             ratio = fin / peak if np.isfinite(fin) and peak > 0 else (0.0 if fin == 0 else np.inf)

@@ -104,12 +104,14 @@ def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".") -
         raise ConfigError("missing [sweep] table of lists (eps, gain, basis, amplitude)", field="sweep")
     unknown = sorted(set(sw) - set(SWEEP_KEYS))
     if unknown:
-        raise ConfigError(f"unknown key {unknown[0]!r}; valid keys: {', '.join(SWEEP_KEYS)}", field=f"sweep.{unknown[0]}")
+        msg = f"unknown key {unknown[0]!r}; valid keys: {', '.join(SWEEP_KEYS)}"
+        raise ConfigError(msg, field=f"sweep.{unknown[0]}")
     sc = parse_scenario(text, name=name, base_dir=base_dir, ignore_tables=("sweep",))
     eps = _numbers(sw["eps"], "sweep.eps", positive=True) if "eps" in sw else (sc.controller.eps,)
     gain = _numbers(sw["gain"], "sweep.gain", positive=False) if "gain" in sw else (sc.controller.gain,)
     if "basis" in sw:
-        if not isinstance(sw["basis"], list) or not sw["basis"] or not all(isinstance(b, str) and b for b in sw["basis"]):
+        names = sw["basis"]
+        if not isinstance(names, list) or not names or not all(isinstance(b, str) and b for b in names):
             raise ConfigError("must be a non-empty list of basis names", field="sweep.basis")
         basis = tuple(sw["basis"])
     else:

@@ -1,0 +1,173 @@
+"""The design-analysis subcommands of ``cyclic-arm``: check, bases, region, sweep.
+
+Each ``cmd_*`` takes the parsed arguments and returns an exit code; :func:`add_commands`
+registers them on the CLI's subparsers. Exit codes as in :mod:`cyclic_arm.cli`, plus
+4 for ``check`` when the plan is infeasible.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .io import atomic_write_bytes
+
+__all__ = ["EXIT_INFEASIBLE", "add_commands", "cmd_bases", "cmd_check", "cmd_region", "cmd_sweep"]
+
+#: Exit code of ``cyclic-arm check`` when the slow plan violates a limit.
+EXIT_INFEASIBLE = 4
+
+
+def _positive_int(text: str) -> int:
+    try:
+        val = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if val < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return val
+
+
+def _positive_float(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not (np.isfinite(val) and val > 0):
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return val
+
+
+def _plan_csv(rep) -> bytes:
+    p, names = rep.plan, rep.joints
+    buf = io.StringIO()
+    wr = csv.writer(buf, lineterminator="\n")
+    wr.writerow(["t", "interval"] + [f"{k}_{j}" for k in ("q", "v", "a", "tau") for j in names])
+    for i in range(p.t.size):
+        wr.writerow([repr(float(p.t[i])), int(p.interval[i]) + 1]
+                    + [repr(float(x)) for x in np.concatenate([p.q[i], p.v[i], p.a[i], p.tau[i]])])
+    return buf.getvalue().encode()
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    """``cyclic-arm check SCENARIO``: the slow plan against the limits, before any simulation."""
+    from .analysis.feasibility import check_plan, format_report
+    from .scenario import build, load_scenario
+
+    robot, ctrl, kw = build(load_scenario(args.scenario))
+    rep = check_plan(ctrl, robot, samples=args.samples, disturbance=kw["disturbance"])
+    print(format_report(rep))
+    if args.out:
+        path = atomic_write_bytes(Path(args.out) / "plan.csv", _plan_csv(rep))
+        print(f"wrote {path}")
+    return 0 if rep.feasible else EXIT_INFEASIBLE
+
+
+def cmd_bases(args: argparse.Namespace) -> int:
+    """``cyclic-arm bases SCENARIO``: slow-solution indices and measured rate per basis."""
+    from .analysis.bases import compare_bases, format_bases
+    from .scenario import load_scenario
+    from .sweep.executors import open_executor
+
+    sc = load_scenario(args.scenario)
+    names = [b.strip() for b in args.bases.split(",") if b.strip()]
+    with open_executor(args.workers, args.scheduler) as ex:
+        rows = compare_bases(sc, names, executor=ex)
+    text = format_bases(rows)
+    print(text, end="")
+    if args.out:
+        print(f"wrote {atomic_write_bytes(Path(args.out) / 'bases.md', text.encode())}")
+    return 0
+
+
+def cmd_region(args: argparse.Namespace) -> int:
+    """``cyclic-arm region SCENARIO``: Lyapunov function and sampled region of convergence."""
+    from .analysis.region import estimate_region, lyapunov
+    from .scenario import build, load_scenario
+    from .sweep.executors import open_executor
+
+    sc = load_scenario(args.scenario)
+    _, ctrl, _ = build(sc)
+    lyap = lyapunov(ctrl)
+    eig = np.linalg.eigvalsh(lyap.X)
+    print(f"slow closed loop: ρ(M) = {np.max(np.abs(np.linalg.eigvals(lyap.M))):.6g}, dim {lyap.M.shape[0]}; "
+          f"X of MᵀXM − X = −I has eigenvalues in [{eig[0]:.4g}, {eig[-1]:.4g}]")
+    print("V on initial position errors e [rad]: V(e) = eᵀ Xe e, Xe =")
+    print(np.array2string(lyap.Xe, precision=4, suppress_small=True))
+    with open_executor(args.workers, args.scheduler) as ex:
+        est = estimate_region(sc, ctrl, levels=args.levels, samples=args.samples, max_radius=args.max_radius,
+                              cycles=args.cycles, seed=args.seed, executor=ex)
+    text = est.format()
+    print(text)
+    if args.out:
+        print(f"wrote {atomic_write_bytes(Path(args.out) / 'region.txt', (text + chr(10)).encode())}")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``cyclic-arm sweep SWEEP.toml``: the combinations on local processes or a Dask cluster."""
+    from .sweep import format_markdown, load_sweep, plot_sweep, run_sweep
+    from .sweep.executors import open_executor
+
+    spec = load_sweep(args.sweep)
+    out = Path(args.out)
+    total = len(spec.points())
+
+    def progress(done: int, n: int) -> None:
+        sys.stderr.write(f"\rsweep {spec.scenario.name}: {done}/{n} runs")
+        if done == n:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    print(f"sweep {spec.scenario.name}: {total} runs -> {out / 'sweep.csv'}", file=sys.stderr)
+    with open_executor(args.workers, args.scheduler) as ex:
+        rows = run_sweep(spec, executor=ex, out=out, progress=progress)
+    table = format_markdown(rows)
+    print(table, end="")
+    atomic_write_bytes(out / "sweep.md", table.encode())
+    plot_sweep(rows, out / "sweep.png", title=f"{spec.scenario.name}: measured rate per cycle (× = diverged)")
+    print(f"wrote {out / 'sweep.csv'}, {out / 'sweep.md'} and {out / 'sweep.png'}")
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Register check, bases, region and sweep on the ``cyclic-arm`` subparsers."""
+
+    def executor_opts(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--workers", type=_positive_int, help="local worker processes (default: CPUs; 1 = serial)")
+        p.add_argument("--scheduler", help="run on a Dask cluster: address of its scheduler, tcp://HOST:PORT")
+
+    chk = sub.add_parser("check", help="check the slow plan against the URDF limits (no simulation)")
+    chk.add_argument("scenario", help="scenario TOML file")
+    chk.add_argument("--samples", type=_positive_int, default=400, help="samples per interval (default 400)")
+    chk.add_argument("--out", help="directory for plan.csv (joint trajectories and torques)")
+    chk.set_defaults(handler=cmd_check)
+
+    bas = sub.add_parser("bases", help="compare control bases: slow-solution indices and measured rate")
+    bas.add_argument("scenario", help="scenario TOML file")
+    bas.add_argument("--bases", default="poly3,min-energy,legendre:3,legendre:5", help="comma-separated names")
+    bas.add_argument("--out", help="directory for bases.md")
+    executor_opts(bas)
+    bas.set_defaults(handler=cmd_bases)
+
+    reg = sub.add_parser("region", help="Lyapunov function of the slow loop and sampled region of convergence")
+    reg.add_argument("scenario", help="scenario TOML file")
+    reg.add_argument("--levels", type=_positive_int, default=6, help="level sets (default 6)")
+    reg.add_argument("--samples", type=_positive_int, default=8, help="initial errors per level (default 8)")
+    reg.add_argument("--max-radius", type=_positive_float, default=2.0, help="extent of the largest level [rad]")
+    reg.add_argument("--cycles", type=_positive_int, default=25, help="cycles per simulation (default 25)")
+    reg.add_argument("--seed", type=int, default=0, help="seed of the sampled directions")
+    reg.add_argument("--out", help="directory for region.txt")
+    executor_opts(reg)
+    reg.set_defaults(handler=cmd_region)
+
+    swp = sub.add_parser("sweep", help="sweep a scenario over eps, gain, basis and disturbance amplitude")
+    swp.add_argument("sweep", help="sweep TOML file: a scenario plus a [sweep] table of lists")
+    swp.add_argument("--out", default=".", help="directory for sweep.csv, sweep.md and sweep.png (default .)")
+    executor_opts(swp)
+    swp.set_defaults(handler=cmd_sweep)
