@@ -18,7 +18,7 @@ from typing import Any
 
 from ..analysis.rate import convergence_rate
 from ..controller import CyclicController
-from ..errors import ConfigError
+from ..errors import ConfigError, CyclicArmError
 from ..io import atomic_write_bytes
 from ..scenario import Scenario, run_scenario
 from .spec import SweepPoint, SweepSpec
@@ -74,7 +74,7 @@ def validate(spec: SweepSpec) -> None:
         for b in spec.basis:
             try:
                 CyclicController(sc.cycle, gain=g, basis=b, law=sc.controller.law, law_options=sc.controller.options)
-            except ConfigError as exc:
+            except CyclicArmError as exc:
                 fld = "sweep.basis" if exc.field == "controller.basis" else "sweep.gain"
                 raise type(exc)(f"{exc.message} (gain {g:g}, basis {b!r})", field=fld) from exc
     for i, a in enumerate(spec.amplitude):

@@ -45,7 +45,7 @@ def test_plan_reaches_targets_and_is_differentially_consistent(basis):
             np.testing.assert_allclose(fd, dx[sel][2:-2], atol=1e-7 * max(1.0, np.abs(dx[sel]).max()))
 
 
-def test_plan_torques_are_B_qdd_plus_c_plus_d(two_link):
+def test_plan_torques_are_b_qdd_plus_c_plus_d(two_link):
     dist = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
     plan = slow_plan(CyclicController(CYCLE, basis="poly3"), two_link, samples=40, disturbance=dist)
     d = dist.with_period(CYCLE.period)
@@ -93,7 +93,7 @@ def test_ur5_short_cycle_is_flagged_and_long_one_passes(capsys, tmp_path):
 def test_ur5_fast_torques_exceed_effort_limits(ur5):
     from cyclic_arm.scenario import build, load_scenario
 
-    robot, ctrl, kw = build(load_scenario(ROOT / "examples/scenarios/ur5_fast.toml"))
+    robot, ctrl, _ = build(load_scenario(ROOT / "examples/scenarios/ur5_fast.toml"))
     rep = check_plan(ctrl, robot, samples=100)
     over = np.abs(rep.plan.tau) > robot.effort_limit
     assert over.any()

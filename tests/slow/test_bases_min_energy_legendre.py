@@ -33,13 +33,13 @@ def damped_model():
 
 
 @pytest.mark.parametrize("delta", [0.3, 1.0, 2.5])
-def test_min_energy_P_is_the_triple_integrator_gramian(delta):
+def test_min_energy_p_is_the_triple_integrator_gramian(delta):
     slow = triple_integrator(2)
     p = slow.input_map(delta, make_basis("min-energy", 2))
     np.testing.assert_allclose(p, gramian_triple(2, delta), rtol=1e-12, atol=1e-14)
 
 
-def test_min_energy_P_is_the_gramian_for_a_non_nilpotent_model():
+def test_min_energy_p_is_the_gramian_for_a_non_nilpotent_model():
     slow = damped_model()
     basis = MinEnergyBasis(slow.A, slow.V)
     np.testing.assert_allclose(slow.input_map(1.3, basis), gramian_van_loan(slow.A, slow.V, 1.3), rtol=1e-10)
@@ -118,6 +118,6 @@ def test_named_bases_in_a_controller():
 
 @pytest.mark.parametrize("spec", ["legendre:2", "legendre:x", "chebyshev", "min-energy:3", "poly3:1"])
 def test_bad_basis_names(spec):
-    with pytest.raises(ConfigError, match="basis|degree") as err:
+    with pytest.raises(ConfigError, match=r"basis|degree") as err:
         make_basis(spec, 2)
     assert err.value.field == "controller.basis"
