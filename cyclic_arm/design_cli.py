@@ -118,11 +118,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     out = Path(args.out)
     total = len(spec.points())
 
+    tty = sys.stderr.isatty()
+
     def progress(done: int, n: int) -> None:
-        sys.stderr.write(f"\rsweep {spec.scenario.name}: {done}/{n} runs")
-        if done == n:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        if tty or done == n:
+            sys.stderr.write(f"\rsweep {spec.scenario.name}: {done}/{n} runs" + ("\n" if done == n else ""))
+            sys.stderr.flush()
 
     print(f"sweep {spec.scenario.name}: {total} runs -> {out / 'sweep.csv'}", file=sys.stderr)
     with open_executor(args.workers, args.scheduler) as ex:
