@@ -3,11 +3,12 @@
 Layers, each importing only those below it (data flows down):
 
     cli                      scenario files, argparse, progress, exit codes
+    analysis, sweep          slow plan and feasibility, bases, region of convergence; sweeps on Executors
     scenario                 TOML -> validated settings -> robot, controller, run
     simulate                 semi-implicit closed loop on Pinocchio; returns Results
     controller               CyclicController: slow model + basis + update law
       laws                   law (5) and lifted-form laws (UpdateLaw contract)
-      slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω)
+      slow                   SlowModel (A, V, L_k, P_k), bases λ_k (poly3, min-energy, legendre), lifted (Γ, Φ, Ω)
       inner                  InnerLoop contract; Section 2's high-gain loop
     robot, disturbance       Pinocchio wrapper (B, c, g, ABA, RNEA, limits), d(q̇, q, t)
     sensors                  encoders (quantisation, noise, dropouts), velocity estimation
@@ -33,7 +34,16 @@ from .results import Results, Trajectory
 from .robot import Robot, available_robots, load_robot
 from .sensors import Differentiator, Encoder
 from .simulate import simulate
-from .slow import Basis, CallableBasis, Poly3Basis, SlowModel, lift, triple_integrator
+from .slow import (
+    Basis,
+    CallableBasis,
+    LegendreBasis,
+    MinEnergyBasis,
+    Poly3Basis,
+    SlowModel,
+    lift,
+    triple_integrator,
+)
 
 __version__ = "0.1.0"
 
@@ -54,7 +64,9 @@ __all__ = [
     "GainError",
     "HighGainLoop",
     "InnerLoop",
+    "LegendreBasis",
     "LiftedLQRLaw",
+    "MinEnergyBasis",
     "PaperLaw",
     "PeriodicTorque",
     "Poly3Basis",

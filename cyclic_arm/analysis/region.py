@@ -167,7 +167,7 @@ def estimate_region(
     samples: int = 8,
     max_radius: float = 2.0,
     cycles: int = 25,
-    shrink: float = 0.01,
+    shrink: float = 0.1,
     seed: int = 0,
     executor: Executor | None = None,
 ) -> RegionEstimate:
