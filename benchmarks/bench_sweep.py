@@ -14,11 +14,11 @@ import os
 import platform
 import statistics
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from cyclic_arm.io import atomic_write_bytes
 from cyclic_arm.sweep import format_csv, load_sweep, run_sweep
+from cyclic_arm.sweep.executors import process_pool
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,7 +48,7 @@ def main() -> None:
             t0 = time.perf_counter()
             ref = format_csv(run_sweep(spec))
             times["serial"].append(time.perf_counter() - t0)
-            with ProcessPoolExecutor(max_workers=2) as ex:
+            with process_pool(2) as ex:
                 t0 = time.perf_counter()
                 rows = run_sweep(spec, executor=ex)
                 times["2 local processes"].append(time.perf_counter() - t0)
@@ -69,7 +69,8 @@ def main() -> None:
         "",
         f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}; "
         f"{args.repeats} alternated rounds in one process; 1-min load average {min(load):.2f}–{max(load):.2f} "
-        "(the machine is shared). Pool start-up is included in the parallel times, the cluster's is not.",
+        "(the machine is shared). The local processes are the CLI default (`open_executor`: spawned, one BLAS "
+        "thread each); their start-up is included, the cluster's is not.",
         "",
         "| executor | median wall [s] | all runs [s] | ratio to serial |",
         "|---|---|---|---|",

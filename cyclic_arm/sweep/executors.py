@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -9,7 +10,34 @@ from contextlib import contextmanager
 
 from ..errors import ConfigError
 
-__all__ = ["open_executor"]
+__all__ = ["SINGLE_THREAD_ENV", "open_executor", "process_pool"]
+
+#: Environment of the local worker processes: one BLAS/OpenMP thread each. Each
+#: simulation is single-threaded Python around Pinocchio; threaded BLAS on its small
+#: matrices only burns CPU (about 30 % more CPU time per run, measured), and with one
+#: worker per core it oversubscribes the machine. Dask's nanny sets the same variables.
+SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextmanager
+def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """A pool of ``workers`` spawned processes, each with :data:`SINGLE_THREAD_ENV`.
+
+    The variables are set in this process only while the pool exists (workers are
+    spawned lazily, on submit), then restored.
+    """
+    saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
+    os.environ.update(SINGLE_THREAD_ENV)
+    pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=multiprocessing.get_context("spawn"))
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 @contextmanager
@@ -17,8 +45,9 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
     """An executor for the sweep's simulations, closed on exit.
 
     Args:
-        workers: local worker processes (default: the number of CPUs); 1 runs serially
-            in this process (yields None).
+        workers: local worker processes (default: the number of CPUs), spawned with one
+            BLAS thread each (:func:`process_pool`); 1 runs serially in this process
+            (yields None).
         scheduler: address of a running Dask scheduler (``tcp://HOST:PORT``); then the
             work goes to that cluster through ``distributed.Client.get_executor()`` and
             ``workers`` is ignored. Needs the ``dask`` extra.
@@ -48,8 +77,5 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
     if workers == 1:
         yield None
         return
-    pool = ProcessPoolExecutor(max_workers=int(workers))
-    try:
+    with process_pool(int(workers)) as pool:
         yield pool
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)

@@ -1,6 +1,5 @@
 """Sweep files, serial runs and interruption."""
 
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,7 @@ from cyclic_arm import CyclicController, PeriodicTorque, load_robot, simulate
 from cyclic_arm.cli import main
 from cyclic_arm.errors import ConfigError, CyclicArmError
 from cyclic_arm.sweep import format_csv, parse_sweep, run_sweep
+from cyclic_arm.sweep.executors import process_pool
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -88,7 +88,7 @@ def test_interrupted_sweep_keeps_completed_rows(tmp_path):
 def test_process_pool_equals_serial(tmp_path):
     spec = parse_sweep(TINY)
     serial = run_sweep(spec)
-    with ProcessPoolExecutor(max_workers=2) as ex:
+    with process_pool(2) as ex:
         par = run_sweep(spec, executor=ex, out=tmp_path)
     assert format_csv(par) == format_csv(serial)
     assert (tmp_path / "sweep.csv").read_text() == format_csv(serial)
