@@ -72,11 +72,16 @@ def main() -> None:
         "(the machine is shared). The local processes are the CLI default (`open_executor`: spawned, one BLAS "
         "thread each); their start-up is included, the cluster's is not.",
         "",
-        "| executor | median wall [s] | all runs [s] | ratio to serial |",
-        "|---|---|---|---|",
+        "| executor | runs [s] | median [s] | min [s] | median ratio | min ratio | per-round ratios |",
+        "|---|---|---|---|---|---|---|",
     ]
+    best = {k: min(v) for k, v in times.items()}
     for k, v in times.items():
-        lines.append(f"| {k} | {med[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | {med[k] / med['serial']:.3f} |")
+        per_round = ", ".join(f"{x / s:.3f}" for x, s in zip(v, times["serial"], strict=True))
+        lines.append(f"| {k} | {', '.join(f'{x:.2f}' for x in v)} | {med[k]:.2f} | {best[k]:.2f} | "
+                     f"{med[k] / med['serial']:.3f} | {best[k] / best['serial']:.3f} | {per_round} |")
+    lines += ["", "Ratios are parallel/serial wall time: of the medians, of the minima (the rounds least "
+              "disturbed by other load), and per round (each parallel run against the serial run just before it)."]
     lines += ["", "Every parallel run's CSV equals the serial run's byte for byte.", ""]
     text = "\n".join(lines)
     atomic_write_bytes(args.out, text.encode())
