@@ -1,8 +1,8 @@
-"""Command-line interface: ``cyclic-arm run | demo | robots | laws | check | bases | region | sweep``.
+"""Command-line interface: ``cyclic-arm run | demo | paper | robots | laws | check | bases | region | sweep``.
 
 Exit codes: 0 finished, 2 bad input (one line on stderr: ``error: field: problem``),
-3 diverged, 4 infeasible plan (``check``), 130 interrupted by SIGINT, 143 by SIGTERM. Completed cycles of an
-interrupted or diverged run are still written when ``--out`` is given.
+3 diverged, 4 infeasible plan (``check``), 130 interrupted by SIGINT, 143 by SIGTERM.
+Completed cycles of an interrupted or diverged run are still written when ``--out`` is given.
 """
 
 from __future__ import annotations
@@ -14,8 +14,11 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from .errors import CyclicArmError
 from .results import Results
+from .viz.options import ViewOptions, add_view_arguments
 
 __all__ = ["main"]
 
@@ -60,10 +63,21 @@ class _Progress:
 
 
 def format_table(res: Results) -> str:
-    """Per-cycle table of the max error over points, one column per slow-state block."""
-    head = f"{'cycle':>5}  " + "  ".join(f"{b:>13}" for b in res.blocks)
+    """Per-cycle table of the max error over points, one column per slow-state block.
+
+    When the measurement is imperfect (sensor faults), a last column gives the error of the
+    true joint positions.
+    """
+    cols = [res.max_errors()]
+    names = list(res.blocks)
+    if res.true_position is not None and res.cycles and not np.allclose(
+        res.true_position, res.errors[res.blocks[0]], rtol=0, atol=1e-15
+    ):
+        cols.append(res.true_position.max(axis=1)[:, None])
+        names.append("true position")
+    head = f"{'cycle':>5}  " + "  ".join(f"{b:>13}" for b in names)
     rows = [head, "-" * len(head)]
-    for h, row in enumerate(res.max_errors()):
+    for h, row in enumerate(np.hstack(cols)):
         rows.append(f"{h + 1:>5}  " + "  ".join(f"{x:>13.3e}" for x in row))
     return "\n".join(rows)
 
@@ -74,6 +88,8 @@ def _report(res: Results, out: Path | None) -> int:
     print("final (max over points, last cycle): " + ", ".join(f"{b} {fin[b]:.3e}" for b in res.blocks))
     print(f"max joint-limit violation: {res.limit_violation.get('position', 0.0):.3g} rad; "
           f"wall time {res.wall_time_s:.2f} s for {res.steps} steps")
+    if "max_constraint_violation" in res.meta:
+        print(f"max constraint violation |v(q)|: {res.meta['max_constraint_violation']:.3g} m")
     if out is not None:
         res.save(out)
         print(f"wrote {out / 'result.npz'} and {out / 'summary.json'}")
@@ -86,16 +102,48 @@ def _report(res: Results, out: Path | None) -> int:
     return EXIT_OK
 
 
-def _run(scenario: str, cycles: int | None, out: str | None) -> int:
+def _run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | None = None) -> int:
     from .scenario import load_scenario, run_scenario
 
     sc = load_scenario(scenario)
+    view = view if view is not None else ViewOptions()
+    view.check_cycles(cycles if cycles is not None else sc.simulation.cycles)
     prog = _Progress(sc.name)
     try:
-        res = run_scenario(sc, cycles=cycles, progress=prog)
+        res = run_scenario(sc, cycles=cycles, progress=prog, record=True if view.needs_trajectory else None)
     finally:
         prog.close()
-    return _report(res, Path(out) if out else None)
+    code = _report(res, Path(out) if out else None)
+    if not res.interrupted:
+        view.render(res, sc)
+    return code
+
+
+def _paper(cycles: int, out: str, ideal: bool) -> int:
+    from .experiments import format_paper, run_paper, write_paper
+
+    if Path(out).exists() and not Path(out).is_dir():
+        return _bad(f"--out: {out!r} exists and is not a directory")
+    prog = _Progress("paper")
+    try:
+        report = run_paper(cycles, ideal=ideal, progress=prog)
+    finally:
+        prog.close()
+    if report.pd.results.cycles == 0:
+        print(f"no cycle completed: {report.pd.results.stop_reason}", file=sys.stderr)
+        return EXIT_SIGINT if report.pd.results.interrupted else EXIT_DIVERGED
+    print(format_paper(report))
+    try:
+        paths = write_paper(report, out)
+    except OSError as exc:
+        return _bad(f"--out: cannot write into {out!r}: {exc.strerror or exc}")
+    print(f"wrote {len(paths)} files into {out}: " + ", ".join(p.name for p in paths))
+    if report.pd.results.interrupted or (report.generic is not None and report.generic.results.interrupted):
+        return EXIT_SIGINT
+    if report.pd.results.diverged:
+        print(f"diverged: {report.pd.results.stop_reason}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return EXIT_OK
 
 
 def _robots() -> int:
@@ -124,9 +172,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="scenario TOML file")
     run.add_argument("--cycles", type=int, help="override [simulation] cycles")
     run.add_argument("--out", help="directory for result.npz and summary.json")
+    add_view_arguments(run)
     demo = sub.add_parser("demo", help="run the embedded default: the paper's two-link arm on its cycle")
     demo.add_argument("--cycles", type=int, help="number of cycles (default 40)")
     demo.add_argument("--out", help="directory for result.npz and summary.json")
+    add_view_arguments(demo)
+    paper = sub.add_parser("paper", help="reproduce Section 4's two-link experiment (figures 3-8, summary.json)")
+    paper.add_argument("--cycles", type=int, default=50, help="number of cycles (default 50)")
+    paper.add_argument("--out", default="runs/paper", help="output directory (default runs/paper)")
+    paper.add_argument("--ideal", action="store_true", help="exact encoder and true velocity (no quantisation)")
     sub.add_parser("robots", help="list the robot names that can be loaded")
     sub.add_parser("laws", help="list the update laws")
     from .design_cli import add_commands
@@ -146,11 +200,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
-        if args.command in ("run", "demo"):
+        if args.command in ("run", "demo", "paper"):
             if args.cycles is not None and args.cycles < 1:
                 raise SystemExit(_bad("--cycles: must be a positive integer"))
+        if args.command == "paper":
+            code = _paper(args.cycles, args.out, args.ideal)
+        elif args.command in ("run", "demo"):
             scenario = args.scenario if args.command == "run" else "two_link_paper"
-            code = _run(scenario, args.cycles, args.out)
+            code = _run(scenario, args.cycles, args.out, ViewOptions.from_args(args))
         elif args.command == "robots":
             code = _robots()
         elif hasattr(args, "handler"):

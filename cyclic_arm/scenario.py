@@ -1,8 +1,11 @@
 """Scenario files: TOML -> validated frozen settings -> robot, controller and run.
 
 A scenario has the tables ``[robot]``, ``[cycle]``, ``[controller]``, optional
-``[disturbance]`` and ``[simulation]``. Every value is checked here, and every problem
-raises :class:`~cyclic_arm.errors.ConfigError` naming the field (``table.key``).
+``[disturbance]``, ``[simulation]``, ``[sensors]`` (sensor faults: an encoder with
+quantisation, noise and dropped samples) and ``[constraint]`` (a constrained arm,
+Section 3: see :mod:`cyclic_arm.hybrid_scenario`; then ``[cycle] forces`` is required).
+Every value is checked here, and every problem raises
+:class:`~cyclic_arm.errors.ConfigError` naming the field (``table.key``).
 Unknown keys are refused, so a typo never passes silently. Nothing is ``eval``-ed.
 """
 
@@ -32,10 +35,13 @@ DEFAULT_SCENARIO = "two_link_paper"
 
 _TABLES = {
     "robot": {"name", "urdf", "package_dirs", "locked_joints", "gravity"},
-    "cycle": {"points", "durations"},
+    "cycle": {"points", "durations", "forces"},
     "controller": {"eps", "gain", "basis", "law", "options"},
     "disturbance": {"amplitude", "offset", "phase", "period"},
     "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound"},
+    "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
+    "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
+                   "independent"},
 }
 
 
@@ -74,7 +80,10 @@ class SimulationSpec:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario; ``disturbance`` is None when the table is absent."""
+    """A validated scenario; ``disturbance`` and ``constraint`` are None when their table is absent.
+
+    ``forces`` holds ``[cycle] forces`` (χ_k^d [N], r tuples of m) for a constrained arm.
+    """
 
     name: str
     robot: RobotSpec
@@ -83,6 +92,9 @@ class Scenario:
     simulation: SimulationSpec
     disturbance: dict[str, Any] | None = None
     base_dir: Path = Path(".")
+    sensors: dict[str, Any] | None = None
+    constraint: Any = None
+    forces: tuple[tuple[float, ...], ...] | None = None
 
 
 # ------------------------------------------------------------------ validators
@@ -196,8 +208,10 @@ def parse_scenario(
     dis = _table(doc, "disturbance", False)
     disturbance = None
     if "disturbance" in doc:
-        disturbance = {k: (_vec(v, f"disturbance.{k}") if k != "period" else _num(v, "disturbance.period", positive=True))
-                       for k, v in dis.items()}
+        disturbance = {
+            k: (_vec(v, f"disturbance.{k}") if k != "period" else _num(v, "disturbance.period", positive=True))
+            for k, v in dis.items()
+        }
 
     sim = _table(doc, "simulation", False)
     off = sim.get("initial_offset")
@@ -212,7 +226,22 @@ def parse_scenario(
         record_every=_num(sim.get("record_every", 10), "simulation.record_every", positive=True, integer=True),
         divergence_bound=_num(sim.get("divergence_bound", 50.0), "simulation.divergence_bound", positive=True),
     )
-    return Scenario(name, robot, cycle, controller, simulation, disturbance, base)
+    sensors = None
+    if "sensors" in doc:
+        sen = _table(doc, "sensors", False)
+        sensors = {k: _num(v, f"sensors.{k}", integer=k in ("seed", "degree")) for k, v in sen.items()}
+    constraint, forces = None, None
+    if "constraint" in doc:
+        from .hybrid_scenario import parse_constraint, parse_forces
+
+        constraint = parse_constraint(doc["constraint"])
+        if "forces" not in cyc:
+            raise ConfigError("missing key (a [constraint] scenario needs the normal forces χ_k^d [N])",
+                              field="cycle.forces")
+        forces = parse_forces(cyc["forces"], cycle.r)
+    elif "forces" in cyc:
+        raise ConfigError("forces are only used with a [constraint] table", field="cycle.forces")
+    return Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -242,11 +271,31 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
         raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r} has {n} joints), "
                           f"got {sc.cycle.n}", field="cycle.points")
     sc.cycle.check_limits(robot.lower, robot.upper)
+    opts = dict(sc.controller.options)
+    if sc.controller.law == "eps-corrected" and not {"L", "P"} <= set(opts):
+        # a model-based law: its corrected maps are computed from the robot here (issue 9)
+        from .design.epsilon import corrected_maps
+
+        extra: dict[str, Any] = {k: _num(opts.pop(k), f"controller.options.{k}") for k in ("scale", "accel_lag")
+                                 if k in opts}
+        if "form" in opts:
+            extra["form"] = _str(opts.pop("form"), "controller.options.form")
+        opts.update(corrected_maps(robot, sc.cycle, sc.controller.eps, basis=sc.controller.basis, **extra))
     ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
-                            law_options=sc.controller.options)
+                            law_options=opts)
     dist = None
     if sc.disturbance is not None:
         dist = PeriodicTorque.build(n, **sc.disturbance)
+    inner = None
+    if sc.sensors is not None:
+        # sensor faults (issue 8): z is estimated from an encoder read at every step
+        from .inner import EncoderMeasurement, HighGainLoop
+        from .sensors import Encoder
+
+        enc_keys = ("resolution", "noise_std", "dropout", "seed")
+        encoder = Encoder(**{k: v for k, v in sc.sensors.items() if k in enc_keys})
+        fit = {k: v for k, v in sc.sensors.items() if k in ("window", "degree")}
+        inner = EncoderMeasurement(HighGainLoop(sc.controller.eps, n), encoder, dt=sc.simulation.dt, **fit)
     off = sc.simulation.initial_offset
     if off is not None and len(off) != n:
         raise ConfigError(f"must have {n} entries, got {len(off)}", field="simulation.initial_offset")
@@ -259,12 +308,21 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
         "record": sc.simulation.record,
         "record_every": sc.simulation.record_every,
         "divergence_bound": sc.simulation.divergence_bound,
+        "inner": inner,
     }
     return robot, ctrl, kwargs
 
 
 def run_scenario(sc: Scenario, *, cycles: int | None = None, progress=None, record: bool | None = None) -> Results:
-    """Build and simulate a scenario; ``cycles``/``record`` override the file."""
+    """Build and simulate a scenario; ``cycles``/``record`` override the file.
+
+    A scenario with a ``[constraint]`` table runs the hybrid scheme of Section 3
+    (:func:`cyclic_arm.hybrid_scenario.run_hybrid`).
+    """
+    if sc.constraint is not None:
+        from .hybrid_scenario import run_hybrid
+
+        return run_hybrid(sc, cycles=cycles, progress=progress, record=record)
     robot, ctrl, kwargs = build(sc)
     if cycles is not None:
         kwargs["cycles"] = cycles

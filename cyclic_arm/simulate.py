@@ -20,12 +20,12 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-import pinocchio as pin
 
 from .controller import CyclicController
 from .disturbance import Disturbance, PeriodicTorque
 from .errors import ConfigError
 from .inner import HighGainLoop, InnerLoop
+from .integrator import IntervalIntegrator
 from .results import Results, Trajectory
 from .robot import Robot
 
@@ -43,7 +43,7 @@ def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
         )
     steps = []
     for d in durations:
-        ns = int(round(d / dt))
+        ns = round(d / dt)
         if abs(ns * dt - d) > 1e-9 * max(1.0, d):
             raise ConfigError(f"dt = {dt:g} s must divide every duration (δ = {d:g} s)", field="simulation.dt")
         steps.append(ns)
@@ -64,6 +64,9 @@ def simulate(
     record: bool = False,
     record_every: int = 10,
     divergence_bound: float = 50.0,
+    divergence_growth: float = 10.0,
+    start_in_equilibrium: bool = True,
+    guard: Callable[[CyclicController, int, int, np.ndarray, np.ndarray], np.ndarray] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Results:
     """Run ``cycles`` cycles of ``controller`` on ``robot``.
@@ -77,12 +80,21 @@ def simulate(
         inner: inner loop; default :class:`~cyclic_arm.inner.HighGainLoop` (ε).
         disturbance: d of (1) [N m]; a :class:`PeriodicTorque` without period gets T.
         q0: initial configuration [rad]; default the last point plus ``initial_offset``.
-            The robot starts at rest and in equilibrium: the inner loop is initialised
-            to deliver c(q0, 0) + d(0), the torque that holds it there.
+            The robot starts at rest.
+        start_in_equilibrium: initialise the inner loop to deliver c(q0, 0) + d(0), the
+            torque that holds the robot at rest (default). With False the loop starts
+            from zero torque and gravity or d accelerate the robot at t = 0.
         initial_offset: offset from the last point [rad] when ``q0`` is not given.
-        record: keep a trajectory decimated by ``record_every`` steps.
-        divergence_bound: stop as diverged when a position error exceeds this [rad],
-            or when the error of a cycle exceeds 1e3 times the best so far and 0.1 rad.
+        record: keep a trajectory (t, q, q̇, f).
+        record_every: decimation of the recorded trajectory [steps].
+        divergence_bound: stop as diverged when a position error exceeds this [rad].
+        divergence_growth: also stop when, for 3 cycles in a row, the max position error
+            of a cycle exceeds this factor times the best cycle so far and 0.1 rad (the
+            errors keep growing; a single transient overshoot is tolerated).
+        guard: called as ``guard(controller, h, k, z_start, w)`` before interval k of
+            cycle h (0-based) runs; returns the w to send (e.g.
+            :class:`cyclic_arm.guard.LimitGuard`, which scales the update when the planned
+            slow trajectory would violate the limits).
         progress: called as ``progress(done, cycles)`` after each cycle.
 
     Returns:
@@ -92,7 +104,9 @@ def simulate(
     cycle = controller.cycle
     n = robot.nv
     if cycle.n != n:
-        raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r}), got {cycle.n}", field="cycle.points")
+        raise ConfigError(
+            f"each point must have {n} joint values (robot {robot.name!r}), got {cycle.n}", field="cycle.points"
+        )
     cycle.check_limits(robot.lower, robot.upper)
     if int(cycles) != cycles or cycles < 1:
         raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
@@ -112,36 +126,34 @@ def simulate(
     v = np.zeros(n)
 
     damping = np.asarray(inner.damping, float)
-    kp = None if inner.position_gain is None else np.asarray(inner.position_gain, float)
-    every = int(inner.sample_steps) if kp is not None else 0
-    model = robot.simulation_model(dt * damping)
-    data = model.createData()
+    stepper = IntervalIntegrator(robot.simulation_model(dt * damping), inner, dt, n)
     lower, upper = robot.lower, robot.upper
     vlim, elim = robot.velocity_limit, robot.effort_limit
 
     d0 = disturbance.torque(0.0, q, v) if disturbance is not None else np.zeros(n)
-    f_hold = robot.nonlinear_effects(q, v) + d0  # the robot starts at rest, in equilibrium
+    f_hold = robot.nonlinear_effects(q, v) + d0 if start_in_equilibrium else np.zeros(n)
     inner.reset(q, v, f_hold)
-    z = inner.measure(q, v, np.zeros(n))
+    a0 = np.zeros(n) if start_in_equilibrium else robot.forward_dynamics(q, v, f_hold - d0)
+    z = inner.measure(q, v, a0)
     controller.reset(z)
 
     r = cycle.r
     nz = controller.targets.shape[1]
     states = np.zeros((cycles, r, nz))
+    true_pos = np.zeros((cycles, r))
     torques = np.zeros((cycles, r, n))
     controls = np.zeros((cycles, r, controller.basis.size))
     viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
     traj: list[tuple[np.ndarray, ...]] = []
     diverged, interrupted, reason = False, False, None
     best = np.inf
+    growing = 0
     done = 0
     t_now = 0.0
     step_count = 0
-    fast = every == 0 and (disturbance is None or disturbance.time_only)
-    aba = pin.aba
+    x = np.concatenate([q, v])
+    per_step = disturbance if disturbance is not None and not disturbance.time_only else None
     time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
-    qbuf = {ns: np.empty((ns + 1, n)) for ns in set(steps)}
-    vbuf = {ns: np.empty((ns + 1, n)) for ns in set(steps)}
     wall0 = time.perf_counter()
     try:
         with np.errstate(all="ignore"):
@@ -150,51 +162,29 @@ def simulate(
                     ns, delta = steps[k], float(cycle.durations[k])
                     tg = time_grids[ns]
                     w = controller.plan(k, z)
+                    if guard is not None:
+                        w = guard(controller, h, k, z, w)
                     ff = inner.feedforward(controller.basis, delta, w, tg)
-                    Q, V = qbuf[ns], vbuf[ns]
-                    Q[0], V[0] = q, v
-                    if fast:
-                        b = ff - disturbance.sample(t_now + tg) if disturbance is not None else ff
-                        for j in range(ns):
-                            vj = V[j]
-                            a = aba(model, data, Q[j], vj, b[j] - damping * vj)
-                            np.add(vj, dt * a, out=V[j + 1])
-                            np.add(Q[j], dt * V[j + 1], out=Q[j + 1])
-                        fb = np.zeros((ns, n))
-                    else:
-                        fb = np.zeros((ns, n))
-                        dgrid = disturbance.sample(t_now + tg) if disturbance is not None and disturbance.time_only else None
-                        for j in range(ns):
-                            vj, qj = V[j], Q[j]
-                            if every and (step_count + j) % every == 0:
-                                hold = inner.sample(t_now + j * dt, qj, vj)
-                            tau = ff[j] - damping * vj
-                            if every:
-                                fb[j] = kp * hold
-                                tau = tau - fb[j]
-                            if dgrid is not None:
-                                tau = tau - dgrid[j]
-                            elif disturbance is not None:
-                                tau = tau - disturbance.torque(t_now + tg[j], qj, vj)
-                            a = aba(model, data, qj, vj, tau)
-                            np.add(vj, dt * a, out=V[j + 1])
-                            np.add(qj, dt * V[j + 1], out=Q[j + 1])
-                    q, v = Q[ns].copy(), V[ns].copy()
-                    a = np.array(a)
+                    sampled = disturbance is not None and per_step is None
+                    b = ff - disturbance.sample(t_now + tg) if sampled else ff.copy()
+                    X, fb, a = stepper.run(x, b, t0=t_now, step0=step_count, disturbance=per_step)
+                    Q, V = X[:, :n], X[:, n:]
                     ftraj = ff - fb - damping * V[1:]
                     if record:
                         sel = slice(record_every - 1, ns, record_every)
                         traj.append((t_now + tg[sel], Q[1:][sel].copy(), V[1:][sel].copy(), ftraj[sel].copy()))
                     t_now += delta
                     step_count += ns
-                    z = inner.measure(q, v, a)
+                    z = inner.measure(x[:n].copy(), x[n:].copy(), a)
                     states[h, k] = z
+                    true_pos[h, k] = np.max(np.abs(x[:n] - cycle.points[k]))
                     torques[h, k] = ftraj[-1]
                     controls[h, k] = w
-                    viol["position"] = max(viol["position"], float(np.max(np.maximum(Q - upper, lower - Q), initial=0.0)))
+                    excess = np.maximum(Q - upper, lower - Q)
+                    viol["position"] = max(viol["position"], float(np.max(excess, initial=0.0)))
                     viol["velocity"] = max(viol["velocity"], float(np.max(np.abs(V) - vlim, initial=0.0)))
                     viol["effort"] = max(viol["effort"], float(np.max(np.abs(ftraj) - elim, initial=0.0)))
-                    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(Q))):
+                    if not (np.all(np.isfinite(z)) and np.all(np.isfinite(X))):
                         diverged, reason = True, f"non-finite state in cycle {h + 1}, interval {k + 1}"
                         break
                     controller.observe(k, z)
@@ -202,7 +192,8 @@ def simulate(
                     break
                 err = float(np.max(np.abs(states[h, :, :n] - controller.targets[:, :n])))
                 best = min(best, err)
-                if err > divergence_bound or (err > 1e3 * best and err > 0.1):
+                growing = growing + 1 if (err > divergence_growth * best and err > 0.1) else 0
+                if err > divergence_bound or growing >= 3 or not np.isfinite(err):
                     diverged = True
                     reason = f"position error {err:.3g} rad in cycle {h + 1} (best so far {best:.3g})"
                 done = h + 1
@@ -214,7 +205,7 @@ def simulate(
         interrupted, reason = True, "interrupted"
     wall = time.perf_counter() - wall0
 
-    states, torques, controls = states[:done], torques[:done], controls[:done]
+    states, torques, controls, true_pos = states[:done], torques[:done], controls[:done], true_pos[:done]
     blocks = controller.slow.blocks
     dev = np.abs(states - controller.targets[None]) if done else np.zeros((0, r, nz))
     errors = {b: dev[:, :, i * n : (i + 1) * n].max(axis=2) for i, b in enumerate(blocks)}
@@ -246,4 +237,5 @@ def simulate(
             "inner_loop": type(inner).__name__,
         },
         trajectory=trajectory,
+        true_position=true_pos,
     )

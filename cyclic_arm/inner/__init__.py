@@ -2,5 +2,8 @@
 
 from .base import InnerLoop
 from .highgain import HighGainLoop
+from .hybrid import HybridHighGainLoop
+from .measured import EncoderMeasurement
+from .pd import PDLoop
 
-__all__ = ["HighGainLoop", "InnerLoop"]
+__all__ = ["EncoderMeasurement", "HighGainLoop", "HybridHighGainLoop", "InnerLoop", "PDLoop"]

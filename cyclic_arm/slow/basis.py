@@ -24,6 +24,8 @@ from ..errors import BasisError, ConfigError
 __all__ = [
     "BASES",
     "Basis",
+    "BlockBasis",
+    "BumpBasis",
     "CallableBasis",
     "LegendreBasis",
     "MinEnergyBasis",
@@ -84,12 +86,57 @@ class Poly3Basis(Basis):
         super().__init__(m, 3 * m)
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
-        """[t·I, t²·I, t³·I] at times ``t`` [s]: array (len(t), m, 3m)."""
+        """λ(t) = [t I, t² I, t³ I] at times ``t`` [s]: (len(t), m, 3m)."""
         t = np.asarray(t, float)
         out = np.zeros((t.size, self.m, self.size))
         eye = np.eye(self.m)
         for j in range(3):
             out[:, :, j * self.m : (j + 1) * self.m] = t[:, None, None] ** (j + 1) * eye
+        return out
+
+
+class BumpBasis(Basis):
+    r"""μ(t) = 6 t (δ − t) / δ³ · I: one parameter per channel, zero at both ends, ∫₀^δ μ = I.
+
+    It drives Section 3's one-integrator force channel u̇_χ = μ ω: since μ vanishes at
+    t = 0 and t = δ, χ̇ = 0 at every t_k, and Π_k = ∫μ_k = I is invertible.
+    """
+
+    name = "bump"
+
+    def __init__(self, m: int) -> None:
+        super().__init__(m, m)
+
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """μ(t) at times ``t`` [s]: array (len(t), m, m)."""
+        t = np.asarray(t, float)
+        shape = 6.0 * t * (delta - t) / delta**3
+        return shape[:, None, None] * np.eye(self.m)[None]
+
+
+class BlockBasis(Basis):
+    r"""Block-diagonal λ = diag(λ⁽¹⁾, λ⁽²⁾, …): each part drives its own channels with its own w.
+
+    Used for Section 3's stacked slow input (σ_ζ, σ_χ) = (λ_k w, μ_k ω).
+    """
+
+    def __init__(self, *parts: Basis) -> None:
+        if not parts:
+            raise ConfigError("a block basis needs at least one part", field="controller.basis")
+        super().__init__(sum(p.m for p in parts), sum(p.size for p in parts))
+        self.parts = tuple(parts)
+        self.panels = max(p.panels for p in parts)
+        self.name = "+".join(p.name for p in parts)
+
+    def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """Block-diagonal λ(t) at times ``t`` [s]: array (len(t), m, p)."""
+        t = np.asarray(t, float)
+        out = np.zeros((t.size, self.m, self.size))
+        r = c = 0
+        for p in self.parts:
+            out[:, r : r + p.m, c : c + p.size] = p.evaluate(t, delta)
+            r += p.m
+            c += p.size
         return out
 
 
@@ -110,7 +157,7 @@ class CallableBasis(Basis):
         self.name = name
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
-        """``fn`` at each time of ``t`` [s]: array (len(t), m, p)."""
+        """The user function at each time of ``t`` [s]: (len(t), m, p)."""
         vals = np.array([np.asarray(self._fn(float(s), delta), float) for s in np.atleast_1d(t)])
         if vals.shape[1:] != (self.m, self.size):
             raise BasisError(
