@@ -4,6 +4,7 @@ Layers, each importing only those below it (data flows down):
 
     cli                      scenario files, argparse, progress, exit codes
     experiments              Section 4's two-link experiment (cyclic-arm paper)
+    analysis, sweep          slow plan and feasibility, bases, region of convergence; sweeps on Executors
     scenario                 TOML -> validated settings -> robot, controller, run
       hybrid_scenario        the [constraint] table and the hybrid run (Section 3)
     simulate                 semi-implicit closed loop on Pinocchio; returns Results
@@ -11,7 +12,8 @@ Layers, each importing only those below it (data flows down):
     controller               CyclicController: slow model + basis + update law
       hybrid_controller      HybridCycleController: (ζ, χ) cycles on the stacked slow model
       laws                   law (5) and lifted-form laws (UpdateLaw contract)
-      slow                   SlowModel (A, V, L_k, P_k), bases λ_k, lifted (Γ, Φ, Ω), (ρ, χ) model
+      slow                   SlowModel (A, V, L_k, P_k), bases λ_k (poly3, min-energy, legendre, …),
+                             lifted (Γ, Φ, Ω), (ρ, χ) model
       inner                  InnerLoop contract; Section 2's high-gain loop, Section 4's PD loops, law (10)
     robot, constraint        Pinocchio wrapper; surfaces v(q), charts s(ζ), M, N, R, G
     disturbance              d(q̇, q, t)
@@ -40,7 +42,17 @@ from .robot import Robot, available_robots, load_robot
 from .sensors import Differentiator, Encoder
 from .simulate import simulate
 from .simulate_hybrid import simulate_hybrid
-from .slow import Basis, CallableBasis, Poly3Basis, SlowModel, lift, pd_loop_model, triple_integrator
+from .slow import (
+    Basis,
+    CallableBasis,
+    LegendreBasis,
+    MinEnergyBasis,
+    Poly3Basis,
+    SlowModel,
+    lift,
+    pd_loop_model,
+    triple_integrator,
+)
 
 __version__ = "0.1.0"
 
@@ -63,7 +75,9 @@ __all__ = [
     "HybridCycleController",
     "HybridHighGainLoop",
     "InnerLoop",
+    "LegendreBasis",
     "LiftedLQRLaw",
+    "MinEnergyBasis",
     "PDLoop",
     "PaperLaw",
     "PeriodicTorque",

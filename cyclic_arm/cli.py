@@ -1,8 +1,8 @@
-"""Command-line interface: ``cyclic-arm run | demo | paper | robots | laws``.
+"""Command-line interface: ``cyclic-arm run | demo | paper | robots | laws | check | bases | region | sweep``.
 
 Exit codes: 0 finished, 2 bad input (one line on stderr: ``error: field: problem``),
-3 diverged, 130 interrupted by SIGINT, 143 by SIGTERM. Completed cycles of an
-interrupted or diverged run are still written when ``--out`` is given.
+3 diverged, 4 infeasible plan (``check``), 130 interrupted by SIGINT, 143 by SIGTERM.
+Completed cycles of an interrupted or diverged run are still written when ``--out`` is given.
 """
 
 from __future__ import annotations
@@ -183,6 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--ideal", action="store_true", help="exact encoder and true velocity (no quantisation)")
     sub.add_parser("robots", help="list the robot names that can be loaded")
     sub.add_parser("laws", help="list the update laws")
+    from .design_cli import add_commands
+
+    add_commands(sub)
     return p
 
 
@@ -207,6 +210,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = _run(scenario, args.cycles, args.out, ViewOptions.from_args(args))
         elif args.command == "robots":
             code = _robots()
+        elif hasattr(args, "handler"):
+            code = args.handler(args)
         else:
             code = _laws()
     except CyclicArmError as exc:
