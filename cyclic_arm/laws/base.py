@@ -79,21 +79,17 @@ class UpdateLaw(ABC):
     def observe(self, k: int, z_end: np.ndarray) -> None:
         """Record the measured state z_{h,k} at the end of interval k."""
 
-    #: whether :meth:`scale_update` is implemented (used by plan guards)
-    supports_scaling: bool = False
+    #: whether :meth:`applied` is implemented (a plan guard may then change w)
+    accepts_override: bool = False
 
-    def scale_update(self, k: int, step: float, z_start: np.ndarray) -> np.ndarray:
-        """Replan interval k with its latest update scaled to ``step`` ∈ [0, 1] of its size.
+    def applied(self, k: int, z_start: np.ndarray, w: np.ndarray) -> None:
+        """Adopt ``w`` as the control sent on interval k instead of the one :meth:`plan` returned.
 
-        Call after :meth:`plan` for the same interval (never call ``plan`` twice).
-        ``step = 1`` is the law as designed, ``step = 0`` plans as if the last error had
-        not been seen; the law's integrators keep the scaled update. Used by a guard's
-        line search on the gain.
-
-        Returns:
-            The new w for interval k.
+        A guard calls it after changing the plan (e.g. scaling the update to respect the
+        limits). The law sets its integrators to the values that would have produced ``w``,
+        so that what it learns from the next errors refers to what the robot really did.
         """
-        raise NotImplementedError(f"law {self.name!r} does not support scaling its update")
+        raise NotImplementedError(f"law {self.name!r} cannot adopt a changed plan")
 
     @abstractmethod
     def get_state(self) -> np.ndarray:

@@ -73,10 +73,6 @@ class EpsilonCorrectedLaw(InternalStateLaw):
             check_invertible(p, float("nan"))
         self._pinv_corr = [np.linalg.inv(p) for p in self.P_corr]
 
-    def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
-        """Plan w = P̃_k⁻¹(α_k − L̃_k z̃); advances ŷ on the uncorrected slow model."""
-        d = self.design
-        zt = self.mask * z_start + (1.0 - self.mask) * self.y
-        w = self._pinv_corr[k] @ (self.alpha[k] - self.L_corr[k] @ zt)
-        self.y = d.L[k] @ self.y + d.P[k] @ w
-        return w
+    def _maps(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(L̃, P̃, P̃⁻¹): plans use the corrected maps; ŷ advances on the uncorrected slow model."""
+        return self.L_corr[k], self.P_corr[k], self._pinv_corr[k]

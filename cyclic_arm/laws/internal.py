@@ -100,19 +100,34 @@ class InternalStateLaw(PaperLaw):
         self.measured = tuple(measured)
         self.mask = block_mask(self.measured, tuple(blocks), design.N)
         self.y = design.targets[-1].copy()
+        self._before = (self.y, self.y)
 
     def reset(self, z0: np.ndarray) -> None:
         """α = z^d (first cycle = slow plan) and ŷ = z0 (the robot at rest, η̇ = 0)."""
         super().reset(z0)
         self.y = np.array(z0, float)
 
+    def _maps(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(L, P, P⁻¹) the plan of interval k uses (the slow model's)."""
+        return self.design.L[k], self.design.P[k], self._pinv[k]
+
     def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
         """Plan w = P_k⁻¹(α_k − L_k z̃) with z̃ = M z_start + (I − M) ŷ; advances ŷ."""
         d = self.design
+        lk, _, pinv = self._maps(k)
         zt = self.mask * z_start + (1.0 - self.mask) * self.y
-        w = self._pinv[k] @ (self.alpha[k] - d.L[k] @ zt)
+        w = pinv @ (self.alpha[k] - lk @ zt)
+        self._before = (zt, self.y)
         self.y = d.L[k] @ self.y + d.P[k] @ w
         return w
+
+    def applied(self, k: int, z_start: np.ndarray, w: np.ndarray) -> None:
+        """α_k = P_k w + L_k z̃ and ŷ advanced on ``w`` instead of the planned control."""
+        d = self.design
+        lk, pk, _ = self._maps(k)
+        zt, y_before = self._before
+        self.alpha[k] = pk @ w + lk @ zt
+        self.y = d.L[k] @ y_before + d.P[k] @ w
 
     def get_state(self) -> np.ndarray:
         """[α (r·N); ŷ (N)]."""

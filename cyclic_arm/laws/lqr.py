@@ -54,8 +54,6 @@ class LiftedLQRLaw(UpdateLaw):
         self.phi[(d.r - 1) * d.N :] = z0
         self.sigma = np.zeros_like(self.phi)
         self.nu = self._nu0.copy()
-        self._nu_prev = self.nu.copy()
-        self._nu_new = self.nu.copy()
         self._started = False
 
     def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
@@ -63,21 +61,17 @@ class LiftedLQRLaw(UpdateLaw):
         n = self.design.N
         if k == 0:
             e = self.phi - self._phid
-            self._nu_prev = self.nu.copy()
             self.nu = self._nu0 - self.K @ np.concatenate([e, self.sigma])
-            self._nu_new = self.nu.copy()
             if self._started:
                 self.sigma = self.sigma + e
             self._started = True
         return self.nu[k * n : (k + 1) * n].copy()
 
-    supports_scaling = True
+    accepts_override = True
 
-    def scale_update(self, k: int, step: float, z_start: np.ndarray) -> np.ndarray:
-        """Block k of ν_{h+1} = ν_h + step (ν_{h+1}^{LQR} − ν_h)."""
-        sl = slice(k * self.design.N, (k + 1) * self.design.N)
-        self.nu[sl] = self._nu_prev[sl] + float(step) * (self._nu_new[sl] - self._nu_prev[sl])
-        return self.nu[sl].copy()
+    def applied(self, k: int, z_start: np.ndarray, w: np.ndarray) -> None:
+        """Block k of ν_{h+1} becomes ``w``."""
+        self.nu[k * self.design.N : (k + 1) * self.design.N] = w
 
     def observe(self, k: int, z_end: np.ndarray) -> None:
         """Store z_{h,k} in φ_h."""

@@ -64,14 +64,10 @@ class PaperLaw(UpdateLaw):
         self.use_start_state = bool(use_start_state)
         self._pinv = [np.linalg.inv(p) for p in design.P]
         self.alpha = design.targets.copy()
-        self._base = self.alpha.copy()
-        self._delta = np.zeros_like(self.alpha)
 
     def reset(self, z0: np.ndarray) -> None:
         """α_{1,k} = z_k^d."""
         self.alpha = self.design.targets.copy()
-        self._base = self.alpha.copy()
-        self._delta = np.zeros_like(self.alpha)
 
     def plan(self, k: int, z_start: np.ndarray) -> np.ndarray:
         """w = P_k⁻¹(α_k − L_k z_start) (5)."""
@@ -81,23 +77,19 @@ class PaperLaw(UpdateLaw):
 
     def observe(self, k: int, z_end: np.ndarray) -> None:
         """α_k += E_k (z_k^d − z_{h,k}) (5)."""
-        self._base[k] = self.alpha[k]
-        self._delta[k] = self.E[k] @ (self.design.targets[k] - z_end)
-        self.alpha[k] = self._base[k] + self._delta[k]
+        self.alpha[k] = self.alpha[k] + self.E[k] @ (self.design.targets[k] - z_end)
 
-    supports_scaling = True
+    accepts_override = True
 
-    def scale_update(self, k: int, step: float, z_start: np.ndarray) -> np.ndarray:
-        """α_k = α_k(before the last update) + step · E_k (z_k^d − z_{h,k}): a line search on E_k."""
-        self.alpha[k] = self._base[k] + float(step) * self._delta[k]
-        return self.plan(k, z_start)
+    def applied(self, k: int, z_start: np.ndarray, w: np.ndarray) -> None:
+        """α_k = P_k w + L_k z_start, the integrator value for which (5a/5b) plans ``w``."""
+        free = k == 0 and not self.use_start_state
+        self.alpha[k] = self.design.P[k] @ w + (0.0 if free else self.design.L[k] @ z_start)
 
     def get_state(self) -> np.ndarray:
         """The integrators α (r·N)."""
         return self.alpha.ravel().copy()
 
     def set_state(self, x: np.ndarray) -> None:
-        """Set the integrators α (the last updates are taken as done)."""
+        """Set the integrators α."""
         self.alpha = np.asarray(x, float).reshape(self.alpha.shape).copy()
-        self._base = self.alpha.copy()
-        self._delta = np.zeros_like(self.alpha)

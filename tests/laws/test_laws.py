@@ -102,31 +102,36 @@ def test_unknown_law(paper_cycle):
         ca.CyclicController(paper_cycle, law="magic")
 
 
-def test_paper_law_scaled_update_is_a_line_search_on_e(paper_cycle):
-    # scaling the last update by s is law (5) with E replaced by s·E for that point
-    z0 = np.zeros(6)
-    z_meas = np.random.default_rng(8).normal(size=6) * 1e-2
-    full = ca.CyclicController(paper_cycle, gain=0.5)
-    half = ca.CyclicController(paper_cycle, gain=0.25)
-    for ctrl in (full, half):
-        ctrl.reset(z0)
-        ctrl.observe(1, ctrl.targets[1] + z_meas)
-    w_half = half.plan(1, z0)
-    assert full.law.supports_scaling
-    w_scaled = full.law.scale_update(1, 0.5, z0)
-    np.testing.assert_allclose(w_scaled, w_half, rtol=1e-12)
-    np.testing.assert_allclose(full.law.alpha, half.law.alpha, rtol=1e-12)
-    # step 0 plans as if the error had not been seen
-    np.testing.assert_allclose(full.law.scale_update(1, 0.0, z0), ca.CyclicController(paper_cycle).plan(1, z0))
-
-
-def test_lqr_scaled_update_interpolates_between_cycles(paper_cycle):
-    ctrl = ca.CyclicController(paper_cycle, law="lifted-lqr")
+@pytest.mark.parametrize("law", ["paper", "lifted-lqr", "internal-state"])
+def test_applied_plan_round_trips(paper_cycle, law):
+    # after the law adopts w', it plans w' again from the same start (and internal) state
+    ctrl = ca.CyclicController(paper_cycle, law=law)
     z0 = ctrl.targets[-1] + 0.01
     ctrl.reset(z0)
-    nu_before = ctrl.law.nu.copy()
-    w1 = ctrl.plan(0, z0)
-    w0 = ctrl.law.scale_update(0, 0.0, z0)
-    np.testing.assert_allclose(w0, nu_before[:6])
-    w_half = ctrl.law.scale_update(0, 0.5, z0)
-    np.testing.assert_allclose(w_half, 0.5 * (w0 + w1), rtol=1e-12)
+    rng = np.random.default_rng(9)
+    z = z0
+    for k in range(3):
+        y_before = getattr(ctrl.law, "y", None)
+        w = ctrl.plan(k, z)
+        w_new = w + rng.normal(size=w.size) * 1e-2
+        assert ctrl.law.accepts_override
+        ctrl.law.applied(k, z, w_new)
+        if law == "lifted-lqr":  # plans the whole cycle at k = 0; the block is replaced
+            np.testing.assert_allclose(ctrl.law.nu[k * 6:(k + 1) * 6], w_new)
+        elif law == "internal-state":  # the internal copy of the inner loop advanced on w'
+            np.testing.assert_allclose(ctrl.law.y, ctrl.L[k] @ y_before + ctrl.P[k] @ w_new, atol=1e-12)
+            ctrl.law.y = y_before
+            np.testing.assert_allclose(ctrl.plan(k, z), w_new, rtol=1e-9, atol=1e-9)
+        else:
+            np.testing.assert_allclose(ctrl.plan(k, z), w_new, rtol=1e-9, atol=1e-9)
+        z = ctrl.L[k] @ z + ctrl.P[k] @ w_new
+        ctrl.observe(k, z)
+
+
+def test_paper_law_applied_is_the_inverse_of_5(paper_cycle):
+    ctrl = ca.CyclicController(paper_cycle, gain=0.5)
+    z = np.random.default_rng(10).normal(size=6)
+    w = np.random.default_rng(11).normal(size=6)
+    ctrl.law.applied(1, z, w)
+    # α = P w + L z_start, computed independently
+    np.testing.assert_allclose(ctrl.law.alpha[1], ctrl.P[1] @ w + ctrl.L[1] @ z, rtol=1e-12)
