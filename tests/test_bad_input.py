@@ -3,6 +3,8 @@ or a CyclicArmError subclass (API)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import scenario_text
@@ -66,6 +68,32 @@ SCENARIO_CASES = [
 ]
 
 
+WALL = (Path(__file__).resolve().parents[1] / "examples" / "scenarios" / "wall_two_link.toml").read_text()
+
+# constrained cases on the wall scenario: (id, old, new, expected substring)
+WALL_CASES = [
+    ("constraint-rank-deficient", "normal = [-1.0, 0.0, 0.0]", "normal = [0.0, 0.0, 1.0]", "rank"),
+    ("point-not-projectable", "offset = -0.6 ", "offset = -1.5 ", "cannot project"),
+    ("constraint-unknown-kind", 'kind = "plane"', 'kind = "torus"', "constraint.kind"),
+    ("constraint-unknown-frame", 'frame = "tip"', 'frame = "hand"', "frame"),
+    ("forces-missing", "forces = [5.0, 10.0, 5.0]", "", "cycle.forces"),
+    ("forces-length", "forces = [5.0, 10.0, 5.0]", "forces = [5.0, 10.0]", "cycle.forces"),
+]
+
+
+@pytest.mark.parametrize("case, old, new, match", WALL_CASES, ids=[c[0] for c in WALL_CASES])
+def test_cli_bad_constrained_scenario(tmp_path, capsys, case, old, new, match):
+    assert old in WALL, case
+    path = tmp_path / "wall.toml"
+    path.write_text(WALL.replace(old, new, 1).replace("cycles = 40", "cycles = 1"))
+    code = main(["run", str(path), "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    assert code == 2, captured
+    assert captured.err.count("\n") == 1 and "Traceback" not in captured.err
+    assert match in captured.err
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.fixture()
 def scenario_dir(tmp_path):
     import re
@@ -123,4 +151,4 @@ def test_api_bad_input(case, call, exc):
 
 
 def test_matrix_is_large_enough():
-    assert len(SCENARIO_CASES) + len(API_CASES) >= 30
+    assert len(SCENARIO_CASES) + len(WALL_CASES) + len(API_CASES) >= 30
