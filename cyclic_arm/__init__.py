@@ -2,9 +2,11 @@
 
 Layers, each importing only those below it (data flows down):
 
-    cli                      scenario files, argparse, progress, exit codes
+    cli                      scenario files, argparse, progress, exit codes (design_cli: check, sweep, …)
     experiments              Section 4's two-link experiment (cyclic-arm paper)
+    viz, plot_run, plots     meshcat scenes (live on 127.0.0.1, standalone HTML), matplotlib figures
     analysis, sweep          slow plan and feasibility, bases, region of convergence; sweeps on Executors
+    guard, design            LimitGuard (plans vs limits, line search on the update); ε-corrected maps
     scenario                 TOML -> validated settings -> robot, controller, run
       hybrid_scenario        the [constraint] table and the hybrid run (Section 3)
     simulate                 semi-implicit closed loop on Pinocchio; returns Results
