@@ -24,3 +24,20 @@ def test_examples_have_an_end():
         text = path.read_text()
         assert "argparse.ArgumentParser(description=__doc__" in text, path
         assert "while True" not in text, path
+
+
+@pytest.mark.slow
+def test_constrained_wall_example_runs():
+    proc = subprocess.run([sys.executable, str(EXAMPLES / "constrained_wall.py"), "--cycles", "3"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "force" in proc.stdout
+
+
+@pytest.mark.parametrize("scenario", sorted(p.name for p in (EXAMPLES / "scenarios").glob("*.toml")))
+def test_example_scenarios_run(tmp_path, scenario):
+    from cyclic_arm.cli import main
+
+    code = main(["run", str(EXAMPLES / "scenarios" / scenario), "--cycles", "1", "--out", str(tmp_path)])
+    assert code in (0, 3)  # one cycle: finished (or a deliberately aggressive scenario stopped)
+    assert (tmp_path / "summary.json").is_file()
