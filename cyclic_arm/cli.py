@@ -8,6 +8,7 @@ Completed cycles of an interrupted or diverged run are still written when ``--ou
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import CyclicArmError
+from .errors import ConfigError, CyclicArmError
 from .results import Results
 from .viz.options import ViewOptions, add_view_arguments
 
@@ -54,7 +55,8 @@ class _Progress:
         fill = int(width * done / total)
         end = "\n" if done == total or not self.tty else ""
         if self.tty or done == total or done % max(1, total // 10) == 0:
-            sys.stderr.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} cycles{end}")
+            lead = "\r" if self.tty else ""
+            sys.stderr.write(f"{lead}{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} cycles{end}")
             sys.stderr.flush()
 
     def close(self) -> None:
@@ -200,6 +202,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     previous = signal.signal(signal.SIGTERM, on_term)
     try:
+        for flag, is_dir in (("out", True), ("plots", True), ("html", False)):
+            if getattr(args, flag, None):
+                check_output_path(args.__dict__[flag], f"--{flag}", directory=is_dir)
         if args.command in ("run", "demo", "paper"):
             if args.cycles is not None and args.cycles < 1:
                 raise SystemExit(_bad("--cycles: must be a positive integer"))
@@ -216,6 +221,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = _laws()
     except CyclicArmError as exc:
         return _bad(str(exc))
+    except OSError as exc:  # e.g. the disk filled up while writing results
+        return _bad(f"cannot write {exc.filename!r}: {exc.strerror or exc}")
     except KeyboardInterrupt:
         return EXIT_SIGTERM if state["signal"] == signal.SIGTERM else EXIT_SIGINT
     finally:
@@ -223,6 +230,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     if state["signal"] == signal.SIGTERM:
         return EXIT_SIGTERM
     return code
+
+
+def check_output_path(path: str, flag: str, *, directory: bool) -> None:
+    """Refuse, before any work, an output path that cannot be written.
+
+    A directory path must not be an existing file; a file path must not be a directory;
+    the nearest existing ancestor must be a writable directory. Nothing is created here.
+
+    Raises:
+        ConfigError: naming ``flag``.
+    """
+    p = Path(path).expanduser().absolute()
+    if directory and p.exists() and not p.is_dir():
+        raise ConfigError(f"{path!r} exists and is not a directory", field=flag)
+    if not directory and p.is_dir():
+        raise ConfigError(f"{path!r} is a directory; give a file name", field=flag)
+    anc = p if directory else p.parent
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir():
+        raise ConfigError(f"cannot create {path!r}: {str(anc)!r} is not a directory", field=flag)
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise ConfigError(f"cannot create {path!r}: {str(anc)!r} is not writable", field=flag)
 
 
 def _bad(message: str) -> int:
