@@ -23,13 +23,13 @@ from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgesv
 
 from .constraint.base import Constraint, project
 from .constraint.reaction import TangentialReaction
 from .disturbance import Disturbance, PeriodicTorque
 from .errors import ConfigError, SimulationError
 from .hybrid_controller import HybridCycleController
+from .hybrid_step import HybridIntervalIntegrator, LeftChartError
 from .inner.hybrid import HybridHighGainLoop
 from .results import HybridTrajectory, Results
 from .robot import Robot
@@ -44,14 +44,6 @@ def _tangent_velocity(v: np.ndarray, jac: np.ndarray) -> np.ndarray:
         row = jac[0]
         return v - row * ((row @ v) / (row @ row))
     return v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v)
-
-
-class _LeftChartError(Exception):
-    """Raised inside the step loop when the chart's dependent block J_D becomes singular."""
-
-    def __init__(self, q: np.ndarray) -> None:
-        super().__init__("left the chart")
-        self.q = np.array(q)
 
 
 def simulate_hybrid(
@@ -141,7 +133,6 @@ def simulate_hybrid(
     chi = controller.forces[-1].copy() if initial_force is None else np.asarray(initial_force, float).reshape(m)
 
     mdl, data = robot.model, robot.model.createData()
-    crba, nle = pin.crba, pin.nonLinearEffects
     lower, upper = robot.lower, robot.upper
     vlim, elim = robot.velocity_limit, robot.effort_limit
 
@@ -149,7 +140,7 @@ def simulate_hybrid(
     _, jac0 = true.value_jacobian(q)
     jt0 = jac0 if same else model_c.jacobian(q)
     d0 = disturbance.torque(0.0, q, v) if disturbance is not None else np.zeros(n)
-    f_hold = np.array(nle(mdl, data, q, v)) + d0 - jac0.T @ chi
+    f_hold = np.array(pin.nonLinearEffects(mdl, data, q, v)) + d0 - jac0.T @ chi
     inner.reset(f_hold, chart.tangent_from_jacobian(jt0), jt0, chi)
     z = inner.measure(q, v, np.zeros(n), chi)
     controller.reset(z)
@@ -161,22 +152,24 @@ def simulate_hybrid(
     torques = np.zeros((cycles, r, n))
     controls = np.zeros((cycles, r, controller.basis.size))
     viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
-    max_violation = float(np.max(np.abs(true.value(q))))
-    max_defect = 0.0
-    projections = 0
+    stepper = HybridIntervalIntegrator(robot, true, model_c, chart.independent, eps=eps, dt=dt, alpha=alpha,
+                                       chart_limit=chart_limit, side=side, projection_tol=projection_tol)
+    stepper.max_violation = float(np.max(np.abs(true.value(q))))
+    x, view = stepper.x, stepper.view
+    xq, xv, xa, xchi = (x[stepper.slices[name]] for name in ("q", "v", "a", "chi"))
+    xq[:], xv[:], xchi[:] = q, v, chi
+    state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
+    gain = 1.0 / eps
+    ind = chart.independent
     traj: list[tuple[np.ndarray, ...]] = []
     diverged, interrupted, reason = False, False, None
     best = np.inf
     done = 0
     t_now = 0.0
     step_count = 0
-    a = np.zeros(n)
     f = f_hold.copy()
-    zeros_n = np.zeros(n)
-    kkt = np.zeros((n + m, n + m), order="F")
-    lower_idx = np.tril_indices(n, -1)
-    rhs = np.zeros(n + m)
     time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
+    kuz_grids = {ns: np.zeros((ns, n)) for ns in set(steps)}
     wall0 = time.perf_counter()
     try:
         with np.errstate(all="ignore"):
@@ -189,70 +182,30 @@ def simulate_hybrid(
                     dgrid = None
                     if disturbance is not None and disturbance.time_only:
                         dgrid = disturbance.sample(t_now + tg)
-                    rec = [] if record else None
-                    qmin, qmax = q.copy(), q.copy()
-                    vmax = np.abs(v)
-                    fmax = np.abs(f)
-                    for j in range(ns):
-                        val, jac = true.value_jacobian(q)
-                        viol_c = float(np.abs(val).max())
-                        if viol_c > max_violation:
-                            max_violation = viol_c
-                        v = _tangent_velocity(v, jac)  # velocity post-stabilisation: J q̇ = 0
-                        drift = true.drift(q, v)
-                        jt = jac if same else model_c.jacobian(q)
-                        # J̃_D must keep the sign it has on the cycle and stay away from 0 (NaN fails too)
-                        if m == 1 and not jt[0, dep0] * side * chart_limit > np.sqrt(jt[0] @ jt[0]):
-                            raise _LeftChartError(q)
-                        s_mat = chart.tangent_from_jacobian(jt)
-                        f0, dmat, cmat = inner.law(s_mat, jt, uz[j], uc[j])
-                        bmat = crba(mdl, data, q)
-                        bmat[lower_idx] = bmat.T[lower_idx]  # CRBA fills the upper triangle
-                        hvec = nle(mdl, data, q, v)
-                        if dgrid is not None:
-                            dj = dgrid[j]
-                        elif disturbance is not None:
-                            dj = disturbance.torque(t_now + tg[j], q, v)
-                        else:
-                            dj = zeros_n
-                        rt = tangential.torque(q, v) if tangential is not None else zeros_n
-                        kkt[:n, :n] = bmat + dt * dmat
-                        kkt[:n, n:] = cmat - jac.T
-                        kkt[n:, :n] = jac
-                        rhs[:n] = f0 - dmat @ v - hvec - dj + rt
-                        rhs[n:] = -drift - 2.0 * alpha * (jac @ v) - alpha * alpha * val
-                        _, _, sol, info = dgesv(kkt, rhs)
-                        if info != 0:
-                            raise np.linalg.LinAlgError(f"constrained-dynamics matrix is singular (dgesv info {info})")
-                        a, chi = sol[:n], sol[n:]
-                        v_new = v + dt * a
-                        f = f0 - dmat @ v_new - cmat @ chi
-                        if record and (j + 1) % record_every == 0:
-                            rec.append((t_now + tg[j], q.copy(), v.copy(), f.copy(), a.copy(), chi.copy(),
-                                        np.array(rt, float), np.array(dj, float)))
-                        v = v_new
-                        q = q + dt * v
-                        # post-stabilisation: one minimum-norm Newton step back onto v(q) = 0
-                        val, jac = true.value_jacobian(q)
-                        defect = float(np.abs(val).max())
-                        if defect > max_defect:
-                            max_defect = defect
-                        if defect > projection_tol:
-                            if m > 1:
-                                q = q - jac.T @ np.linalg.solve(jac @ jac.T, val)
-                            else:
-                                q = q - jac[0] * (val[0] / (jac[0] @ jac[0]))
-                            projections += 1
-                        np.minimum(qmin, q, out=qmin)
-                        np.maximum(qmax, q, out=qmax)
-                        np.maximum(vmax, np.abs(v), out=vmax)
-                        np.maximum(fmax, np.abs(f), out=fmax)
-                    if rec:
-                        traj.append(tuple(np.array([x[i] for x in rec]) for i in range(8)))
+                    kuz = kuz_grids[ns]
+                    kuz[:, ind] = gain * uz
+                    q_start, v_start = xq.copy(), np.abs(xv)
+                    X = stepper.run(kuz, gain * uc, dgrid, t_now, state_dist, tangential, record)
+                    Q, V, CHI = view(X, "q"), view(X, "v"), view(X, "chi")
+                    F = inner.torques(view(X, "jt"), uz, uc, V, CHI)
+                    if record:
+                        rec = np.arange(record_every - 1, ns, record_every)
+                        qs = np.vstack([q_start, Q[:-1]])[rec]  # q at the step start
+                        d_rec = view(X, "d")[rec] if disturbance is not None else np.zeros((rec.size, n))
+                        rt_rec = view(X, "rt")[rec] if tangential is not None else np.zeros((rec.size, n))
+                        traj.append((t_now + tg[rec], qs, view(X, "vp")[rec], F[rec], view(X, "a")[rec],
+                                     CHI[rec], rt_rec, d_rec))
+                    qmin = np.minimum(q_start, Q.min(axis=0))
+                    qmax = np.maximum(q_start, Q.max(axis=0))
+                    vmax = np.maximum(v_start, np.abs(V).max(axis=0))
+                    fmax = np.maximum(np.abs(f), np.abs(F).max(axis=0))
+                    f = F[-1].copy()
                     t_now += delta
                     step_count += ns
-                    v = _tangent_velocity(v, true.jacobian(q))  # as the next step would: measure ζ̇ on the surface
-                    z = inner.measure(q, v, a, chi)
+                    q = xq.copy()
+                    xv[:] = _tangent_velocity(xv, true.jacobian(q))  # as the next step would: measure ζ̇ on the surface
+                    v = xv.copy()
+                    z = inner.measure(q, v, xa, xchi)
                     states[h, k] = z
                     torques[h, k] = f
                     controls[h, k] = w
@@ -284,7 +237,7 @@ def simulate_hybrid(
                     break
     except KeyboardInterrupt:
         interrupted, reason = True, "interrupted"
-    except _LeftChartError as exc:
+    except LeftChartError as exc:
         diverged = True
         reason = (f"the arm left the chart's domain in cycle {done + 1}: ζ = q{(chart.independent + 1).tolist()} "
                   f"is ill-conditioned at q = {np.round(exc.q, 4).tolist()} (σ_max(J)/σ_min(J_D) > "
@@ -296,7 +249,7 @@ def simulate_hybrid(
                                   field="constraint") from exc
         diverged, reason = True, f"singular constrained dynamics in cycle {done + 1}: {exc}"
     wall = time.perf_counter() - wall0
-    max_violation = max(max_violation, float(np.abs(true.value(q)).max()))
+    max_violation = max(stepper.max_violation, float(np.abs(true.value(xq)).max()))
 
     states, torques, controls = states[:done], torques[:done], controls[:done]
     dev = np.abs(states - controller.targets[None]) if done else np.zeros((0, r, nz))
@@ -333,8 +286,8 @@ def simulate_hybrid(
             "constraint_model": model_c.name,
             "independent_joints": controller.independent.tolist(),
             "max_constraint_violation": max_violation,
-            "max_constraint_defect_before_projection": max_defect,
-            "projections": projections,
+            "max_constraint_defect_before_projection": stepper.max_defect,
+            "projections": stepper.projections,
         },
         trajectory=trajectory,
     )

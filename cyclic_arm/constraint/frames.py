@@ -72,6 +72,14 @@ class FrameConstraint(Constraint):
         """ṗ'∇²φ ṗ per row (zero for affine φ)."""
         return np.zeros(self.m)
 
+    def affine(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(A (m×3), b (m,) [m]) with φ(p) = A p − b when φ is affine (plane, line), else None.
+
+        Then ∂v/∂q = A J_p and the drift is A p̈₀: the simulator reads both from kinematics
+        it has already computed (:mod:`cyclic_arm.constraint.kinematics`).
+        """
+        return None
+
     # -- kinematics
     def _position_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         model, data, fid = self._model, self._data, self.frame_index
@@ -152,6 +160,10 @@ class FramePlane(FrameConstraint):
     def _grad(self, p: np.ndarray) -> np.ndarray:
         return self.normal[None, :]
 
+    def affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n', [offset]): v = n'p − offset."""
+        return self.normal[None, :].copy(), np.array([self.offset])
+
 
 class FrameSphere(FrameConstraint):
     r"""The frame origin on the sphere |p − c| = R: v = |p − c| − R (m = 1).
@@ -205,6 +217,10 @@ class FrameLine(FrameConstraint):
 
     def _grad(self, p: np.ndarray) -> np.ndarray:
         return self.U.T
+
+    def affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """(U', U'c): v = U'p − U'c."""
+        return self.U.T.copy(), self.U.T @ self.center
 
 
 def make_constraint(robot: Robot, kind: str, frame: str, **geometry) -> FrameConstraint:

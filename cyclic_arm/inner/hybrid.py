@@ -40,6 +40,7 @@ class HybridHighGainLoop:
         self.u_chi = np.zeros(self.m)
         self._select = np.zeros((self.p, self.n))
         self._select[np.arange(self.p), self.independent] = 1.0
+        self.dependent = np.setdiff1d(np.arange(self.n), self.independent)
         self._cache: dict[tuple[int, float, int], tuple[np.ndarray, ...]] = {}
 
     def reset(self, f_hold: np.ndarray, S: np.ndarray, Jt: np.ndarray, chi0: np.ndarray,
@@ -86,6 +87,33 @@ class HybridHighGainLoop:
         """
         k = 1.0 / self.eps
         return k * (S @ u_zeta + Jt.T @ u_chi), k * (S @ self._select), k * Jt.T
+
+    def torques(self, Jt: np.ndarray, u_zeta: np.ndarray, u_chi: np.ndarray, v: np.ndarray,
+                chi: np.ndarray) -> np.ndarray:
+        r"""Law (10) at T samples at once: f = (1/ε)[S̃ (u_ζ − q̇_I) + J̃'(u_χ − χ)], (T, n) [N m].
+
+        The same as f₀ − D q̇ − C χ from :meth:`law`, with S̃ = ∂s̃/∂ζ rebuilt from J̃ by
+        coordinate partitioning (S̃_I = I, S̃_D = −J̃_D⁻¹ J̃_I).
+
+        Args:
+            Jt: J̃ = ∂ṽ/∂q at each sample (T, m, n) [m/rad].
+            u_zeta: u_ζ (T, p) [rad/s].
+            u_chi: u_χ (T, m) [N].
+            v: q̇ the damping acts on (T, n) [rad/s].
+            chi: the normal force χ (T, m) [N].
+        """
+        ind, dep = self.independent, self.dependent
+        e = u_zeta - v[:, ind]
+        out = np.empty(v.shape)
+        out[:, ind] = e
+        rhs = np.einsum("tij,tj->ti", Jt[:, :, ind], e)
+        if self.m == 1:
+            out[:, dep] = -rhs / Jt[:, :, dep[0]]
+        else:
+            out[:, dep] = -np.linalg.solve(Jt[:, :, dep], rhs[:, :, None])[:, :, 0]
+        out += np.einsum("tij,ti->tj", Jt, u_chi - chi)
+        out *= 1.0 / self.eps
+        return out
 
     def measure(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, chi: np.ndarray) -> np.ndarray:
         """Slow state y = [ζ; ζ̇; ζ̈; χ] from the joint state, acceleration and normal force."""
