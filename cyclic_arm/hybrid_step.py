@@ -135,12 +135,14 @@ class HybridIntervalIntegrator:
         kflat = kkt.reshape(-1, order="F")
         k11, k12, k21 = kkt[:n, :n], kkt[:n, n:], kkt[n:, :n]
         k, km1, dtk, alpha, alpha2, tol = self.k, self.k - 1.0, self.dtk, self.alpha, self.alpha * self.alpha, self.tol
-        mask, kmask, tmp, jtm = self.mask, self.k * self.mask, np.zeros(n), np.zeros(n)
+        mask = self.mask
         dep, same, stride = self.dep, self.same, n + m
         viol_max, defect_max, nproj = self.max_violation, self.max_defect, self.projections
         m1 = m == 1
+        kuz_rows = list(kuz)
         if m1:
             row, row_end, jrow = jac[0], jac_end[0], jt[0]
+            k12c = kkt[:n, n]
             dep0 = int(dep[0])
             kc = kuc[:, 0].tolist()
             limit = self.side * self.chart_limit
@@ -166,32 +168,36 @@ class HybridIntervalIntegrator:
                 elif disturbance is not None:
                     dj = disturbance.torque(t0 + (j + 1) * dt, q, v)
                 rt = tangential.torque(q, v) if tangential is not None else None
-                # the matrix: B + dt·D (armature on I, then the dependent rows), C − J', J
-                np.copyto(k11, M)
-                if same:
-                    np.multiply(jac.T, km1, out=k12)
-                else:
-                    np.multiply(jt.T, k, out=k12)
-                    k12 -= jac.T
-                np.copyto(k21, jac)
+                # the matrix: B + dt·D (armature on I, then the dependent rows), C − J', J;
                 # the right-hand side: f₀ − D q̇ − c − d + r^t, then −drift − 2α J q̇ − α² v
-                np.multiply(kmask, v, out=tmp)
-                np.subtract(kuz[j], tmp, out=r1)
+                np.copyto(k11, M)
+                np.copyto(k21, jac)
+                np.copyto(r1, kuz_rows[j])  # (1/ε) u_ζ on I, 0 on D
+                daxpy(v, r1, n, -k)
                 if m1:
                     jd = jrow[dep0]
                     # J̃_D must keep the sign it has on the cycle and stay away from 0 (NaN fails too)
                     if not jd * limit > ddot(jrow, jrow) ** 0.5:
                         raise LeftChartError(q)
-                    np.multiply(jrow, mask, out=jtm)
-                    daxpy(jtm, kflat, n, -dtk / jd, 0, 1, dep0, stride)
-                    r1[dep0] -= ddot(jrow, r1) / jd
+                    if same:
+                        np.multiply(row, km1, out=k12c)
+                    else:
+                        np.multiply(jrow, k, out=k12c)
+                        k12c -= row
+                    daxpy(jrow, kflat, n, -dtk / jd, 0, 1, dep0, stride)
+                    kkt[dep0, dep0] = M[dep0, dep0]  # the row update is zero in the D column
+                    r1[dep0] = 0.0
+                    r1[dep0] = -ddot(jrow, r1) / jd
                     daxpy(jrow, r1, n, kc[j])
-                    r1 -= h
+                    daxpy(h, r1, n, -1.0)
                     r2[0] = -drift[0] - 2.0 * alpha * ddot(row, v) - alpha2 * val[0]
                 else:
+                    np.multiply(jt.T, k, out=k12)
+                    k12 -= jac.T
                     jdm = jt[:, dep]
                     kkt[dep, :n] -= dtk * np.linalg.solve(jdm, jt * mask)
-                    r1[dep] -= np.linalg.solve(jdm, jt @ r1)
+                    r1[dep] = 0.0
+                    r1[dep] = -np.linalg.solve(jdm, jt @ r1)
                     r1 += kuc[j] @ jt
                     r1 -= h
                     r2[:] = -drift - 2.0 * alpha * (jac @ v) - alpha2 * val

@@ -79,6 +79,7 @@ class _AffineFrameKinematics(SurfaceKinematics):
         self._p = data.oMf[self._fid].translation  # a live view of data.oMf[fid]
         self._m1 = self.m == 1
         self._a0, self._b0 = self.A[0].copy(), float(self.b[0])
+        self._drift = np.zeros(self.m)
 
     def at(self, q: np.ndarray, jac: np.ndarray) -> float:
         """Fill ``val`` and ``jac`` from one ``computeFrameJacobian`` at q; return max |v(q)| [m]."""
@@ -95,7 +96,11 @@ class _AffineFrameKinematics(SurfaceKinematics):
     def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """A p̈₀ [m/s²], p̈₀ the classical acceleration of the frame at q̈ = 0 from the shared data."""
         acc = pin.getFrameClassicalAcceleration(self._model, self._data, self._fid, _LWA).linear
-        return self.A @ acc
+        if self._m1:
+            self._drift[0] = ddot(self._a0, acc)
+        else:
+            np.dot(self.A, acc, out=self._drift)
+        return self._drift
 
 
 def surface_kinematics(constraint: Constraint, model: pin.Model, data: pin.Data, *,

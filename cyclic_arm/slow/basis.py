@@ -69,6 +69,13 @@ class Basis(ABC):
         """λ(t) at one time [s]: array (m, p)."""
         return self.evaluate(np.array([float(t)]), delta)[0]
 
+    def shapes(self, t: np.ndarray, delta: float) -> np.ndarray | None:
+        """φ(t) (len(t), K) when λ(t) = [φ₁(t)·I, …, φ_K(t)·I] (p = K·m), else None.
+
+        Lets :func:`iterated_integrals` integrate K scalar functions instead of m×p matrices.
+        """
+        return None
+
 
 class Poly3Basis(Basis):
     r"""The paper's basis λ(t) = [t·I, t²·I, t³·I], so u = w_1 t + w_2 t² + w_3 t³.
@@ -90,6 +97,11 @@ class Poly3Basis(Basis):
             out[:, :, j * self.m : (j + 1) * self.m] = t[:, None, None] ** (j + 1) * eye
         return out
 
+    def shapes(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """φ(t) = (t, t², t³) at times ``t`` [s]: (len(t), 3)."""
+        t = np.asarray(t, float)
+        return np.stack([t ** (j + 1) for j in range(3)], axis=1)
+
 
 class BumpBasis(Basis):
     r"""μ(t) = 6 t (δ − t) / δ³ · I: one parameter per channel, zero at both ends, ∫₀^δ μ = I.
@@ -108,6 +120,11 @@ class BumpBasis(Basis):
         t = np.asarray(t, float)
         shape = 6.0 * t * (delta - t) / delta**3
         return shape[:, None, None] * np.eye(self.m)[None]
+
+    def shapes(self, t: np.ndarray, delta: float) -> np.ndarray:
+        """φ(t) = 6 t (δ − t) / δ³ at times ``t`` [s]: (len(t), 1)."""
+        t = np.asarray(t, float)
+        return (6.0 * t * (delta - t) / delta**3)[:, None]
 
 
 class BlockBasis(Basis):
@@ -173,10 +190,26 @@ def iterated_integrals(basis: Basis, delta: float, t: np.ndarray, order: int) ->
         Array of shape (len(t), m, p).
     """
     t = np.asarray(t, float)
+    if isinstance(basis, BlockBasis):  # block-diagonal: integrate each part on its own
+        out = np.zeros((t.size, basis.m, basis.size))
+        r = c = 0
+        for part in basis.parts:
+            out[:, r : r + part.m, c : c + part.size] = iterated_integrals(part, delta, t, order)
+            r += part.m
+            c += part.size
+        return out
     x, wts = gauss_nodes(0.0, 1.0, basis.panels)
     s = t[:, None] * x[None, :]  # (T, Q) nodes in [0, t]
-    lam = basis.evaluate(s.ravel(), delta).reshape(t.size, x.size, basis.m, basis.size)
     kern = (t[:, None] * (1.0 - x[None, :])) ** order / factorial(order) * wts[None, :] * t[:, None]
+    phi = basis.shapes(s.ravel(), delta)
+    if phi is not None:  # λ = [φ₁ I, …, φ_K I]: K scalar integrals, spread on the diagonals
+        scalar = np.einsum("tq,tqk->tk", kern, phi.reshape(t.size, x.size, -1))
+        out = np.zeros((t.size, basis.m, basis.size))
+        diag = np.arange(basis.m)
+        for k in range(scalar.shape[1]):
+            out[:, diag, k * basis.m + diag] = scalar[:, k, None]
+        return out
+    lam = basis.evaluate(s.ravel(), delta).reshape(t.size, x.size, basis.m, basis.size)
     return np.einsum("tq,tqij->tij", kern, lam)
 
 
