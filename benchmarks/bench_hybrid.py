@@ -69,9 +69,11 @@ lines = [
     f"Python {platform.python_version()}, Pinocchio {pin.__version__}. The machine is shared, so compare the "
     "ratio, not the absolute numbers.",
     "",
-    "A hybrid step: CRBA + nonlinear effects, the constraint's value/Jacobian/drift (two frame-kinematics "
-    "passes plus the post-step projection), law (10) from the chart, one (n+m)×(n+m) LAPACK solve of the "
-    "force loop with the constrained dynamics. The bare loop: `pin.aba` + semi-implicit Euler, zero torque.",
+    "A hybrid step: one `computeAllTerms` (B with the I block of dt·D as armature, c, and the kinematics the "
+    "drift is read from), two frame-Jacobian passes (v(q) and ∂v/∂q before the step and for the post-step "
+    "projection), law (10) in the dependent rows, one (n+m)×(n+m) LAPACK solve of the force loop with the "
+    "constrained dynamics; the torque is evaluated per interval. Target (issue 6): ratio ≤ 8. "
+    "The bare loop: `pin.aba` + semi-implicit Euler, zero torque.",
     "",
     "| case | n | steps | hybrid [µs/step] | bare `pin.aba` loop [µs/step] | ratio |",
     "|---|---|---|---|---|---|",

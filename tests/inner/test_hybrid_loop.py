@@ -45,3 +45,22 @@ def test_reset_holds_the_arm():
     # D q̇ = (1/ε) S̃ ζ̇ with ζ̇ = q̇_I
     np.testing.assert_allclose(D @ v, S[:, 0] * v[1] / eps, rtol=1e-12)
     np.testing.assert_allclose(C, Jt.T / eps)
+
+
+def test_torques_over_an_interval_equal_the_law_per_sample():
+    """torques() (vectorised over T samples) = f₀ − D q̇ − C χ from law() at each sample."""
+    rng = np.random.default_rng(7)
+    for n, m, ind in ((2, 1, [0]), (6, 2, [0, 2, 3, 5])):
+        loop = HybridHighGainLoop(1e-3, np.array(ind), n, m)
+        dep = np.setdiff1d(np.arange(n), ind)
+        T = 9
+        Jt = rng.normal(size=(T, m, n))
+        uz, uc = rng.normal(size=(T, n - m)), rng.normal(size=(T, m))
+        v, chi = rng.normal(size=(T, n)), rng.normal(size=(T, m))
+        out = loop.torques(Jt, uz, uc, v, chi)
+        for t in range(T):
+            S = np.zeros((n, n - m))
+            S[ind, np.arange(n - m)] = 1.0
+            S[dep] = -np.linalg.solve(Jt[t][:, dep], Jt[t][:, ind])
+            f0, D, C = loop.law(S, Jt[t], uz[t], uc[t])
+            np.testing.assert_allclose(out[t], f0 - D @ v[t] - C @ chi[t], rtol=1e-10, atol=1e-9)

@@ -94,3 +94,16 @@ def test_cyclic_controller_runs_unchanged_on_stacked_model(law):
             z = ctrl.L[k] @ z + ctrl.P[k] @ w
             ctrl.observe(k, z)
     np.testing.assert_allclose(z, ctrl.targets[-1], atol=1e-8)
+
+
+def test_iterated_integrals_of_scalar_shape_bases_equal_the_dense_quadrature():
+    """Block and scalar-shape bases (poly3, bump) are integrated part-wise; a CallableBasis of the
+    same λ(t) takes the dense path: both agree."""
+    from cyclic_arm.slow import CallableBasis, hybrid_basis, iterated_integrals
+
+    basis = hybrid_basis(3, 2)
+    dense = CallableBasis(lambda t, d: basis(t, d), basis.m, basis.size, panels=basis.panels)
+    t = np.linspace(0.0, 1.3, 11)
+    for order in (0, 1, 2):
+        np.testing.assert_allclose(iterated_integrals(basis, 1.3, t, order), iterated_integrals(dense, 1.3, t, order),
+                                   rtol=1e-13, atol=1e-15)
