@@ -188,8 +188,8 @@ def simulate_hybrid(
                     X = stepper.run(kuz, gain * uc, dgrid, t_now, state_dist, tangential, record)
                     Q, V, CHI = view(X, "q"), view(X, "v"), view(X, "chi")
                     F = inner.torques(view(X, "jt"), uz, uc, V, CHI)
-                    if record:
-                        rec = np.arange(record_every - 1, ns, record_every)
+                    rec = np.arange(record_every - 1, ns, record_every) if record else None
+                    if rec is not None and rec.size:
                         qs = np.vstack([q_start, Q[:-1]])[rec]  # q at the step start
                         d_rec = view(X, "d")[rec] if disturbance is not None else np.zeros((rec.size, n))
                         rt_rec = view(X, "rt")[rec] if tangential is not None else np.zeros((rec.size, n))
