@@ -168,3 +168,15 @@ def test_start_out_of_equilibrium_measures_gravity_acceleration(ur5):
     moved = res.trajectory.q[0] - q0
     assert np.max(np.abs(fall)) > 1.0
     np.testing.assert_allclose(np.sign(moved[np.abs(fall) > 1.0]), np.sign(fall[np.abs(fall) > 1.0]))
+
+
+def test_result_files_get_the_usual_mode(tmp_path, two_link, paper_cycle):
+    import os
+    import stat
+
+    res = run(two_link, paper_cycle, cycles=1)
+    res.save(tmp_path)
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("result.npz", "summary.json"):
+        assert stat.S_IMODE((tmp_path / name).stat().st_mode) == 0o666 & ~umask

@@ -79,6 +79,16 @@ class UpdateLaw(ABC):
     def observe(self, k: int, z_end: np.ndarray) -> None:
         """Record the measured state z_{h,k} at the end of interval k."""
 
+    def slow_start(self, z: np.ndarray) -> np.ndarray:
+        """The slow state an interval really starts from, given the measured ``z``.
+
+        Identity for laws that plan from the measurement. A law that keeps its own copy of
+        the inner loop's integrators returns ``z`` with those blocks replaced by the copy:
+        on the robot they *are* the inner loop's state, so the slow closed loop
+        (:func:`slow_cycle_matrix`) must not treat them as independent.
+        """
+        return z
+
     #: whether :meth:`applied` is implemented (a plan guard may then change w)
     accepts_override: bool = False
 
@@ -103,9 +113,9 @@ class UpdateLaw(ABC):
 def slow_cycle_matrix(law: UpdateLaw) -> np.ndarray:
     """Matrix of one cycle of the slow closed loop, on (law state, z_{h,r}) deviations.
 
-    The law runs against the exact slow recursion (4). The cycle map is affine, so its
-    matrix is recovered column by column from unit perturbations around an operating
-    point (exact up to rounding).
+    The law runs against the exact slow recursion (4), each interval starting from
+    ``law.slow_start(z)``. The cycle map is affine, so its matrix is recovered column by
+    column from unit perturbations around an operating point (exact up to rounding).
     """
     d = law.design
     saved = law.get_state()
@@ -117,6 +127,7 @@ def slow_cycle_matrix(law: UpdateLaw) -> np.ndarray:
         law.set_state(x[: x_law.size])
         z = x[x_law.size :].copy()
         for k in range(d.r):
+            z = law.slow_start(z)
             w = law.plan(k, z)
             z = d.L[k] @ z + d.P[k] @ w
             law.observe(k, z)

@@ -17,7 +17,7 @@ but plans from a start state that takes the measured blocks named in ``measured`
 (default: position only) and the other blocks from ŷ, the slow model run in open loop
 on the law's own controls:
 
-    z̃ = M z_start + (I − M) ŷ,   w = P_k⁻¹(α_k − L_k z̃),   ŷ ← L_k ŷ + P_k w.
+    z̃ = M z_start + (I − M) ŷ,   w = P_k⁻¹(α_k − L_k z̃),   ŷ ← L_k z̃ + P_k w.
 
 For Section 2's triple integrator, ŷ's velocity and acceleration blocks are exactly the
 high-gain loop's η − ε f(0) and η̇ (both integrate u = λ w the same way from rest), so
@@ -100,12 +100,16 @@ class InternalStateLaw(PaperLaw):
         self.measured = tuple(measured)
         self.mask = block_mask(self.measured, tuple(blocks), design.N)
         self.y = design.targets[-1].copy()
-        self._before = (self.y, self.y)
+        self._before = self.y
 
     def reset(self, z0: np.ndarray) -> None:
         """α = z^d (first cycle = slow plan) and ŷ = z0 (the robot at rest, η̇ = 0)."""
         super().reset(z0)
         self.y = np.array(z0, float)
+
+    def slow_start(self, z: np.ndarray) -> np.ndarray:
+        """M z + (I − M) ŷ: the unmeasured blocks are the inner loop's integrators, i.e. ŷ."""
+        return self.mask * z + (1.0 - self.mask) * self.y
 
     def _maps(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(L, P, P⁻¹) the plan of interval k uses (the slow model's)."""
@@ -117,17 +121,17 @@ class InternalStateLaw(PaperLaw):
         lk, _, pinv = self._maps(k)
         zt = self.mask * z_start + (1.0 - self.mask) * self.y
         w = pinv @ (self.alpha[k] - lk @ zt)
-        self._before = (zt, self.y)
-        self.y = d.L[k] @ self.y + d.P[k] @ w
+        self._before = zt
+        self.y = d.L[k] @ zt + d.P[k] @ w
         return w
 
     def applied(self, k: int, z_start: np.ndarray, w: np.ndarray) -> None:
         """α_k = P_k w + L_k z̃ and ŷ advanced on ``w`` instead of the planned control."""
         d = self.design
         lk, pk, _ = self._maps(k)
-        zt, y_before = self._before
+        zt = self._before
         self.alpha[k] = pk @ w + lk @ zt
-        self.y = d.L[k] @ y_before + d.P[k] @ w
+        self.y = d.L[k] @ zt + d.P[k] @ w
 
     def get_state(self) -> np.ndarray:
         """[α (r·N); ŷ (N)]."""

@@ -97,6 +97,15 @@ def test_cycle_matrix_does_not_disturb_a_running_law(paper_cycle):
     np.testing.assert_array_equal(ctrl.law.get_state(), before)
 
 
+@pytest.mark.parametrize("law", ["internal-state", "eps-corrected"])
+def test_internal_state_laws_are_deadbeat_on_the_slow_model(paper_cycle, law):
+    # E = I and the unmeasured blocks slaved to the law's own integrators: all modes at 0
+    base = ca.CyclicController(paper_cycle)
+    opts = {"L": base.L, "P": base.P} if law == "eps-corrected" else {}  # zero correction
+    ctrl = ca.CyclicController(paper_cycle, law=law, law_options=opts)
+    assert ctrl.slow_radius() < 1e-6
+
+
 def test_unknown_law(paper_cycle):
     with pytest.raises(ca.ConfigError, match=r"valid: eps-corrected, internal-state, lifted-lqr, paper"):
         ca.CyclicController(paper_cycle, law="magic")
@@ -119,7 +128,8 @@ def test_applied_plan_round_trips(paper_cycle, law):
         if law == "lifted-lqr":  # plans the whole cycle at k = 0; the block is replaced
             np.testing.assert_allclose(ctrl.law.nu[k * 6:(k + 1) * 6], w_new)
         elif law == "internal-state":  # the internal copy of the inner loop advanced on w'
-            np.testing.assert_allclose(ctrl.law.y, ctrl.L[k] @ y_before + ctrl.P[k] @ w_new, atol=1e-12)
+            zt = ctrl.law.mask * z + (1 - ctrl.law.mask) * y_before
+            np.testing.assert_allclose(ctrl.law.y, ctrl.L[k] @ zt + ctrl.P[k] @ w_new, atol=1e-12)
             ctrl.law.y = y_before
             np.testing.assert_allclose(ctrl.plan(k, z), w_new, rtol=1e-9, atol=1e-9)
         else:
