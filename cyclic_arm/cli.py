@@ -105,9 +105,11 @@ def _report(res: Results, out: Path | None) -> int:
 
 
 def _run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | None = None) -> int:
-    from .scenario import load_scenario, run_scenario
+    from .scenario import load_scenario, run_scenario, scenario_warnings
 
     sc = load_scenario(scenario)
+    for warning in scenario_warnings(sc):
+        print(f"warning: {warning}", file=sys.stderr)
     view = view if view is not None else ViewOptions()
     view.check_cycles(cycles if cycles is not None else sc.simulation.cycles)
     prog = _Progress(sc.name)

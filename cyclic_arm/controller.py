@@ -7,6 +7,7 @@ its w_{h,k} into torques.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
@@ -74,10 +75,15 @@ class CyclicController:
             opts.setdefault("gain", gain)
         self.law_name = law
         self.gain = gain
-        try:
-            self.law: UpdateLaw = LAWS[law](self.design, **opts)
-        except TypeError as exc:
-            raise ConfigError(f"bad options for law {law!r}: {exc}", field="controller") from exc
+        params = inspect.signature(LAWS[law].__init__).parameters
+        valid = sorted(k for k, p in params.items() if k not in ("self", "design") and p.kind == p.KEYWORD_ONLY)
+        for key in opts:
+            if key not in valid:
+                raise ConfigError(
+                    f"law {law!r} has no option {key!r}; valid options: {', '.join(valid) or 'none'}",
+                    field=f"controller.options.{key}",
+                )
+        self.law: UpdateLaw = LAWS[law](self.design, **opts)
 
     # --------------------------------------------------------------- law calls
     def reset(self, z0: np.ndarray) -> None:

@@ -28,7 +28,15 @@ from .results import Results
 from .robot import Robot, load_robot
 from .simulate import simulate
 
-__all__ = ["DEFAULT_SCENARIO", "Scenario", "build", "load_scenario", "parse_scenario", "run_scenario"]
+__all__ = [
+    "DEFAULT_SCENARIO",
+    "Scenario",
+    "build",
+    "load_scenario",
+    "parse_scenario",
+    "run_scenario",
+    "scenario_warnings",
+]
 
 #: Name of the embedded default scenario (the paper's two-link arm on its cycle).
 DEFAULT_SCENARIO = "two_link_paper"
@@ -244,12 +252,28 @@ def parse_scenario(
     return Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces)
 
 
+def scenario_warnings(sc: Scenario) -> list[str]:
+    """Legal settings that defeat the method, e.g. a disturbance that is not T-periodic."""
+    out = []
+    period = (sc.disturbance or {}).get("period")
+    if period is not None:
+        ratio = sc.cycle.period / period
+        if abs(ratio - round(ratio)) > 1e-9:
+            out.append(
+                f"disturbance.period = {period:g} s does not divide the cycle period T = {sc.cycle.period:g} s: "
+                "the disturbance is not T-periodic and is not rejected exactly"
+            )
+    return out
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file (or the embedded default by name)."""
     if str(path) == DEFAULT_SCENARIO:
         text = resources.files("cyclic_arm").joinpath(f"scenarios/{DEFAULT_SCENARIO}.toml").read_text()
         return parse_scenario(text, name=DEFAULT_SCENARIO)
     p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{str(p)!r} is a directory; give a scenario .toml file", field="scenario")
     if not p.is_file():
         raise ConfigError(f"scenario file {str(p)!r} does not exist", field="scenario")
     try:

@@ -150,5 +150,32 @@ def test_api_bad_input(case, call, exc):
     assert str(info.value)
 
 
+def test_cli_bad_paths(tmp_path, capsys):
+    scen = tmp_path / "s.toml"
+    scen.write_text(BASE)
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    cases = [
+        (["run", str(tmp_path)], "is a directory"),
+        (["run", str(scen), "--out", str(afile)], "--out"),
+        (["run", str(scen), "--out", str(afile / "sub")], "not a directory"),
+        (["run", str(scen), "--plots", str(afile)], "--plots"),
+        (["run", str(scen), "--html", str(tmp_path)], "--html"),
+        (["run", str(scen), "--html", str(afile / "x.html")], "not a directory"),
+    ]
+    for argv, match in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and match in err and "Traceback" not in err, (argv, err)
+
+
+def test_unknown_law_option_names_the_option(tmp_path, capsys):
+    scen = tmp_path / "s.toml"
+    scen.write_text(BASE.replace('basis = "poly3"', 'basis = "poly3"\n[controller.options]\nrho = 0.1'))
+    assert main(["run", str(scen)]) == 2
+    err = capsys.readouterr().err
+    assert "controller.options.rho" in err and "valid options: gain, use_start_state" in err
+
+
 def test_matrix_is_large_enough():
     assert len(SCENARIO_CASES) + len(WALL_CASES) + len(API_CASES) >= 30

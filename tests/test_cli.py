@@ -107,3 +107,12 @@ def test_interrupted_run_keeps_completed_cycles(tmp_path, sig, code):
     assert 0 < summary["cycles"] < 5000
     assert len(summary["errors"]["position"]) == summary["cycles"]
     assert (out / "result.npz").is_file() and not list(out.glob("*.tmp"))
+
+
+@pytest.mark.parametrize("period, warned", [(2.0, True), (1.5, False), (3.0, False)])
+def test_warning_for_a_disturbance_that_is_not_t_periodic(tmp_path, capsys, period, warned):
+    text = scenario_text(cycles=1, disturbance=True)
+    text = text.replace("offset = [0.0, 0.2]", f"offset = [0.0, 0.2]\nperiod = {period}")
+    assert main(["run", write(tmp_path, text)]) == 0
+    err = capsys.readouterr().err
+    assert ("not T-periodic" in err) == warned
