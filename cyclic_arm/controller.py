@@ -74,7 +74,6 @@ class CyclicController:
         if law == "paper":
             opts.setdefault("gain", gain)
         self.law_name = law
-        self.gain = gain
         params = inspect.signature(LAWS[law].__init__).parameters
         valid = sorted(k for k, p in params.items() if k not in ("self", "design") and p.kind == p.KEYWORD_ONLY)
         for key in opts:
@@ -84,6 +83,8 @@ class CyclicController:
                     field=f"controller.options.{key}",
                 )
         self.law: UpdateLaw = LAWS[law](self.design, **opts)
+        # the gain the law really uses (laws other than "paper" take theirs from law_options)
+        self.gain = opts["gain"] if "gain" in opts else (params["gain"].default if "gain" in params else None)
 
     # --------------------------------------------------------------- law calls
     def reset(self, z0: np.ndarray) -> None:
