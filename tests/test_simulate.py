@@ -180,3 +180,14 @@ def test_result_files_get_the_usual_mode(tmp_path, two_link, paper_cycle):
     os.umask(umask)
     for name in ("result.npz", "summary.json"):
         assert stat.S_IMODE((tmp_path / name).stat().st_mode) == 0o666 & ~umask
+
+
+def test_fast_step_path_equals_the_general_path(two_link, paper_cycle, paper_disturbance):
+    # the BLAS fast path (time-only disturbance sampled per interval) against the per-step path
+    # (the same disturbance called at every step): the optimised loop must not change the results
+    dist = paper_disturbance.with_period(paper_cycle.period)
+    per_step = ca.CallableDisturbance(lambda t, q, v: dist.torque(t, q, v))
+    fast = run(two_link, paper_cycle, disturbance=dist, initial_offset=OFFSET)
+    slow = run(two_link, paper_cycle, disturbance=per_step, initial_offset=OFFSET)
+    np.testing.assert_allclose(fast.states, slow.states, rtol=0, atol=1e-9)
+    assert fast.final()["position"] < 1e-6
