@@ -194,6 +194,29 @@ def bench_scaling(robot, cycle, repeats: int) -> dict[int, dict[str, float]]:
     return rows
 
 
+HYBRID = {
+    "two_link_paper": ("tip", [-1.0, 0.0, 0.0], -0.6, [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]],
+                       [0.05, -0.05]),
+    "panda": ("panda_hand_tcp", [0.0, 0.0, 1.0], 0.45,
+              [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
+               [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785]], [0.02, 0, 0, 0, 0, 0, 0]),
+}
+
+
+def bench_hybrid(robot, name: str, cycles: int, repeats: int) -> float:
+    """µs per step of simulate_hybrid (the two-link arm on the wall x = 0.6 m, the panda on a table)."""
+    from cyclic_arm.constraint import FramePlane
+
+    frame, normal, offset, points, off = HYBRID[name]
+    plane = FramePlane(robot, frame, normal, offset)
+    ctrl = ca.HybridCycleController(plane, points, [5.0, 10.0, 5.0], [1.0, 1.0, 1.0])
+    per_step = []
+    for _ in range(repeats):
+        res = ca.simulate_hybrid(robot, ctrl, cycles=cycles, initial_offset=np.array(off, float))
+        per_step.append(res.wall_time_s / res.steps)
+    return float(np.median(per_step))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--repeats", type=int, default=5)
@@ -217,6 +240,9 @@ def main() -> None:
             c, dd, err_c = bench_mujoco(robot, cycle, m, args.cycles, max(1, args.repeats // 2))
             row.update({"c_mujoco_us": c * 1e6, "d_rollout_us": dd * 1e6, "a_over_c": a / c,
                         "mujoco_qacc_vs_aba": mujoco_consistency(robot, m), "mujoco_final_error": err_c})
+        if name in HYBRID:
+            hyb = bench_hybrid(robot, name, 2, args.repeats)
+            row.update({"hybrid_us": hyb * 1e6, "hybrid_over_b": hyb / b})
         row["scaling"] = bench_scaling(robot, cycle, args.repeats)
         results[name] = row
         print(name, json.dumps({k: v for k, v in row.items() if k != "scaling"}), flush=True)
@@ -242,6 +268,14 @@ def main() -> None:
         ac = f"{r['a_over_c']:.2f}" if "a_over_c" in r else "–"
         lines.append(f"| {name} | {r['nv']} | {r['a_simulate_us']:.2f} | {r['b_bare_aba_us']:.2f} | {c} | {dd} "
                      f"| {r['a_over_b']:.2f} | {ac} | {r['wall_50_cycles_s']:.2f} | {r['final_position_error']:.1e} |")
+    lines.append("\n## Constrained (hybrid, Section 3) simulation\n")
+    lines.append("Two-link tip on the wall x = 0.6 m; panda hand on a table plane; 2 cycles per repeat.\n")
+    lines.append("| arm | hybrid µs/step | (b) bare aba µs/step | hybrid/b |")
+    lines.append("|---|---|---|---|")
+    for name in ARMS:
+        r = results[name]
+        if "hybrid_us" in r:
+            lines.append(f"| {name} | {r['hybrid_us']:.2f} | {r['b_bare_aba_us']:.2f} | {r['hybrid_over_b']:.1f} |")
     lines.append("\n## Scaling with the number of cycles (no trajectory recorded)\n")
     lines.append("| arm | cycles | wall [s] | µs/step | peak traced memory [KiB] |")
     lines.append("|---|---|---|---|---|")
@@ -249,6 +283,25 @@ def main() -> None:
         for cycles, s in results[name]["scaling"].items():
             lines.append(f"| {name} | {cycles} | {s['wall_s']:.2f} | {s['us_per_step']:.2f} | {s['peak_kib']:.0f} |")
     lines.append(f"\nThe 40-cycle two-link default (`cyclic-arm demo`'s simulation): {wall_default:.2f} s wall.\n")
+    lines.append("\n## Targets (issue 6)\n")
+    lines.append("| target | measured | met |")
+    lines.append("|---|---|---|")
+
+    def target(label: str, values: list[float], limit: float) -> None:
+        worst = max(values)
+        lines.append(f"| {label} ≤ {limit:g} | {', '.join(f'{v:.2f}' for v in values)} | "
+                     f"{'yes' if worst <= limit else f'no (gap {worst / limit:.2f}×)'} |")
+
+    if not args.no_mujoco:
+        target("simulate / MuJoCo loop (a/c)", [results[n]["a_over_c"] for n in ARMS], 1.3)
+    target("simulate / bare aba (a/b)", [results[n]["a_over_b"] for n in ARMS], 4.0)
+    target("hybrid / bare aba", [results[n]["hybrid_over_b"] for n in ARMS if "hybrid_over_b" in results[n]], 8.0)
+    target("40-cycle default wall [s]", [wall_default], 1.0)
+    for name in ARMS:
+        sc = results[name]["scaling"]
+        lines.append(f"| linear in cycles, {name}: µs/step at 10/50/200 cycles | "
+                     + " / ".join(f"{sc[c]['us_per_step']:.2f}" for c in (10, 50, 200))
+                     + f" | memory {sc[10]['peak_kib']:.0f} → {sc[200]['peak_kib']:.0f} KiB |")
     if not args.no_mujoco:
         lines.append("\nModel agreement: max |qacc(MuJoCo) − aba| at a random state = "
                      + ", ".join(f"{n}: {results[n]['mujoco_qacc_vs_aba']:.1e}" for n in ARMS) + ".\n")
