@@ -51,17 +51,9 @@ def plot_convergence(
         ax.semilogy(cyc, np.maximum(values[:, k], np.finfo(float).tiny), linestyle="-", linewidth=0.6,
                     marker=POINT_MARKERS[k % len(POINT_MARKERS)], label=f"point {k + 1}")
     ax.set_xlabel("cycle")
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title)
+    ax.xaxis.get_major_locator().set_params(integer=True)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish(fig, ax, path, ylabel, title)
 
 
 def plot_cycle_signal(
@@ -102,10 +94,15 @@ def plot_cycle_signal(
         ax.axvline(t_end, color="0.5", linestyle=":", linewidth=0.8)
     ax.axhline(0.0, color="0.3", linewidth=0.5)
     ax.set_xlabel(f"time in cycle {cycle} [s]")
-    ax.set_ylabel(label)
+    ax.grid(True, alpha=0.3)
+    return _finish(fig, ax, path, label, title)
+
+
+def _finish(fig: plt.Figure, ax: plt.Axes, path: str | Path, ylabel: str, title: str) -> Path:
+    """Label, legend, save as PNG [110 dpi] and close a figure; returns the path."""
+    ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title)
-    ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()
     path = Path(path)

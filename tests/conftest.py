@@ -52,6 +52,19 @@ def panda() -> ca.Robot:
     return ca.load_robot("panda", locked_joints=PANDA_FINGERS)
 
 
+@pytest.fixture(scope="session")
+def wall(two_link):
+    """The two-link tip on the plane x = 0.6 m (normal towards the arm)."""
+    from cyclic_arm.constraint import FramePlane
+
+    return FramePlane(two_link, "tip", [-1.0, 0.0, 0.0], -0.6)
+
+
+@pytest.fixture()
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20240607)
+
+
 @pytest.fixture()
 def paper_cycle() -> ca.Cycle:
     return ca.Cycle(points=PAPER_POINTS, durations=[1.0, 1.0, 1.0])

@@ -3,30 +3,9 @@
 import numpy as np
 import pytest
 
-from cyclic_arm import ConstraintError, load_robot
+from cyclic_arm import ConstraintError
 from cyclic_arm.constraint import Chart, FrameLine, FramePlane, FrameSphere, choose_partition, project
 
-
-# Local fixtures (module scope keeps each robot loaded once per file).
-@pytest.fixture(scope="module")
-def two_link():
-    return load_robot("two_link_paper")
-
-
-@pytest.fixture(scope="module")
-def ur5():
-    return load_robot("ur5")
-
-
-@pytest.fixture(scope="module")
-def wall(two_link):
-    """The tip on the plane x = 0.6 m (normal towards the arm)."""
-    return FramePlane(two_link, "tip", [-1.0, 0.0, 0.0], -0.6)
-
-
-@pytest.fixture()
-def rng():
-    return np.random.default_rng(20240607)
 
 def _charts(two_link, ur5, wall):
     q2 = project(wall, np.array([-1.2, 2.0]))

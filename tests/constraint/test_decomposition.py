@@ -3,30 +3,9 @@
 import numpy as np
 import pytest
 
-from cyclic_arm import ConstraintError, load_robot
+from cyclic_arm import ConstraintError
 from cyclic_arm.constraint import Chart, FramePlane, FrameSphere, check_G, decompose, project
 
-
-# Local fixtures (module scope keeps each robot loaded once per file).
-@pytest.fixture(scope="module")
-def two_link():
-    return load_robot("two_link_paper")
-
-
-@pytest.fixture(scope="module")
-def ur5():
-    return load_robot("ur5")
-
-
-@pytest.fixture(scope="module")
-def wall(two_link):
-    """The tip on the plane x = 0.6 m (normal towards the arm)."""
-    return FramePlane(two_link, "tip", [-1.0, 0.0, 0.0], -0.6)
-
-
-@pytest.fixture()
-def rng():
-    return np.random.default_rng(20240607)
 
 def _kkt(robot, con, q, v, f):
     """Direct solve of B q̈ + c = f + J'χ, J q̈ = −drift (an independent reference)."""

@@ -3,30 +3,9 @@
 import numpy as np
 import pytest
 
-from cyclic_arm import ConfigError, RobotNotFound, load_robot
+from cyclic_arm import ConfigError, RobotNotFound
 from cyclic_arm.constraint import CallableConstraint, FrameLine, FramePlane, FrameSphere, make_constraint
 
-
-# Local fixtures (module scope keeps each robot loaded once per file).
-@pytest.fixture(scope="module")
-def two_link():
-    return load_robot("two_link_paper")
-
-
-@pytest.fixture(scope="module")
-def ur5():
-    return load_robot("ur5")
-
-
-@pytest.fixture(scope="module")
-def wall(two_link):
-    """The tip on the plane x = 0.6 m (normal towards the arm)."""
-    return FramePlane(two_link, "tip", [-1.0, 0.0, 0.0], -0.6)
-
-
-@pytest.fixture()
-def rng():
-    return np.random.default_rng(20240607)
 
 def _fd_jac(fn, q, h=1e-6):
     return np.array([(fn(q + h * e) - fn(q - h * e)) / (2 * h) for e in np.eye(q.size)]).T
