@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.blas import daxpy
+from scipy.linalg.blas import daxpy, dcopy
 
 from .disturbance import Disturbance
 from .inner import InnerLoop
@@ -86,12 +86,11 @@ class IntervalIntegrator:
         fb = np.zeros((ns, n))
         if self.every == 0 and disturbance is None and self.scalar_damping:
             neg_d = -float(self.damping[0])
-            for j in range(ns):
-                tau = daxpy(v, taus[j], a=neg_d)
-                a = aba(model, data, q, v, tau)
+            for tau, row in zip(taus, rows, strict=True):
+                a = aba(model, data, q, v, daxpy(v, tau, a=neg_d))  # τ = b − D q̇ in place
                 daxpy(a, v, a=dt)
                 daxpy(v, q, a=dt)
-                rows[j][:] = x
+                dcopy(x, row)
         else:
             damping, kp, every, inner = self.damping, self.kp, self.every, self.inner
             for j in range(ns):
