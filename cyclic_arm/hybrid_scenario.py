@@ -182,12 +182,10 @@ def build_hybrid(sc) -> tuple[Robot, HybridCycleController, dict[str, Any]]:
 
 def run_hybrid(sc, *, cycles: int | None = None, progress=None, record: bool | None = None) -> Results:
     """Build and simulate a constrained scenario; ``cycles``/``record`` override the file."""
+    from .scenario import overrides
+
     robot, ctrl, kwargs = build_hybrid(sc)
-    if cycles is not None:
-        kwargs["cycles"] = cycles
-    if record is not None:
-        kwargs["record"] = record
-    res = simulate_hybrid(robot, ctrl, progress=progress, **kwargs)
+    res = simulate_hybrid(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
     res.meta["scenario"] = sc.name
     res.meta["slow_radius"] = ctrl.slow_radius()
     res.meta["friction"] = sc.constraint.friction

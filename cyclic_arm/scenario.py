@@ -272,15 +272,19 @@ def load_scenario(path: str | Path) -> Scenario:
         text = resources.files("cyclic_arm").joinpath(f"scenarios/{DEFAULT_SCENARIO}.toml").read_text()
         return parse_scenario(text, name=DEFAULT_SCENARIO)
     p = Path(path)
-    if p.is_dir():
-        raise ConfigError(f"{str(p)!r} is a directory; give a scenario .toml file", field="scenario")
-    if not p.is_file():
-        raise ConfigError(f"scenario file {str(p)!r} does not exist", field="scenario")
+    return parse_scenario(read_text_file(p, "scenario"), name=p.stem, base_dir=p.parent)
+
+
+def read_text_file(path: Path, kind: str) -> str:
+    """Text of a scenario or sweep file; ConfigError (field ``kind``) if it cannot be read."""
+    if path.is_dir():
+        raise ConfigError(f"{str(path)!r} is a directory; give a {kind} .toml file", field=kind)
+    if not path.is_file():
+        raise ConfigError(f"{kind} file {str(path)!r} does not exist", field=kind)
     try:
-        text = p.read_text()
+        return path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read {str(p)!r}: {exc}", field="scenario") from exc
-    return parse_scenario(text, name=p.stem, base_dir=p.parent)
+        raise ConfigError(f"cannot read {str(path)!r}: {exc}", field=kind) from exc
 
 
 # ------------------------------------------------------------------ building
@@ -337,6 +341,16 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
     return robot, ctrl, kwargs
 
 
+def overrides(kwargs: dict[str, Any], *, cycles: int | None, record: bool | None) -> dict[str, Any]:
+    """Simulation keyword arguments with the CLI's ``--cycles`` and recording applied."""
+    out = dict(kwargs)
+    if cycles is not None:
+        out["cycles"] = cycles
+    if record is not None:
+        out["record"] = record
+    return out
+
+
 def run_scenario(sc: Scenario, *, cycles: int | None = None, progress=None, record: bool | None = None) -> Results:
     """Build and simulate a scenario; ``cycles``/``record`` override the file.
 
@@ -348,11 +362,7 @@ def run_scenario(sc: Scenario, *, cycles: int | None = None, progress=None, reco
 
         return run_hybrid(sc, cycles=cycles, progress=progress, record=record)
     robot, ctrl, kwargs = build(sc)
-    if cycles is not None:
-        kwargs["cycles"] = cycles
-    if record is not None:
-        kwargs["record"] = record
-    res = simulate(robot, ctrl, progress=progress, **kwargs)
+    res = simulate(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
     res.meta["scenario"] = sc.name
     res.meta["slow_radius"] = ctrl.slow_radius()
     return res

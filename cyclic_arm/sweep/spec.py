@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..scenario import Scenario, parse_scenario
+from ..scenario import Scenario, parse_scenario, read_text_file
 
 __all__ = ["SWEEP_KEYS", "SweepPoint", "SweepSpec", "load_sweep", "parse_sweep"]
 
@@ -123,10 +123,4 @@ def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".") -
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file."""
     p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"sweep file {str(p)!r} does not exist", field="sweep")
-    try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read {str(p)!r}: {exc}", field="sweep") from exc
-    return parse_sweep(text, name=p.stem, base_dir=p.parent)
+    return parse_sweep(read_text_file(p, "sweep"), name=p.stem, base_dir=p.parent)
