@@ -29,7 +29,7 @@ from .integrator import IntervalIntegrator
 from .results import Results, Trajectory
 from .robot import Robot
 
-__all__ = ["interval_steps", "simulate"]
+__all__ = ["interval_steps", "run_meta", "simulate"]
 
 
 def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
@@ -48,6 +48,19 @@ def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
             raise ConfigError(f"dt = {dt:g} s must divide every duration (δ = {d:g} s)", field="simulation.dt")
         steps.append(ns)
     return steps
+
+
+def run_meta(controller, *, eps: float, dt: float, inner_loop: str) -> dict[str, object]:
+    """The controller and integration facts every run records in ``Results.meta``."""
+    gain = controller.gain
+    return {
+        "eps": eps,
+        "gain": gain if np.ndim(gain) == 0 else np.asarray(gain).tolist(),
+        "law": controller.law_name,
+        "basis": controller.basis.name,
+        "dt": dt,
+        "inner_loop": inner_loop,
+    }
 
 
 def simulate(
@@ -228,14 +241,7 @@ def simulate(
         limit_violation=viol,
         wall_time_s=wall,
         steps=step_count,
-        meta={
-            "eps": getattr(inner, "eps", eps),
-            "gain": controller.gain if np.ndim(controller.gain) == 0 else np.asarray(controller.gain).tolist(),
-            "law": controller.law_name,
-            "basis": controller.basis.name,
-            "dt": dt,
-            "inner_loop": type(inner).__name__,
-        },
+        meta=run_meta(controller, eps=getattr(inner, "eps", eps), dt=dt, inner_loop=type(inner).__name__),
         trajectory=trajectory,
         true_position=true_pos,
     )

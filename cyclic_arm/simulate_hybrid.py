@@ -33,7 +33,7 @@ from .hybrid_step import HybridIntervalIntegrator, LeftChartError
 from .inner.hybrid import HybridHighGainLoop
 from .results import HybridTrajectory, Results
 from .robot import Robot
-from .simulate import interval_steps
+from .simulate import interval_steps, run_meta
 
 __all__ = ["simulate_hybrid"]
 
@@ -276,12 +276,7 @@ def simulate_hybrid(
         wall_time_s=wall,
         steps=step_count,
         meta={
-            "eps": eps,
-            "gain": controller.gain if np.ndim(controller.gain) == 0 else np.asarray(controller.gain).tolist(),
-            "law": controller.law_name,
-            "basis": controller.basis.name,
-            "dt": dt,
-            "inner_loop": "HybridHighGainLoop",
+            **run_meta(controller, eps=eps, dt=dt, inner_loop="HybridHighGainLoop"),
             "constraint": true.name,
             "constraint_model": model_c.name,
             "independent_joints": controller.independent.tolist(),
