@@ -86,10 +86,11 @@ class IntervalIntegrator:
         fb = np.zeros((ns, n))
         if self.every == 0 and disturbance is None and self.scalar_damping:
             neg_d = -float(self.damping[0])
+            # positional BLAS arguments: keywords cost about a third of a call
             for tau, row in zip(taus, rows, strict=True):
-                a = aba(model, data, q, v, daxpy(v, tau, a=neg_d))  # τ = b − D q̇ in place
-                daxpy(a, v, a=dt)
-                daxpy(v, q, a=dt)
+                a = aba(model, data, q, v, daxpy(v, tau, n, neg_d))  # τ = b − D q̇ in place
+                daxpy(a, v, n, dt)
+                daxpy(v, q, n, dt)
                 dcopy(x, row)
         else:
             damping, kp, every, inner = self.damping, self.kp, self.every, self.inner
@@ -104,7 +105,7 @@ class IntervalIntegrator:
                 if disturbance is not None:
                     tau -= disturbance.torque(t0 + (j + 1) * dt, q, v)
                 a = aba(model, data, q, v, tau)
-                daxpy(a, v, a=dt)
-                daxpy(v, q, a=dt)
+                daxpy(a, v, n, dt)
+                daxpy(v, q, n, dt)
                 rows[j][:] = x
         return X, fb, np.array(a)

@@ -42,17 +42,19 @@ class HighGainLoop(InnerLoop):
     def _integrals(self, basis: Basis, delta: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         key = (id(basis), float(delta), t.size)
         if key not in self._cache:
-            i1 = iterated_integrals(basis, delta, t, 1)  # η part: ∫(t−s)λ
+            i1 = iterated_integrals(basis, delta, t, 1)  # η part: ∫(t−s)λ, as one (T·n, p) matrix
             end = np.array([float(delta)])
             self._cache[key] = (
-                i1, iterated_integrals(basis, delta, end, 1)[0], iterated_integrals(basis, delta, end, 0)[0]
+                i1.reshape(-1, i1.shape[2]),
+                iterated_integrals(basis, delta, end, 1)[0],
+                iterated_integrals(basis, delta, end, 0)[0],
             )
         return self._cache[key]
 
     def feedforward(self, basis: Basis, delta: float, w: np.ndarray, t: np.ndarray) -> np.ndarray:
         """b = η(t)/ε with η(t) = η0 + η̇0 t + ∫₀ᵗ (t−s) λ(s) ds w [N m]."""
         i1, i1_end, i0_end = self._integrals(basis, delta, t)
-        eta = self.eta + np.outer(t, self.eta_dot) + i1 @ w
+        eta = self.eta + np.outer(t, self.eta_dot) + (i1 @ w).reshape(t.size, self.n)
         self.eta = self.eta + delta * self.eta_dot + i1_end @ w
         self.eta_dot = self.eta_dot + i0_end @ w
         return eta / self.eps

@@ -65,15 +65,17 @@ class HybridHighGainLoop:
             i1 = iterated_integrals(basis, delta, t, 1)
             e0 = iterated_integrals(basis, delta, end, 0)[0]
             e1 = iterated_integrals(basis, delta, end, 1)[0]
-            self._cache[key] = (i1[:, :p], i0[:, p:], e1[:p], e0[:p], e0[p:])
+            # the interval's grids as single (T·rows, size) matrices: one matrix-vector product each
+            iz, ic = i1[:, :p].reshape(-1, i1.shape[2]), i0[:, p:].reshape(-1, i0.shape[2])
+            self._cache[key] = (iz, ic, e1[:p], e0[:p], e0[p:])
         return self._cache[key]
 
     def feedforward(self, basis: Basis, delta: float, w: np.ndarray,
                     t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """u_ζ(t) (len(t), p) [rad/s] and u_χ(t) (len(t), m) [N] for t ∈ (0, δ]; advances to δ."""
         i1z, i0c, e1z, e0z, e0c = self._integrals(basis, delta, t)
-        uz = self.u_zeta + np.outer(t, self.u_zeta_dot) + i1z @ w
-        uc = self.u_chi + i0c @ w
+        uz = self.u_zeta + np.outer(t, self.u_zeta_dot) + (i1z @ w).reshape(t.size, self.p)
+        uc = self.u_chi + (i0c @ w).reshape(t.size, self.m)
         self.u_zeta = self.u_zeta + delta * self.u_zeta_dot + e1z @ w
         self.u_zeta_dot = self.u_zeta_dot + e0z @ w
         self.u_chi = self.u_chi + e0c @ w
