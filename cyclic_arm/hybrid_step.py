@@ -74,7 +74,7 @@ class HybridIntervalIntegrator:
         self.dep = np.setdiff1d(np.arange(n), self.ind)
         self.mask = np.zeros(n)
         self.mask[self.ind] = 1.0
-        self.model = robot.simulation_model(self.dtk * self.mask)  # the I block of dt·D as armature
+        self.model = robot.simulation_model(self.armature())
         self.data = self.model.createData()
         self.true = surface_kinematics(true, self.model, self.data, source=robot.model)
         self.same = model is true
@@ -87,6 +87,10 @@ class HybridIntervalIntegrator:
                        for i, name in enumerate(("q", "v", "a", "chi", "jt", "vp", "rt", "d"))}
         self.x = np.zeros(int(o[-1]))
         self._buffers: dict[int, np.ndarray] = {}
+
+    def armature(self) -> np.ndarray:
+        """The armature added to the simulated model [kg m²]: the I block of dt·D, (dt/ε) E_I."""
+        return self.dtk * self.mask
 
     def view(self, X: np.ndarray, name: str) -> np.ndarray:
         """The ``name`` part of stacked rows X (…, width), e.g. ``"jt"`` as (…, m, n)."""

@@ -30,6 +30,7 @@ from .disturbance import Disturbance, PeriodicTorque
 from .errors import ConfigError, SimulationError
 from .hybrid_controller import HybridCycleController
 from .hybrid_step import HybridIntervalIntegrator, LeftChartError
+from .hybrid_step_shared import SharedSurfaceIntegrator
 from .inner.hybrid import HybridHighGainLoop
 from .results import HybridTrajectory, Results
 from .robot import Robot
@@ -44,6 +45,20 @@ def _tangent_velocity(v: np.ndarray, jac: np.ndarray) -> np.ndarray:
         row = jac[0]
         return v - row * ((row @ v) / (row @ row))
     return v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v)
+
+
+#: Values of ``simulate_hybrid(step=...)``.
+STEPS = ("auto", "general")
+
+
+def _integrator(robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray,
+                state_dist: Disturbance | None, tangential: TangentialReaction | None, step: str,
+                **options: float) -> HybridIntervalIntegrator:
+    """The step integrator: the shared-surface one when it applies and ``step`` is "auto", else the general one."""
+    if step == "auto" and SharedSurfaceIntegrator.applies(
+            robot, true, model, state_disturbance=state_dist is not None, tangential=tangential is not None):
+        return SharedSurfaceIntegrator(robot, true, model, independent, **options)
+    return HybridIntervalIntegrator(robot, true, model, independent, **options)
 
 
 def simulate_hybrid(
@@ -65,6 +80,7 @@ def simulate_hybrid(
     record: bool = False,
     record_every: int = 10,
     divergence_bound: float = 50.0,
+    step: str = "auto",
     progress: Callable[[int, int], None] | None = None,
 ) -> Results:
     """Run ``cycles`` hybrid cycles of ``controller`` on ``robot`` constrained to ``constraint``.
@@ -92,6 +108,12 @@ def simulate_hybrid(
         record_every: decimation of the recorded trajectory [steps].
         divergence_bound: stop as diverged when the ζ error exceeds this [rad], or when a
             cycle's error exceeds 1e3 times the best so far and 0.1 rad.
+        step: "auto" integrates with :class:`~cyclic_arm.hybrid_step_shared.SharedSurfaceIntegrator`
+            (one ``pin.forwardDynamics`` per step) when the controller's surface is the true
+            one, m = 1 and the surface is an affine frame constraint, and there is no
+            state-dependent disturbance or tangential reaction; otherwise, or with "general",
+            with :class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator`. Both give the same
+            results up to rounding; ``meta["hybrid_step"]`` says which one ran.
         progress: called as ``progress(done, cycles)`` after each cycle.
 
     Returns:
@@ -107,6 +129,8 @@ def simulate_hybrid(
                           f"(n={true.n}, m={true.m}), model (n={model_c.n}, m={model_c.m})", field="constraint")
     if int(cycles) != cycles or cycles < 1:
         raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
+    if step not in STEPS:
+        raise ConfigError(f"unknown step {step!r}; valid: {', '.join(STEPS)}", field="step")
     cycles = int(cycles)
     durations = controller.durations
     steps = interval_steps(durations, dt)
@@ -152,13 +176,13 @@ def simulate_hybrid(
     torques = np.zeros((cycles, r, n))
     controls = np.zeros((cycles, r, controller.basis.size))
     viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
-    stepper = HybridIntervalIntegrator(robot, true, model_c, chart.independent, eps=eps, dt=dt, alpha=alpha,
-                                       chart_limit=chart_limit, side=side, projection_tol=projection_tol)
+    state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
+    stepper = _integrator(robot, true, model_c, chart.independent, state_dist, tangential, step, eps=eps, dt=dt,
+                          alpha=alpha, chart_limit=chart_limit, side=side, projection_tol=projection_tol)
     stepper.max_violation = float(np.max(np.abs(true.value(q))))
     x, view = stepper.x, stepper.view
     xq, xv, xa, xchi = (x[stepper.slices[name]] for name in ("q", "v", "a", "chi"))
     xq[:], xv[:], xchi[:] = q, v, chi
-    state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
     gain = 1.0 / eps
     ind = chart.independent
     traj: list[tuple[np.ndarray, ...]] = []
@@ -283,6 +307,7 @@ def simulate_hybrid(
             "max_constraint_violation": max_violation,
             "max_constraint_defect_before_projection": stepper.max_defect,
             "projections": stepper.projections,
+            "hybrid_step": "shared-surface" if isinstance(stepper, SharedSurfaceIntegrator) else "general",
         },
         trajectory=trajectory,
     )

@@ -25,7 +25,7 @@ from scipy.linalg.blas import ddot
 from .base import Constraint
 from .frames import FrameConstraint
 
-__all__ = ["SurfaceKinematics", "surface_kinematics"]
+__all__ = ["AffineFrameKinematics", "SurfaceKinematics", "surface_kinematics"]
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
 
@@ -60,11 +60,17 @@ class SurfaceKinematics:
         return np.asarray(self.constraint.drift(q, v), float).reshape(self.m)
 
 
-class _AffineFrameKinematics(SurfaceKinematics):
+class AffineFrameKinematics(SurfaceKinematics):
     """v = A p(q) − b for a frame point p, on a ``pin.Data`` shared with the simulator.
 
     :meth:`drift` assumes that ``computeAllTerms(model, data, q, v)`` (or
     ``forwardKinematics(model, data, q, v, 0)``) was called on ``data`` after :meth:`at`.
+
+    Attributes:
+        frame_id: the frame's index in the model.
+        point: p(q) [m], a live view of ``data.oMf[frame_id].translation``.
+        a0, b0: (m = 1) the row of A and b: v = a0·p − b0.
+        a6: [a0, 0, 0, 0], which picks a0·J_p out of the 6×n frame Jacobian.
     """
 
     shares_data = True
@@ -75,29 +81,30 @@ class _AffineFrameKinematics(SurfaceKinematics):
         self.A = np.ascontiguousarray(A, float)
         self.b = np.asarray(b, float).reshape(self.m)
         self._A6 = np.hstack([self.A, np.zeros((self.m, 3))])  # picks the linear rows of the 6×n Jacobian
-        self._model, self._data, self._fid = model, data, constraint.frame_index
-        self._p = data.oMf[self._fid].translation  # a live view of data.oMf[fid]
+        self._model, self._data, self.frame_id = model, data, constraint.frame_index
+        self.point = data.oMf[self.frame_id].translation  # a live view of data.oMf[fid]
         self._m1 = self.m == 1
-        self._a0, self._b0 = self.A[0].copy(), float(self.b[0])
+        self.a0, self.b0 = self.A[0].copy(), float(self.b[0])
+        self.a6 = self._A6[0].copy()
         self._drift = np.zeros(self.m)
 
     def at(self, q: np.ndarray, jac: np.ndarray) -> float:
         """Fill ``val`` and ``jac`` from one ``computeFrameJacobian`` at q; return max |v(q)| [m]."""
-        jp = pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)  # also sets oMf[fid]
+        jp = pin.computeFrameJacobian(self._model, self._data, q, self.frame_id, _LWA)  # also sets oMf[fid]
         np.dot(self._A6, jp, out=jac)
         if self._m1:
-            val = ddot(self._a0, self._p) - self._b0
+            val = ddot(self.a0, self.point) - self.b0
             self.val[0] = val
             return abs(val)
-        np.dot(self.A, self._p, out=self.val)
+        np.dot(self.A, self.point, out=self.val)
         self.val -= self.b
         return float(np.abs(self.val).max())
 
     def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """A p̈₀ [m/s²], p̈₀ the classical acceleration of the frame at q̈ = 0 from the shared data."""
-        acc = pin.getFrameClassicalAcceleration(self._model, self._data, self._fid, _LWA).linear
+        acc = pin.getFrameClassicalAcceleration(self._model, self._data, self.frame_id, _LWA).linear
         if self._m1:
-            self._drift[0] = ddot(self._a0, acc)
+            self._drift[0] = ddot(self.a0, acc)
         else:
             np.dot(self.A, acc, out=self._drift)
         return self._drift
@@ -120,5 +127,5 @@ def surface_kinematics(constraint: Constraint, model: pin.Model, data: pin.Data,
     if isinstance(constraint, FrameConstraint) and constraint.affine() is not None:
         own = constraint.robot.model
         if own is src or own == src:
-            return _AffineFrameKinematics(constraint, model, data)
+            return AffineFrameKinematics(constraint, model, data)
     return SurfaceKinematics(constraint)

@@ -1,0 +1,146 @@
+r"""The hybrid step when the controller's surface is the true one: Pinocchio's constrained dynamics.
+
+With ṽ = v (one affine frame constraint, m = 1, e.g. a plane) the (n+1) system of
+:mod:`cyclic_arm.hybrid_step`,
+
+    [[B + dt·D,  C − J'], [J, 0]] [q̈; χ] = [f₀ − D q̇ − c − d;  r₂],
+
+has C − J' = (1/ε − 1) J' and dt·D = k dt (I − P_D' J_D⁻¹ J) with k = 1/ε, so that
+dt·D q̈ = k dt q̈ − k dt P_D' J_D⁻¹ r₂ by the second row. Moving the known part to the
+right-hand side leaves
+
+    [[B + k dt I,  J'], [J, 0]] [q̈; μ] = [f₀ − D q̇ + k dt P_D' J_D⁻¹ r₂ − d − c;  r₂],
+
+μ = (k − 1) χ: exactly the system ``pin.forwardDynamics(model, data, q, q̇, τ, J, γ)``
+solves on a model whose armature is raised by k dt on every joint, with γ = −r₂ and
+λ = −μ. One Pinocchio call replaces ``computeAllTerms``, the assembly and the LAPACK
+solve. r₂ = −drift − α² v(q): the Baumgarte velocity term −2α J q̇ is dropped because q̇
+has just been projected onto J q̇ = 0, where it vanishes to rounding. The results equal
+:class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator`'s up to rounding (tested).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.blas import daxpy, dcopy, ddot, dgemv
+
+from .constraint.base import Constraint
+from .constraint.kinematics import AffineFrameKinematics, surface_kinematics
+from .disturbance import Disturbance
+from .hybrid_step import HybridIntervalIntegrator, LeftChartError
+from .robot import Robot
+
+__all__ = ["SharedSurfaceIntegrator"]
+
+_LWA = pin.LOCAL_WORLD_ALIGNED
+
+
+class SharedSurfaceIntegrator(HybridIntervalIntegrator):
+    """:class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator` for ṽ = v, m = 1, affine frame constraint.
+
+    Takes the same arguments; use :meth:`applies` to know when it may replace the general one.
+    """
+
+    @staticmethod
+    def applies(robot: Robot, true: Constraint, model: Constraint, *, state_disturbance: bool,
+                tangential: bool) -> bool:
+        """Whether this step may replace the general one.
+
+        It may when the controller's model is the true surface, m = 1, the surface is an
+        affine frame constraint of ``robot``'s model, and there is no state-dependent
+        disturbance or tangential reaction (those go through the general step).
+        """
+        if model is not true or true.m != 1 or state_disturbance or tangential:
+            return False
+        kin = surface_kinematics(true, robot.model, robot.model.createData())
+        return isinstance(kin, AffineFrameKinematics)
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        # one solve at rest sizes data.lambda_c, so that the loop can keep live views of it
+        n = self.n
+        pin.forwardDynamics(self.model, self.data, pin.neutral(self.model), np.zeros(n), np.zeros(n),
+                            np.ones((1, n)), np.zeros(1))
+
+    def armature(self) -> np.ndarray:
+        """k dt on every joint [kg m²] (the general step puts it on the independent ones)."""
+        return np.full(self.n, self.dtk)
+
+    def run(self, kuz: np.ndarray, kuc: np.ndarray, dgrid: np.ndarray | None, t0: float,
+            disturbance: Disturbance | None, tangential, record: bool) -> np.ndarray:
+        """As :meth:`HybridIntervalIntegrator.run`; ``disturbance`` and ``tangential`` must be None."""
+        if disturbance is not None or tangential is not None:
+            raise ValueError("the shared-surface step takes only a time-only disturbance grid")
+        ns, n, dt = kuz.shape[0], self.n, self.dt
+        X = self.buffer(ns)
+        rows = list(X)
+        sl, x = self.slices, self.x
+        q, v, xa, xchi = x[sl["q"]], x[sl["v"]], x[sl["a"]], x[sl["chi"]]
+        row = x[sl["jt"]]  # J at the step start, kept in the state (J̃ = J)
+        jac = row.reshape(1, n)
+        vp_rec, d_rec = x[sl["vp"]], x[sl["d"]]
+        tk = self.true
+        fid, a6, a0, b0, p = tk.frame_id, tk.a6, tk.a0, tk.b0, tk.point
+        model, data = self.model, self.data
+        cfj, fk, fd, gca = pin.computeFrameJacobian, pin.forwardKinematics, pin.forwardDynamics, \
+            pin.getFrameClassicalAcceleration
+        acc, lam = data.ddq, data.lambda_c  # live views of Pinocchio's solution
+        zero, tau, gamma, row_end = np.zeros(n), np.zeros(n), np.zeros(1), np.zeros(n)
+        k, dtk, alpha2, tol = self.k, self.dtk, self.alpha * self.alpha, self.tol
+        chi_scale = -1.0 / (k - 1.0)
+        dep0 = int(self.dep[0])
+        limit = self.side * self.chart_limit
+        d_rows = list(dgrid) if dgrid is not None else None
+        viol_max, defect_max, nproj = self.max_violation, self.max_defect, self.projections
+        try:
+            for j, (kuz_j, kc_j, out) in enumerate(zip(kuz, kuc[:, 0].tolist(), rows, strict=True)):
+                # v(q) and J at the step start; the chart's J_D keeps its sign, away from 0
+                dgemv(1.0, cfj(model, data, q, fid, _LWA).T, a6, 0.0, row, 0, 1, 0, 1, 0, 1)
+                val = ddot(a0, p) - b0
+                if abs(val) > viol_max:
+                    viol_max = abs(val)
+                jj = ddot(row, row)
+                jd = row[dep0]
+                side = jd * limit
+                if not (side > 0.0 and side * side > jj):  # NaN fails too
+                    raise LeftChartError(q)
+                daxpy(row, v, n, -ddot(row, v) / jj)  # q̇ onto J q̇ = 0
+                if record:
+                    dcopy(v, vp_rec)
+                # γ = drift + α² v(q), the drift from the kinematics at q̈ = 0
+                fk(model, data, q, v, zero)
+                gam = ddot(a0, gca(model, data, fid, _LWA).linear) + alpha2 * val
+                gamma[0] = gam
+                # τ = f₀ − D q̇ + k dt P_D' J_D⁻¹ r₂ − d, law (10) with the D row built from J
+                dcopy(kuz_j, tau)
+                daxpy(v, tau, n, -k)
+                tau[dep0] = 0.0
+                tau[dep0] = -(dtk * gam + ddot(row, tau)) / jd
+                daxpy(row, tau, n, kc_j)
+                if d_rows is not None:
+                    daxpy(d_rows[j], tau, n, -1.0)
+                    if record:
+                        dcopy(d_rows[j], d_rec)
+                fd(model, data, q, v, tau, jac, gamma)
+                dcopy(lam, xchi)  # λ = −(k − 1) χ, rescaled for the whole interval below
+                daxpy(acc, v, n, dt)
+                daxpy(v, q, n, dt)
+                if record:
+                    dcopy(acc, xa)
+                # post-stabilisation: one minimum-norm Newton step back onto v(q) = 0
+                dgemv(1.0, cfj(model, data, q, fid, _LWA).T, a6, 0.0, row_end, 0, 1, 0, 1, 0, 1)
+                val = ddot(a0, p) - b0
+                defect = abs(val)
+                if defect > defect_max:
+                    defect_max = defect
+                if defect > tol:
+                    daxpy(row_end, q, n, -val / ddot(row_end, row_end))
+                    nproj += 1
+                dcopy(x, out)
+        finally:
+            self.max_violation, self.max_defect, self.projections = viol_max, defect_max, nproj
+        xchi *= chi_scale
+        X[:, sl["chi"]] *= chi_scale
+        dcopy(acc, xa)
+        return X
