@@ -1,15 +1,24 @@
 """Cost per step of the constrained (hybrid) simulation against a bare Python loop of pin.aba.
 
-Both run on the same model in the same process, interleaved, for the same number of steps;
-each is repeated and the median is reported. The table goes to benchmarks/results/hybrid.md.
+For each case it measures, interleaved repeat by repeat in one process:
 
-    python benchmarks/bench_hybrid.py [--repeats 5] [--cycles 2]
+* ``simulate_hybrid`` with the step it picks by default ("auto": the shared-surface step,
+  one ``pin.forwardDynamics`` per step, when the controller's surface is the true plane);
+* ``simulate_hybrid(step="general")``: the KKT step (``computeAllTerms`` + one LAPACK
+  solve) that every other case uses;
+* (b) of BENCHMARKS.md: a bare Python loop of one ``pin.aba`` call per step on the same
+  model, the floor for a Pinocchio loop driven from Python.
+
+Medians over the repeats; the table goes to benchmarks/results/hybrid.md.
+
+    python benchmarks/bench_hybrid.py [--repeats 7] [--cycles 2]
 """
+
+from __future__ import annotations
 
 import argparse
 import platform
 import statistics
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,67 +27,101 @@ import pinocchio as pin
 import cyclic_arm as ca
 from cyclic_arm.constraint import FramePlane
 
-parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-parser.add_argument("--repeats", type=int, default=5)
-parser.add_argument("--cycles", type=int, default=2)
-parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "hybrid.md"))
-args = parser.parse_args()
+EPS, DT = 1e-3, 1e-3
+FORCES = [5.0, 10.0, 5.0]
+TWO_LINK_POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
+PANDA_POINTS = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
+                [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785]]
 
 
-def cases():
-    two = ca.load_robot("two_link_paper")
-    wall = FramePlane(two, "tip", [-1.0, 0.0, 0.0], -0.6)
-    pts = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
-    yield "two_link_paper / wall", two, wall, pts, np.array([0.05, -0.05])
-    panda = ca.load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
-    table = FramePlane(panda, "panda_hand_tcp", [0.0, 0.0, 1.0], 0.45)
-    pts = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
-           [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785]]
-    yield "panda / table", panda, table, pts, np.r_[0.02, np.zeros(6)]
+def hybrid_case(robot: ca.Robot, *, tilt_deg: float = 0.0):
+    """(controller, true surface, initial offset) of the benchmark case for ``robot``.
+
+    The two-link tip on the wall x = 0.6 m (with ``tilt_deg``, the controller's wall is
+    tilted, so the general step runs); the panda hand on the table z = 0.45 m.
+    """
+    if robot.name == "two_link_paper":
+        wall = FramePlane(robot, "tip", [-1.0, 0.0, 0.0], -0.6)
+        th = np.radians(tilt_deg)
+        model = wall if tilt_deg == 0 else FramePlane(robot, "tip", [-np.cos(th), np.sin(th), 0.0], -0.6)
+        return ca.HybridCycleController(model, TWO_LINK_POINTS, FORCES, [1.0] * 3), wall, np.array([0.05, -0.05])
+    if robot.name == "panda":
+        table = FramePlane(robot, "panda_hand_tcp", [0.0, 0.0, 1.0], 0.45)
+        return ca.HybridCycleController(table, PANDA_POINTS, FORCES, [1.0] * 3), table, np.r_[0.02, np.zeros(6)]
+    raise ValueError(f"no hybrid case for {robot.name!r}")
 
 
-def bare_aba(robot, steps):
-    model, data = robot.model, robot.model.createData()
+def hybrid_us(robot: ca.Robot, cycles: int, step: str, *, tilt_deg: float = 0.0) -> tuple[float, ca.Results]:
+    """µs per step of one ``simulate_hybrid`` run of the case, and its results."""
+    ctrl, true, off = hybrid_case(robot, tilt_deg=tilt_deg)
+    res = ca.simulate_hybrid(robot, ctrl, true, cycles=cycles, eps=EPS, dt=DT, initial_offset=off, step=step)
+    return res.wall_time_s / res.steps * 1e6, res
+
+
+def bare_aba_us(robot: ca.Robot, steps: int) -> float:
+    """(b): µs per step of a Python loop of one ``pin.aba`` call on the same model."""
+    import time
+
+    model = robot.simulation_model(DT / EPS)
+    data = model.createData()
     q, v, tau = robot.neutral(), np.zeros(robot.nv), np.zeros(robot.nv)
-    dt = 1e-3
+    aba = pin.aba
     t0 = time.perf_counter()
     for _ in range(steps):
-        a = pin.aba(model, data, q, v, tau)
-        v = v + dt * a
-        q = q + dt * v
+        aba(model, data, q, v, tau)
     return (time.perf_counter() - t0) / steps * 1e6
 
 
-rows = []
-for label, robot, con, pts, off in cases():
-    ctrl = ca.HybridCycleController(con, pts, [5.0, 10.0, 5.0], [1.0, 1.0, 1.0])
-    hyb, bare = [], []
-    for _ in range(args.repeats):
-        res = ca.simulate_hybrid(robot, ctrl, cycles=args.cycles, initial_offset=off)
-        hyb.append(res.wall_time_s / res.steps * 1e6)
-        bare.append(bare_aba(robot, res.steps))
-    h, b = statistics.median(hyb), statistics.median(bare)
-    rows.append((label, robot.nv, res.steps, h, b, h / b))
-    print(f"{label}: hybrid {h:.1f} µs/step, bare aba loop {b:.2f} µs/step, ratio {h / b:.1f}")
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--cycles", type=int, default=2)
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "hybrid.md"))
+    args = parser.parse_args()
 
-lines = [
-    "# Hybrid (constrained) simulation: cost per step",
-    "",
-    f"`python benchmarks/bench_hybrid.py --repeats {args.repeats} --cycles {args.cycles}`; medians over "
-    f"{args.repeats} repeats, both loops interleaved in one process; {platform.processor() or platform.machine()}, "
-    f"Python {platform.python_version()}, Pinocchio {pin.__version__}. The machine is shared, so compare the "
-    "ratio, not the absolute numbers.",
-    "",
-    "A hybrid step: one `computeAllTerms` (B with the I block of dt·D as armature, c, and the kinematics the "
-    "drift is read from), two frame-Jacobian passes (v(q) and ∂v/∂q before the step and for the post-step "
-    "projection), law (10) in the dependent rows, one (n+m)×(n+m) LAPACK solve of the force loop with the "
-    "constrained dynamics; the torque is evaluated per interval. Target (issue 6): ratio ≤ 8. "
-    "The bare loop: `pin.aba` + semi-implicit Euler, zero torque.",
-    "",
-    "| case | n | steps | hybrid [µs/step] | bare `pin.aba` loop [µs/step] | ratio |",
-    "|---|---|---|---|---|---|",
-]
-lines += [f"| {c} | {n} | {s} | {h:.1f} | {b:.2f} | {r:.1f} |" for c, n, s, h, b, r in rows]
-Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-Path(args.out).write_text("\n".join(lines) + "\n")
-print(f"wrote {args.out}")
+    cases = [("two_link_paper", "wall x = 0.6 m", 0.0), ("two_link_paper", "wall, controller's wall tilted 2°", 2.0),
+             ("panda", "table z = 0.45 m", 0.0)]
+    robots = {"two_link_paper": ca.load_robot("two_link_paper"),
+              "panda": ca.load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])}
+    rows = []
+    for name, label, tilt in cases:
+        robot = robots[name]
+        auto, general, bare = [], [], []
+        for _ in range(args.repeats):
+            us, res = hybrid_us(robot, args.cycles, "auto", tilt_deg=tilt)
+            auto.append(us)
+            general.append(hybrid_us(robot, args.cycles, "general", tilt_deg=tilt)[0])
+            bare.append(bare_aba_us(robot, res.steps))
+        a, g, b = (statistics.median(x) for x in (auto, general, bare))
+        rows.append((name, label, robot.nv, res.steps, res.meta["hybrid_step"], a, g, b))
+        print(f"{name} / {label}: {res.meta['hybrid_step']} {a:.1f} µs/step, general {g:.1f}, bare aba {b:.2f}; "
+              f"ratios {a / b:.1f}, {g / b:.1f}", flush=True)
+
+    lines = [
+        "# Hybrid (constrained) simulation: cost per step",
+        "",
+        f"`python benchmarks/bench_hybrid.py --repeats {args.repeats} --cycles {args.cycles}`; medians over "
+        f"{args.repeats} repeats, the three loops interleaved repeat by repeat in one process; "
+        f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
+        f"Pinocchio {pin.__version__}. The machine is shared, so compare the ratios, not the absolute numbers.",
+        "",
+        "The default step is the *shared-surface* one when the controller's surface is the true plane: "
+        "per step two frame-Jacobian passes (v(q), ∂v/∂q before the step and for the post-step projection), "
+        "one kinematics pass for the drift and one `pin.forwardDynamics`, the damping's dependent rows moved "
+        "to the right-hand side. The *general* step (any other case) replaces the last two by `computeAllTerms` "
+        "and an (n+m)×(n+m) LAPACK solve assembled in Python. (b) is one `pin.aba` call per step, nothing else. "
+        "Target (issue 6): hybrid/(b) ≤ 8.",
+        "",
+        "| arm | case | n | steps | default step | default [µs/step] | general [µs/step] | (b) [µs/step] "
+        "| default/(b) | general/(b) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines += [f"| {n} | {c} | {nv} | {s} | {k} | {a:.1f} | {g:.1f} | {b:.2f} | {a / b:.1f} | {g / b:.1f} |"
+              for n, c, nv, s, k, a, g, b in rows]
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text("\n".join(lines) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from bench_hybrid import hybrid_us
 
 import cyclic_arm as ca
 from cyclic_arm.scenario import load_scenario, run_scenario
@@ -43,6 +44,8 @@ ARMS = {
                   locked=("panda_finger_joint1", "panda_finger_joint2")),
 }
 EPS, DT = 1e-3, 1e-3
+#: Arms with a constrained case in bench_hybrid.py (the two-link wall, the panda table).
+HYBRID_ARMS = ("two_link_paper", "panda")
 
 
 def median_time(fn, repeats: int) -> float:
@@ -194,29 +197,6 @@ def bench_scaling(robot, cycle, repeats: int) -> dict[int, dict[str, float]]:
     return rows
 
 
-HYBRID = {
-    "two_link_paper": ("tip", [-1.0, 0.0, 0.0], -0.6, [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]],
-                       [0.05, -0.05]),
-    "panda": ("panda_hand_tcp", [0.0, 0.0, 1.0], 0.45,
-              [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
-               [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785]], [0.02, 0, 0, 0, 0, 0, 0]),
-}
-
-
-def bench_hybrid(robot, name: str, cycles: int, repeats: int) -> float:
-    """µs per step of simulate_hybrid (the two-link arm on the wall x = 0.6 m, the panda on a table)."""
-    from cyclic_arm.constraint import FramePlane
-
-    frame, normal, offset, points, off = HYBRID[name]
-    plane = FramePlane(robot, frame, normal, offset)
-    ctrl = ca.HybridCycleController(plane, points, [5.0, 10.0, 5.0], [1.0, 1.0, 1.0])
-    per_step = []
-    for _ in range(repeats):
-        res = ca.simulate_hybrid(robot, ctrl, cycles=cycles, initial_offset=np.array(off, float))
-        per_step.append(res.wall_time_s / res.steps)
-    return float(np.median(per_step))
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--repeats", type=int, default=5)
@@ -233,7 +213,7 @@ def main() -> None:
         m = None if args.no_mujoco else mujoco_model(robot)
         # (a), (b), (c), (d) interleaved: one repeat of each in turn, so that load on the shared
         # machine hits them alike; medians over the repeats
-        walls, bs, cs, ds = [], [], [], []
+        walls, bs, cs, ds, hs = [], [], [], [], []
         for _ in range(args.repeats):
             wall_a, res = bench_simulate(robot, cycle, args.cycles, 1)
             walls.append(wall_a)
@@ -242,6 +222,8 @@ def main() -> None:
                 c1, d1, err_c = bench_mujoco(robot, cycle, m, args.cycles, 1)
                 cs.append(c1)
                 ds.append(d1)
+            if name in HYBRID_ARMS:
+                hs.append(hybrid_us(robot, 2, "auto")[0] * 1e-6)
         wall_a = float(np.median(walls))
         a, b = wall_a / res.steps, float(np.median(bs))
         row = {"nv": robot.nv, "wall_50_cycles_s": wall_a, "a_simulate_us": a * 1e6, "b_bare_aba_us": b * 1e6,
@@ -250,8 +232,8 @@ def main() -> None:
             c, dd = float(np.median(cs)), float(np.median(ds))
             row.update({"c_mujoco_us": c * 1e6, "d_rollout_us": dd * 1e6, "a_over_c": a / c,
                         "mujoco_qacc_vs_aba": mujoco_consistency(robot, m), "mujoco_final_error": err_c})
-        if name in HYBRID:
-            hyb = bench_hybrid(robot, name, 2, args.repeats)
+        if hs:
+            hyb = float(np.median(hs))
             row.update({"hybrid_us": hyb * 1e6, "hybrid_over_b": hyb / b})
         row["scaling"] = bench_scaling(robot, cycle, args.repeats)
         results[name] = row
@@ -279,7 +261,9 @@ def main() -> None:
         lines.append(f"| {name} | {r['nv']} | {r['a_simulate_us']:.2f} | {r['b_bare_aba_us']:.2f} | {c} | {dd} "
                      f"| {r['a_over_b']:.2f} | {ac} | {r['wall_50_cycles_s']:.2f} | {r['final_position_error']:.1e} |")
     lines.append("\n## Constrained (hybrid, Section 3) simulation\n")
-    lines.append("Two-link tip on the wall x = 0.6 m; panda hand on a table plane; 2 cycles per repeat.\n")
+    lines.append("Two-link tip on the wall x = 0.6 m; panda hand on the table z = 0.45 m; 2 cycles per repeat, "
+                 "interleaved with (a)–(d); the default (shared-surface) step. `benchmarks/bench_hybrid.py` also "
+                 "times the general step.\n")
     lines.append("| arm | hybrid µs/step | (b) bare aba µs/step | hybrid/b |")
     lines.append("|---|---|---|---|")
     for name in ARMS:
