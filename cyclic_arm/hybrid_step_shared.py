@@ -28,6 +28,7 @@ from scipy.linalg.blas import daxpy, dcopy, ddot, dgemv
 from .constraint.base import Constraint
 from .constraint.kinematics import AffineFrameKinematics, surface_kinematics
 from .disturbance import Disturbance
+from .errors import SimulationError
 from .hybrid_step import HybridIntervalIntegrator, LeftChartError
 from .robot import Robot
 
@@ -71,7 +72,9 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
             disturbance: Disturbance | None, tangential, record: bool) -> np.ndarray:
         """As :meth:`HybridIntervalIntegrator.run`; ``disturbance`` and ``tangential`` must be None."""
         if disturbance is not None or tangential is not None:
-            raise ValueError("the shared-surface step takes only a time-only disturbance grid")
+            raise SimulationError("the shared-surface step takes only a time-only disturbance grid; use "
+                                  "the general step for state-dependent disturbances or a tangential reaction",
+                                  field="step")
         ns, n, dt = kuz.shape[0], self.n, self.dt
         X = self.buffer(ns)
         rows = list(X)

@@ -91,3 +91,13 @@ def test_unknown_step_is_refused(robot, wall):
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
     with pytest.raises(ConfigError, match="unknown step 'fast'"):
         simulate_hybrid(robot, ctrl, cycles=1, step="fast")
+
+
+def test_shared_step_refuses_per_step_terms(robot, wall):
+    from cyclic_arm import SimulationError
+    from cyclic_arm.hybrid_step_shared import SharedSurfaceIntegrator
+
+    stepper = SharedSurfaceIntegrator(robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
+                                      chart_limit=1e2, side=1.0, projection_tol=1e-12)
+    with pytest.raises(SimulationError, match="general step"):
+        stepper.run(np.zeros((3, 2)), np.zeros((3, 1)), None, 0.0, None, ViscousFriction(wall, 0.5), False)
