@@ -11,11 +11,13 @@ right-hand side leaves
 
     [[B + k dt I,  J'], [J, 0]] [q̈; μ] = [f₀ − D q̇ + k dt P_D' J_D⁻¹ r₂ − d − c;  r₂],
 
-μ = (k − 1) χ: exactly the system ``pin.forwardDynamics(model, data, q, q̇, τ, J, γ)``
-solves on a model whose armature is raised by k dt on every joint, with γ = −r₂ and
-λ = −μ. One Pinocchio call replaces ``computeAllTerms``, the assembly and the LAPACK
-solve. r₂ = −drift − α² v(q): the Baumgarte velocity term −2α J q̇ is dropped because q̇
-has just been projected onto J q̇ = 0, where it vanishes to rounding. The results equal
+μ = (k − 1) χ: exactly the system ``pin.forwardDynamics(model, data, τ, J, γ)`` solves
+after ``computeAllTerms(q, q̇)`` on a model whose armature is raised by k dt on every
+joint, with γ = −r₂ and λ = −μ. That Pinocchio call replaces the assembly in Python and
+the LAPACK solve, and the same ``computeAllTerms`` gives the drift.
+
+r₂ = −drift − α² v(q): the Baumgarte velocity term −2α J q̇ is dropped because q̇ has just
+been projected onto J q̇ = 0, where it vanishes to rounding. The results equal
 :class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator`'s up to rounding (tested).
 """
 
@@ -86,10 +88,10 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
         tk = self.true
         fid, a6, a0, b0, p = tk.frame_id, tk.a6, tk.a0, tk.b0, tk.point
         model, data = self.model, self.data
-        cfj, fk, fd, gca = pin.computeFrameJacobian, pin.forwardKinematics, pin.forwardDynamics, \
+        cfj, cat, fd, gca = pin.computeFrameJacobian, pin.computeAllTerms, pin.forwardDynamics, \
             pin.getFrameClassicalAcceleration
         acc, lam = data.ddq, data.lambda_c  # live views of Pinocchio's solution
-        zero, tau, gamma, row_end = np.zeros(n), np.zeros(n), np.zeros(1), np.zeros(n)
+        tau, gamma, row_end = np.zeros(n), np.zeros(1), np.zeros(n)
         k, dtk, alpha2, tol = self.k, self.dtk, self.alpha * self.alpha, self.tol
         chi_scale = -1.0 / (k - 1.0)
         dep0 = int(self.dep[0])
@@ -111,8 +113,8 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
                 daxpy(row, v, n, -ddot(row, v) / jj)  # q̇ onto J q̇ = 0
                 if record:
                     dcopy(v, vp_rec)
-                # γ = drift + α² v(q), the drift from the kinematics at q̈ = 0
-                fk(model, data, q, v, zero)
+                # B, c and the kinematics at q̈ = 0, which give γ = drift + α² v(q)
+                cat(model, data, q, v)
                 gam = ddot(a0, gca(model, data, fid, _LWA).linear) + alpha2 * val
                 gamma[0] = gam
                 # τ = f₀ − D q̇ + k dt P_D' J_D⁻¹ r₂ − d, law (10) with the D row built from J
@@ -125,7 +127,7 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
                     daxpy(d_rows[j], tau, n, -1.0)
                     if record:
                         dcopy(d_rows[j], d_rec)
-                fd(model, data, q, v, tau, jac, gamma)
+                fd(model, data, tau, jac, gamma)  # the KKT solve on the terms computed above
                 dcopy(lam, xchi)  # λ = −(k − 1) χ, rescaled for the whole interval below
                 daxpy(acc, v, n, dt)
                 daxpy(v, q, n, dt)
