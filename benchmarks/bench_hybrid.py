@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import platform
 import statistics
+import time
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +35,7 @@ PANDA_POINTS = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0
                 [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785]]
 
 
-def hybrid_case(robot: ca.Robot, *, tilt_deg: float = 0.0):
+def hybrid_case(robot: ca.Robot, *, tilt_deg: float = 0.0) -> tuple[ca.HybridCycleController, FramePlane, np.ndarray]:
     """(controller, true surface, initial offset) of the benchmark case for ``robot``.
 
     The two-link tip on the wall x = 0.6 m (with ``tilt_deg``, the controller's wall is
@@ -60,8 +61,6 @@ def hybrid_us(robot: ca.Robot, cycles: int, step: str, *, tilt_deg: float = 0.0)
 
 def bare_aba_us(robot: ca.Robot, steps: int) -> float:
     """(b): µs per step of a Python loop of one ``pin.aba`` call on the same model."""
-    import time
-
     model = robot.simulation_model(DT / EPS)
     data = model.createData()
     q, v, tau = robot.neutral(), np.zeros(robot.nv), np.zeros(robot.nv)
@@ -107,10 +106,10 @@ def main() -> None:
         "",
         "The default step is the *shared-surface* one when the controller's surface is the true plane: "
         "per step two frame-Jacobian passes (v(q), ∂v/∂q before the step and for the post-step projection), "
-        "one kinematics pass for the drift and one `pin.forwardDynamics`, the damping's dependent rows moved "
-        "to the right-hand side. The *general* step (any other case) replaces the last two by `computeAllTerms` "
-        "and an (n+m)×(n+m) LAPACK solve assembled in Python. (b) is one `pin.aba` call per step, nothing else. "
-        "Target (issue 6): hybrid/(b) ≤ 8.",
+        "one `computeAllTerms` (B, c and the kinematics the drift is read from) and one `pin.forwardDynamics` "
+        "on those terms, the damping's dependent rows moved to the right-hand side. The *general* step (any "
+        "other case) replaces that `forwardDynamics` by an (n+m)×(n+m) system assembled in Python and one "
+        "LAPACK solve. (b) is one `pin.aba` call per step, nothing else. Target (issue 6): hybrid/(b) ≤ 8.",
         "",
         "| arm | case | n | steps | default step | default [µs/step] | general [µs/step] | (b) [µs/step] "
         "| default/(b) | general/(b) |",

@@ -74,7 +74,7 @@ class HybridIntervalIntegrator:
         self.dep = np.setdiff1d(np.arange(n), self.ind)
         self.mask = np.zeros(n)
         self.mask[self.ind] = 1.0
-        self.model = robot.simulation_model(self.armature())
+        self.model = robot.simulation_model(self.armature())  # armature() may use only the attributes above
         self.data = self.model.createData()
         self.true = surface_kinematics(true, self.model, self.data, source=robot.model)
         self.same = model is true

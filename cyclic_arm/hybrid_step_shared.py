@@ -29,8 +29,9 @@ from scipy.linalg.blas import daxpy, dcopy, ddot, dgemv
 
 from .constraint.base import Constraint
 from .constraint.kinematics import AffineFrameKinematics, surface_kinematics
+from .constraint.reaction import TangentialReaction
 from .disturbance import Disturbance
-from .errors import SimulationError
+from .errors import ConfigError, SimulationError
 from .hybrid_step import HybridIntervalIntegrator, LeftChartError
 from .robot import Robot
 
@@ -42,25 +43,34 @@ _LWA = pin.LOCAL_WORLD_ALIGNED
 class SharedSurfaceIntegrator(HybridIntervalIntegrator):
     """:class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator` for ṽ = v, m = 1, affine frame constraint.
 
-    Takes the same arguments; use :meth:`applies` to know when it may replace the general one.
+    Takes the same arguments and raises :class:`~cyclic_arm.errors.ConfigError` where
+    :meth:`applies` is False.
     """
 
     @staticmethod
-    def applies(robot: Robot, true: Constraint, model: Constraint, *, state_disturbance: bool,
+    def applies(robot: Robot, true: Constraint, model: Constraint, *, eps: float, state_disturbance: bool,
                 tangential: bool) -> bool:
         """Whether this step may replace the general one.
 
         It may when the controller's model is the true surface, m = 1, the surface is an
-        affine frame constraint of ``robot``'s model, and there is no state-dependent
-        disturbance or tangential reaction (those go through the general step).
+        affine frame constraint of ``robot``'s model, ε ≠ 1 (at ε = 1 the force loop's block
+        (1/ε − 1) J' vanishes and the general step reports the singular system), and there is
+        no state-dependent disturbance or tangential reaction (those go through the general step).
         """
-        if model is not true or true.m != 1 or state_disturbance or tangential:
+        if model is not true or true.m != 1 or eps == 1.0 or state_disturbance or tangential:
             return False
         kin = surface_kinematics(true, robot.model, robot.model.createData())
         return isinstance(kin, AffineFrameKinematics)
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self, robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray, *,
+                 eps: float, dt: float, alpha: float, chart_limit: float, side: float,
+                 projection_tol: float) -> None:
+        if not self.applies(robot, true, model, eps=eps, state_disturbance=False, tangential=False):
+            raise ConfigError("the shared-surface step needs the controller's surface to be the true one, "
+                              "one affine frame constraint (m = 1) of this robot and eps != 1; use the "
+                              "general step", field="step")
+        super().__init__(robot, true, model, independent, eps=eps, dt=dt, alpha=alpha, chart_limit=chart_limit,
+                         side=side, projection_tol=projection_tol)
         # one solve at rest sizes data.lambda_c, so that the loop can keep live views of it
         n = self.n
         pin.forwardDynamics(self.model, self.data, pin.neutral(self.model), np.zeros(n), np.zeros(n),
@@ -71,13 +81,21 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
         return np.full(self.n, self.dtk)
 
     def run(self, kuz: np.ndarray, kuc: np.ndarray, dgrid: np.ndarray | None, t0: float,
-            disturbance: Disturbance | None, tangential, record: bool) -> np.ndarray:
-        """As :meth:`HybridIntervalIntegrator.run`; ``disturbance`` and ``tangential`` must be None."""
+            disturbance: Disturbance | None, tangential: TangentialReaction | None, record: bool) -> np.ndarray:
+        """As :meth:`HybridIntervalIntegrator.run`, with ``disturbance`` and ``tangential`` None.
+
+        ``kuz`` is used as scratch (its rows become the joint torques passed to Pinocchio),
+        and the rows' q̈ block is filled only when ``record`` is set (``x`` always ends with
+        the last step's q̈).
+        """
         if disturbance is not None or tangential is not None:
             raise SimulationError("the shared-surface step takes only a time-only disturbance grid; use "
                                   "the general step for state-dependent disturbances or a tangential reaction",
                                   field="step")
         ns, n, dt = kuz.shape[0], self.n, self.dt
+        if kuz.shape != (ns, n) or kuc.shape != (ns, 1) or (dgrid is not None and dgrid.shape != (ns, n)):
+            raise SimulationError(f"interval grids must be kuz ({ns}, {n}), kuc ({ns}, 1) and dgrid ({ns}, {n}); "
+                                  f"got {kuz.shape}, {kuc.shape}, {None if dgrid is None else dgrid.shape}")
         X = self.buffer(ns)
         rows = list(X)
         sl, x = self.slices, self.x
@@ -91,7 +109,7 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
         cfj, cat, fd, gca = pin.computeFrameJacobian, pin.computeAllTerms, pin.forwardDynamics, \
             pin.getFrameClassicalAcceleration
         acc, lam = data.ddq, data.lambda_c  # live views of Pinocchio's solution
-        tau, gamma, row_end = np.zeros(n), np.zeros(1), np.zeros(n)
+        gamma, row_end = np.zeros(1), np.zeros(n)
         k, dtk, alpha2, tol = self.k, self.dtk, self.alpha * self.alpha, self.tol
         chi_scale = -1.0 / (k - 1.0)
         dep0 = int(self.dep[0])
@@ -117,8 +135,9 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
                 cat(model, data, q, v)
                 gam = ddot(a0, gca(model, data, fid, _LWA).linear) + alpha2 * val
                 gamma[0] = gam
-                # τ = f₀ − D q̇ + k dt P_D' J_D⁻¹ r₂ − d, law (10) with the D row built from J
-                dcopy(kuz_j, tau)
+                # τ = f₀ − D q̇ + k dt P_D' J_D⁻¹ r₂ − d, law (10) with the D row built from J,
+                # in place of the row (1/ε) u_ζ
+                tau = kuz_j
                 daxpy(v, tau, n, -k)
                 tau[dep0] = 0.0
                 tau[dep0] = -(dtk * gam + ddot(row, tau)) / jd
@@ -128,7 +147,7 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
                     if record:
                         dcopy(d_rows[j], d_rec)
                 fd(model, data, tau, jac, gamma)  # the KKT solve on the terms computed above
-                dcopy(lam, xchi)  # λ = −(k − 1) χ, rescaled for the whole interval below
+                xchi[0] = lam[0] * chi_scale  # χ = −λ/(k − 1)
                 daxpy(acc, v, n, dt)
                 daxpy(v, q, n, dt)
                 if record:
@@ -145,7 +164,5 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
                 dcopy(x, out)
         finally:
             self.max_violation, self.max_defect, self.projections = viol_max, defect_max, nproj
-        xchi *= chi_scale
-        X[:, sl["chi"]] *= chi_scale
-        dcopy(acc, xa)
+            dcopy(acc, xa)
         return X

@@ -56,7 +56,8 @@ def _integrator(robot: Robot, true: Constraint, model: Constraint, independent: 
                 **options: float) -> HybridIntervalIntegrator:
     """The step integrator: the shared-surface one when it applies and ``step`` is "auto", else the general one."""
     if step == "auto" and SharedSurfaceIntegrator.applies(
-            robot, true, model, state_disturbance=state_dist is not None, tangential=tangential is not None):
+            robot, true, model, eps=options["eps"], state_disturbance=state_dist is not None,
+            tangential=tangential is not None):
         return SharedSurfaceIntegrator(robot, true, model, independent, **options)
     return HybridIntervalIntegrator(robot, true, model, independent, **options)
 
@@ -193,7 +194,6 @@ def simulate_hybrid(
     step_count = 0
     f = f_hold.copy()
     time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
-    kuz_grids = {ns: np.zeros((ns, n)) for ns in set(steps)}
     wall0 = time.perf_counter()
     try:
         with np.errstate(all="ignore"):
@@ -206,7 +206,7 @@ def simulate_hybrid(
                     dgrid = None
                     if disturbance is not None and disturbance.time_only:
                         dgrid = disturbance.sample(t_now + tg)
-                    kuz = kuz_grids[ns]
+                    kuz = np.zeros((ns, n))  # (1/ε) u_ζ on I, 0 on D; the step may use it as scratch
                     kuz[:, ind] = gain * uz
                     q_start, v_start = xq.copy(), np.abs(xv)
                     X = stepper.run(kuz, gain * uc, dgrid, t_now, state_dist, tangential, record)

@@ -3,8 +3,17 @@
 import numpy as np
 import pytest
 
-from cyclic_arm import ConfigError, HybridCycleController, PeriodicTorque, load_robot, simulate_hybrid
-from cyclic_arm.constraint import FrameLine, FramePlane, ViscousFriction
+from cyclic_arm import (
+    ConfigError,
+    HybridCycleController,
+    PeriodicTorque,
+    SimulationError,
+    load_robot,
+    simulate_hybrid,
+)
+from cyclic_arm.constraint import CallableConstraint, FrameLine, FramePlane, FrameSphere, ViscousFriction, project
+from cyclic_arm.hybrid_step import LeftChartError
+from cyclic_arm.hybrid_step_shared import SharedSurfaceIntegrator
 
 POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
 FORCES = [5.0, 10.0, 5.0]
@@ -77,14 +86,64 @@ def test_general_step_is_used_where_the_shared_one_does_not_apply(robot, wall):
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
     res = simulate_hybrid(robot, ctrl, cycles=1, tangential=ViscousFriction(wall, 0.5))
     assert res.meta["hybrid_step"] == "general"  # a tangential reaction
-    ur5 = load_robot("ur5")
-    line = FrameLine(ur5, "tool0", [0.4, 0.1, 0.4], [0.0, 0.0, 1.0])
-    assert line.m == 2
-    from cyclic_arm.hybrid_step_shared import SharedSurfaceIntegrator
 
-    assert not SharedSurfaceIntegrator.applies(ur5, line, line, state_disturbance=False, tangential=False)
-    assert SharedSurfaceIntegrator.applies(robot, wall, wall, state_disturbance=False, tangential=False)
-    assert not SharedSurfaceIntegrator.applies(robot, wall, wall, state_disturbance=True, tangential=False)
+
+def applies(robot, surface, *, eps=1e-3, state_disturbance=False):
+    return SharedSurfaceIntegrator.applies(robot, surface, surface, eps=eps, state_disturbance=state_disturbance,
+                                           tangential=False)
+
+
+def test_applies_only_to_one_affine_frame_constraint_of_the_same_model(robot, wall):
+    assert applies(robot, wall)
+    assert applies(load_robot("two_link_paper"), wall)  # an equal model loaded again
+    assert not applies(robot, wall, state_disturbance=True)
+    assert not applies(robot, wall, eps=1.0)  # (1/ε − 1) J' = 0: the general step reports the singular system
+    assert not applies(robot, FrameSphere(robot, "tip", [0.0, 0.0, 0.0], 0.7))  # not affine
+    assert not applies(robot, CallableConstraint(lambda q: [q[0] + q[1] - 0.9], 2, 1))  # no frame
+    ur5 = load_robot("ur5")
+    assert not applies(ur5, FrameLine(ur5, "tool0", [0.4, 0.1, 0.4], [0.0, 0.0, 1.0]))  # m = 2
+    heavy = load_robot("two_link_paper")
+    heavy.model.inertias[1].mass *= 2.0
+    assert not applies(heavy, wall)  # the plane was built on another model
+    with pytest.raises(ConfigError, match="general step"):
+        SharedSurfaceIntegrator(heavy, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
+                                chart_limit=1e2, side=1.0, projection_tol=1e-12)
+
+
+def test_both_steps_stop_at_the_chart_fold_alike(robot, wall):
+    near_fold = [[-1.249, 2.014], [-0.411, 1.499], [-1.818, 2.094]]  # as in test_simulate_hybrid
+    out = []
+    for step in ("auto", "general"):
+        ctrl = HybridCycleController(wall, near_fold, FORCES, [1.0, 1.0, 1.0], law="lifted-lqr",
+                                     law_options={"q_int": 1.0})
+        out.append(simulate_hybrid(robot, ctrl, cycles=3, initial_offset=[0.05, -0.05], step=step))
+    fast, general = out
+    assert fast.meta["hybrid_step"] == "shared-surface"
+    assert fast.diverged and general.diverged and "left the chart's domain" in fast.stop_reason
+    assert fast.stop_reason == general.stop_reason  # the same q, to the printed 4 decimals
+    np.testing.assert_allclose(fast.states, general.states, rtol=0, atol=1e-9)
+
+
+def test_state_after_an_interval_stopped_at_the_chart_limit(robot, wall):
+    """χ and q̈ in the stepper's state keep their meaning when an interval stops early."""
+    q0 = project(wall, np.array(POINTS[1]))
+    jac = wall.jacobian(q0)[0]
+    side = float(np.sign(jac[1]))
+    ratio = np.linalg.norm(jac) / (side * jac[1])  # σ_max(J)/|J_D| at the start
+    stepper = SharedSurfaceIntegrator(robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
+                                      chart_limit=1.02 * ratio, side=side, projection_tol=1e-12)
+    stepper.x[stepper.slices["q"]] = q0
+    ns = 200
+    kuz = np.zeros((ns, 2))
+    kuz[:, 0] = 1e3 * 0.5  # (1/ε) u_ζ: ζ̇ → 0.5 rad/s, towards a worse-conditioned chart
+    kuc = np.full((ns, 1), 5.0e3)  # (1/ε) u_χ for 5 N
+    with pytest.raises(LeftChartError) as info:
+        stepper.run(kuz, kuc, None, 0.0, None, None, False)
+    x = stepper.x
+    assert np.abs(info.value.q - q0).max() > 1e-3  # it stopped after some steps, not at once
+    assert abs(x[stepper.slices["chi"]][0] - 5.0) < 0.1  # χ in newtons, not λ = −(1/ε − 1) χ
+    np.testing.assert_array_equal(x[stepper.slices["a"]], stepper.data.ddq)  # the last step's q̈
+    assert abs(float(wall.jacobian(info.value.q)[0] @ x[stepper.slices["v"]])) < 1e-6
 
 
 def test_unknown_step_is_refused(robot, wall):
@@ -94,10 +153,9 @@ def test_unknown_step_is_refused(robot, wall):
 
 
 def test_shared_step_refuses_per_step_terms(robot, wall):
-    from cyclic_arm import SimulationError
-    from cyclic_arm.hybrid_step_shared import SharedSurfaceIntegrator
-
     stepper = SharedSurfaceIntegrator(robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
                                       chart_limit=1e2, side=1.0, projection_tol=1e-12)
     with pytest.raises(SimulationError, match="general step"):
         stepper.run(np.zeros((3, 2)), np.zeros((3, 1)), None, 0.0, None, ViscousFriction(wall, 0.5), False)
+    with pytest.raises(SimulationError, match="interval grids"):
+        stepper.run(np.zeros((3, 2)), np.zeros((4, 1)), None, 0.0, None, None, False)
