@@ -22,13 +22,8 @@ PANDA_POINTS = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return load_robot("two_link_paper")
-
-
-@pytest.fixture(scope="module")
-def wall(robot):
-    return FramePlane(robot, "tip", [-1.0, 0.0, 0.0], -0.6)
+def robot(two_link):
+    return two_link
 
 
 def both(robot, surface, points, **kwargs):
@@ -69,8 +64,7 @@ def test_recorded_trajectories_agree(robot, wall):
     assert max(abs(float(wall.jacobian(q)[0] @ v)) for q, v in zip(a.q, a.v, strict=True)) < 1e-12
 
 
-def test_panda_on_a_table_equals_the_general_step():
-    panda = load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
+def test_panda_on_a_table_equals_the_general_step(panda):
     table = FramePlane(panda, "panda_hand_tcp", [0.0, 0.0, 1.0], 0.45)
     fast, general = both(panda, table, PANDA_POINTS, cycles=2, initial_offset=np.r_[0.02, np.zeros(6)])
     assert fast.meta["hybrid_step"] == "shared-surface"
