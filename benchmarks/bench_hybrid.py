@@ -92,15 +92,19 @@ def main() -> None:
             general.append(hybrid_us(robot, args.cycles, "general", tilt_deg=tilt)[0])
             bare.append(bare_aba_us(robot, res.steps))
         a, g, b = (statistics.median(x) for x in (auto, general, bare))
-        rows.append((name, label, robot.nv, res.steps, res.meta["hybrid_step"], a, g, b))
+        # medians of the per-repeat ratios of numbers measured back to back
+        ra = statistics.median(x / y for x, y in zip(auto, bare, strict=True))
+        rg = statistics.median(x / y for x, y in zip(general, bare, strict=True))
+        rows.append((name, label, robot.nv, res.steps, res.meta["hybrid_step"], a, g, b, ra, rg))
         print(f"{name} / {label}: {res.meta['hybrid_step']} {a:.1f} µs/step, general {g:.1f}, bare aba {b:.2f}; "
-              f"ratios {a / b:.1f}, {g / b:.1f}", flush=True)
+              f"ratios {ra:.1f}, {rg:.1f}", flush=True)
 
     lines = [
         "# Hybrid (constrained) simulation: cost per step",
         "",
         f"`python benchmarks/bench_hybrid.py --repeats {args.repeats} --cycles {args.cycles}`; medians over "
-        f"{args.repeats} repeats, the three loops interleaved repeat by repeat in one process; "
+        f"{args.repeats} repeats, the three loops interleaved repeat by repeat in one process, ratios as medians "
+        "of the per-repeat ratios; "
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
         f"Pinocchio {pin.__version__}. The machine is shared, so compare the ratios, not the absolute numbers.",
         "",
@@ -115,8 +119,8 @@ def main() -> None:
         "| default/(b) | general/(b) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    lines += [f"| {n} | {c} | {nv} | {s} | {k} | {a:.1f} | {g:.1f} | {b:.2f} | {a / b:.1f} | {g / b:.1f} |"
-              for n, c, nv, s, k, a, g, b in rows]
+    lines += [f"| {n} | {c} | {nv} | {s} | {k} | {a:.1f} | {g:.1f} | {b:.2f} | {ra:.1f} | {rg:.1f} |"
+              for n, c, nv, s, k, a, g, b, ra, rg in rows]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")
