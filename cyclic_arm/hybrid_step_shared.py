@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.blas import daxpy, dcopy, ddot, dgemv
+from scipy.linalg.blas import daxpy, dcopy, ddot
 
 from .constraint.base import Constraint
 from .constraint.kinematics import AffineFrameKinematics, surface_kinematics
@@ -97,7 +97,6 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
             raise SimulationError(f"interval grids must be kuz ({ns}, {n}), kuc ({ns}, 1) and dgrid ({ns}, {n}); "
                                   f"got {kuz.shape}, {kuc.shape}, {None if dgrid is None else dgrid.shape}")
         X = self.buffer(ns)
-        rows = list(X)
         sl, x = self.slices, self.x
         q, v, xa, xchi = x[sl["q"]], x[sl["v"]], x[sl["a"]], x[sl["chi"]]
         row = x[sl["jt"]]  # J at the step start, kept in the state (J̃ = J)
@@ -105,6 +104,7 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
         vp_rec, d_rec = x[sl["vp"]], x[sl["d"]]
         tk = self.true
         fid, a6, a0, b0, p = tk.frame_id, tk.a6, tk.a0, tk.b0, tk.point
+        normal = pin.Force(a0, np.zeros(3))  # Motion.dot(normal) = a0·(linear part)
         model, data = self.model, self.data
         cfj, cat, fd, gca = pin.computeFrameJacobian, pin.computeAllTerms, pin.forwardDynamics, \
             pin.getFrameClassicalAcceleration
@@ -117,9 +117,9 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
         d_rows = list(dgrid) if dgrid is not None else None
         viol_max, defect_max, nproj = self.max_violation, self.max_defect, self.projections
         try:
-            for j, (kuz_j, kc_j, out) in enumerate(zip(kuz, kuc[:, 0].tolist(), rows, strict=True)):
+            for j, (tau, kc_j, out) in enumerate(zip(kuz, kuc[:, 0].tolist(), X, strict=True)):
                 # v(q) and J at the step start; the chart's J_D keeps its sign, away from 0
-                dgemv(1.0, cfj(model, data, q, fid, _LWA).T, a6, 0.0, row, 0, 1, 0, 1, 0, 1)
+                a6.dot(cfj(model, data, q, fid, _LWA), out=row)
                 val = ddot(a0, p) - b0
                 if abs(val) > viol_max:
                     viol_max = abs(val)
@@ -133,14 +133,12 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
                     dcopy(v, vp_rec)
                 # B, c and the kinematics at q̈ = 0, which give γ = drift + α² v(q)
                 cat(model, data, q, v)
-                gam = ddot(a0, gca(model, data, fid, _LWA).linear) + alpha2 * val
+                gam = gca(model, data, fid, _LWA).dot(normal) + alpha2 * val
                 gamma[0] = gam
-                # τ = f₀ − D q̇ + k dt P_D' J_D⁻¹ r₂ − d, law (10) with the D row built from J,
-                # in place of the row (1/ε) u_ζ
-                tau = kuz_j
+                # τ = f₀ − D q̇ + k dt P_D' J_D⁻¹ r₂ − d, law (10) with the D row built from J
+                # (whatever τ_D held before cancels) in place of the row (1/ε) u_ζ
                 daxpy(v, tau, n, -k)
-                tau[dep0] = 0.0
-                tau[dep0] = -(dtk * gam + ddot(row, tau)) / jd
+                tau[dep0] -= (dtk * gam + ddot(row, tau)) / jd
                 daxpy(row, tau, n, kc_j)
                 if d_rows is not None:
                     daxpy(d_rows[j], tau, n, -1.0)
@@ -153,7 +151,7 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
                 if record:
                     dcopy(acc, xa)
                 # post-stabilisation: one minimum-norm Newton step back onto v(q) = 0
-                dgemv(1.0, cfj(model, data, q, fid, _LWA).T, a6, 0.0, row_end, 0, 1, 0, 1, 0, 1)
+                a6.dot(cfj(model, data, q, fid, _LWA), out=row_end)
                 val = ddot(a0, p) - b0
                 defect = abs(val)
                 if defect > defect_max:
