@@ -11,7 +11,7 @@ For each case it measures, interleaved repeat by repeat in one process:
 
 Medians over the repeats; the table goes to benchmarks/results/hybrid.md.
 
-    python benchmarks/bench_hybrid.py [--repeats 7] [--cycles 2]
+    python benchmarks/bench_hybrid.py [--repeats 7] [--cycles 10]
 """
 
 from __future__ import annotations
@@ -29,6 +29,9 @@ import cyclic_arm as ca
 from cyclic_arm.constraint import FramePlane
 
 EPS, DT = 1e-3, 1e-3
+#: Cycles per timed run: enough that the one-time set-up inside the timed loop (the first
+#: interval's feed-forward integrals, about 2.5 ms on the two-link arm) is under 0.1 µs/step.
+CYCLES = 10
 FORCES = [5.0, 10.0, 5.0]
 TWO_LINK_POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
 PANDA_POINTS = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
@@ -74,7 +77,7 @@ def bare_aba_us(robot: ca.Robot, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--cycles", type=int, default=2)
+    parser.add_argument("--cycles", type=int, default=CYCLES)
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "hybrid.md"))
     args = parser.parse_args()
 

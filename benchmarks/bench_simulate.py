@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from bench_hybrid import CYCLES as HYBRID_CYCLES
 from bench_hybrid import hybrid_us
 
 import cyclic_arm as ca
@@ -228,7 +229,7 @@ def main() -> None:
                 cs.append(c1)
                 ds.append(d1)
             if name in HYBRID_ARMS:
-                hs.append(hybrid_us(robot, 2, "auto")[0] * 1e-6)
+                hs.append(hybrid_us(robot, HYBRID_CYCLES, "auto")[0] * 1e-6)
         wall_a = float(np.median(walls))
         a_i = np.array(walls) / res.steps
         a, b = wall_a / res.steps, float(np.median(bs))
@@ -277,7 +278,8 @@ def main() -> None:
                      f"| {r['a_over_b']:.2f} ({spread(r['a_over_b_range'])}) | {ac} | {r['wall_50_cycles_s']:.2f} "
                      f"| {r['final_position_error']:.1e} |")
     lines.append("\n## Constrained (hybrid, Section 3) simulation\n")
-    lines.append("Two-link tip on the wall x = 0.6 m; panda hand on the table z = 0.45 m; 2 cycles per repeat, "
+    lines.append("Two-link tip on the wall x = 0.6 m; panda hand on the table z = 0.45 m; "
+                 f"{HYBRID_CYCLES} cycles per repeat, "
                  "interleaved with (a)–(d); the default (shared-surface) step. `benchmarks/bench_hybrid.py` also "
                  "times the general step.\n")
     lines.append("| arm | hybrid µs/step | (b) bare aba µs/step | hybrid/b |")
