@@ -21,9 +21,10 @@ been projected onto J q̇ = 0, where it vanishes to rounding. The results equal
 :class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator`'s up to rounding (tested).
 
 J is evaluated twice per step, at the step start and after it for the projection. Reusing the
-post-step J (taken before the projection) at the next start saves one pass, but then J q̇ = 0
-holds only to O(|δq| |q̇|) (2.8e-7 m/s on the benchmark wall) and the recorded J is no longer
-the one the step used; measured net gain about 15 %, so it is not done.
+post-step J (taken before the projection) at the next start saves one pass (measured: 15 % of
+the loop), but then J q̇ = 0 holds only to O(|δq| |q̇|) (2.8e-7 m/s on the benchmark wall) and
+the recorded J is no longer the one the step used; keeping the record right costs one more copy
+per step and most of the gain, so it is not done.
 """
 
 from __future__ import annotations
