@@ -58,3 +58,7 @@ class SimulationError(CyclicArmError, RuntimeError):
 
 class VizError(CyclicArmError, RuntimeError):
     """The viewer cannot start or reach its meshcat server, or a browser cannot render."""
+
+
+class NativeBuildError(CyclicArmError, RuntimeError):
+    """A compiled kernel cannot be built or loaded (no compiler, no headers, or the compiler failed)."""

@@ -29,8 +29,8 @@ from .constraint.reaction import TangentialReaction
 from .disturbance import Disturbance, PeriodicTorque
 from .errors import ConfigError, SimulationError
 from .hybrid_controller import HybridCycleController
-from .hybrid_step import HybridIntervalIntegrator, LeftChartError
-from .hybrid_step_shared import SharedSurfaceIntegrator
+from .hybrid_step import LeftChartError
+from .hybrid_steps import STEPS, make_integrator, step_name
 from .inner.hybrid import HybridHighGainLoop
 from .results import HybridTrajectory, Results
 from .robot import Robot
@@ -45,21 +45,6 @@ def _tangent_velocity(v: np.ndarray, jac: np.ndarray) -> np.ndarray:
         row = jac[0]
         return v - row * ((row @ v) / (row @ row))
     return v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v)
-
-
-#: Values of ``simulate_hybrid(step=...)``.
-STEPS = ("auto", "general")
-
-
-def _integrator(robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray,
-                state_dist: Disturbance | None, tangential: TangentialReaction | None, step: str,
-                **options: float) -> HybridIntervalIntegrator:
-    """The step integrator: the shared-surface one when it applies and ``step`` is "auto", else the general one."""
-    if step == "auto" and SharedSurfaceIntegrator.applies(
-            robot, true, model, eps=options["eps"], state_disturbance=state_dist is not None,
-            tangential=tangential is not None):
-        return SharedSurfaceIntegrator(robot, true, model, independent, **options)
-    return HybridIntervalIntegrator(robot, true, model, independent, **options)
 
 
 def simulate_hybrid(
@@ -109,12 +94,11 @@ def simulate_hybrid(
         record_every: decimation of the recorded trajectory [steps].
         divergence_bound: stop as diverged when the ζ error exceeds this [rad], or when a
             cycle's error exceeds 1e3 times the best so far and 0.1 rad.
-        step: "auto" integrates with :class:`~cyclic_arm.hybrid_step_shared.SharedSurfaceIntegrator`
-            (one ``pin.forwardDynamics`` per step) when the controller's surface is the true
-            one, m = 1 and the surface is an affine frame constraint, and there is no
-            state-dependent disturbance or tangential reaction; otherwise, or with "general",
-            with :class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator`. Both give the same
-            results up to rounding; ``meta["hybrid_step"]`` says which one ran.
+        step: "auto", "native", "shared-surface" or "general" (:mod:`cyclic_arm.hybrid_steps`):
+            "auto" takes the compiled shared-surface step when the controller's surface is
+            the true one, m = 1, an affine frame constraint, and there is no state-dependent
+            disturbance or tangential reaction, and the general step otherwise. All give the
+            same results up to rounding; ``meta["hybrid_step"]`` says which one ran.
         progress: called as ``progress(done, cycles)`` after each cycle.
 
     Returns:
@@ -178,8 +162,9 @@ def simulate_hybrid(
     controls = np.zeros((cycles, r, controller.basis.size))
     viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
     state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
-    stepper = _integrator(robot, true, model_c, chart.independent, state_dist, tangential, step, eps=eps, dt=dt,
-                          alpha=alpha, chart_limit=chart_limit, side=side, projection_tol=projection_tol)
+    stepper = make_integrator(step, robot, true, model_c, chart.independent, state_disturbance=state_dist is not None,
+                              tangential=tangential is not None, eps=eps, dt=dt, alpha=alpha,
+                              chart_limit=chart_limit, side=side, projection_tol=projection_tol)
     stepper.max_violation = float(np.max(np.abs(true.value(q))))
     x, view = stepper.x, stepper.view
     xq, xv, xa, xchi = (x[stepper.slices[name]] for name in ("q", "v", "a", "chi"))
@@ -307,7 +292,7 @@ def simulate_hybrid(
             "max_constraint_violation": max_violation,
             "max_constraint_defect_before_projection": stepper.max_defect,
             "projections": stepper.projections,
-            "hybrid_step": "shared-surface" if isinstance(stepper, SharedSurfaceIntegrator) else "general",
+            "hybrid_step": step_name(stepper),
         },
         trajectory=trajectory,
     )

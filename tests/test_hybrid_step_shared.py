@@ -1,4 +1,4 @@
-"""The shared-surface hybrid step (one pin.forwardDynamics per step) against the general KKT step."""
+"""The shared-surface hybrid steps (Python and native; one pin.forwardDynamics a step) against the KKT step."""
 
 import numpy as np
 import pytest
@@ -13,6 +13,7 @@ from cyclic_arm import (
 )
 from cyclic_arm.constraint import CallableConstraint, FrameLine, FramePlane, FrameSphere, ViscousFriction, project
 from cyclic_arm.hybrid_step import LeftChartError
+from cyclic_arm.hybrid_step_native import NativeSharedSurfaceIntegrator
 from cyclic_arm.hybrid_step_shared import SharedSurfaceIntegrator
 
 POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
@@ -21,23 +22,32 @@ PANDA_POINTS = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0
                 [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785]]
 
 
+#: The shared-surface steps and their integrators: the Python reference and the compiled loop.
+FAST = {"shared-surface": SharedSurfaceIntegrator, "native": NativeSharedSurfaceIntegrator}
+
+
 @pytest.fixture(scope="module")
 def robot(two_link):
     return two_link
 
 
-def both(robot, surface, points, **kwargs):
+@pytest.fixture(params=list(FAST))
+def fast_step(request):
+    return request.param
+
+
+def both(robot, surface, points, fast_step, **kwargs):
     out = {}
-    for step in ("auto", "general"):
+    for step in (fast_step, "general"):
         ctrl = HybridCycleController(surface, points, FORCES, [1.0, 1.0, 1.0])
         out[step] = simulate_hybrid(robot, ctrl, step=step, **kwargs)
-    return out["auto"], out["general"]
+    return out[fast_step], out["general"]
 
 
-def test_equals_the_general_step_under_a_periodic_disturbance(robot, wall):
+def test_equals_the_general_step_under_a_periodic_disturbance(robot, wall, fast_step):
     dist = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
-    fast, general = both(robot, wall, POINTS, cycles=6, disturbance=dist, initial_offset=[0.05, -0.05])
-    assert fast.meta["hybrid_step"] == "shared-surface" and general.meta["hybrid_step"] == "general"
+    fast, general = both(robot, wall, POINTS, fast_step, cycles=6, disturbance=dist, initial_offset=[0.05, -0.05])
+    assert fast.meta["hybrid_step"] == fast_step and general.meta["hybrid_step"] == "general"
     assert fast.cycles == general.cycles == 6
     np.testing.assert_allclose(fast.states, general.states, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast.torques, general.torques, rtol=0, atol=1e-8)
@@ -50,9 +60,9 @@ def test_equals_the_general_step_under_a_periodic_disturbance(robot, wall):
     assert fast.meta["projections"] == general.meta["projections"]
 
 
-def test_recorded_trajectories_agree(robot, wall):
+def test_recorded_trajectories_agree(robot, wall, fast_step):
     dist = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
-    fast, general = both(robot, wall, POINTS, cycles=1, disturbance=dist, initial_offset=[0.05, -0.05],
+    fast, general = both(robot, wall, POINTS, fast_step, cycles=1, disturbance=dist, initial_offset=[0.05, -0.05],
                          record=True, record_every=37)
     a, b = fast.trajectory, general.trajectory
     assert a.t.size == b.t.size > 50
@@ -64,10 +74,10 @@ def test_recorded_trajectories_agree(robot, wall):
     assert max(abs(float(wall.jacobian(q)[0] @ v)) for q, v in zip(a.q, a.v, strict=True)) < 1e-12
 
 
-def test_panda_on_a_table_equals_the_general_step(panda):
+def test_panda_on_a_table_equals_the_general_step(panda, fast_step):
     table = FramePlane(panda, "panda_hand_tcp", [0.0, 0.0, 1.0], 0.45)
-    fast, general = both(panda, table, PANDA_POINTS, cycles=2, initial_offset=np.r_[0.02, np.zeros(6)])
-    assert fast.meta["hybrid_step"] == "shared-surface"
+    fast, general = both(panda, table, PANDA_POINTS, fast_step, cycles=2, initial_offset=np.r_[0.02, np.zeros(6)])
+    assert fast.meta["hybrid_step"] == fast_step
     np.testing.assert_allclose(fast.states, general.states, rtol=0, atol=1e-9)
     assert fast.errors["force"][-1].max() < fast.errors["force"][0].max()
 
@@ -104,28 +114,28 @@ def test_applies_only_to_one_affine_frame_constraint_of_the_same_model(robot, wa
                                 chart_limit=1e2, side=1.0, projection_tol=1e-12)
 
 
-def test_both_steps_stop_at_the_chart_fold_alike(robot, wall):
+def test_both_steps_stop_at_the_chart_fold_alike(robot, wall, fast_step):
     near_fold = [[-1.249, 2.014], [-0.411, 1.499], [-1.818, 2.094]]  # as in test_simulate_hybrid
     out = []
-    for step in ("auto", "general"):
+    for step in (fast_step, "general"):
         ctrl = HybridCycleController(wall, near_fold, FORCES, [1.0, 1.0, 1.0], law="lifted-lqr",
                                      law_options={"q_int": 1.0})
         out.append(simulate_hybrid(robot, ctrl, cycles=3, initial_offset=[0.05, -0.05], step=step))
     fast, general = out
-    assert fast.meta["hybrid_step"] == "shared-surface"
+    assert fast.meta["hybrid_step"] == fast_step
     assert fast.diverged and general.diverged and "left the chart's domain" in fast.stop_reason
     assert fast.stop_reason == general.stop_reason  # the same q, to the printed 4 decimals
     np.testing.assert_allclose(fast.states, general.states, rtol=0, atol=1e-9)
 
 
-def test_state_after_an_interval_stopped_at_the_chart_limit(robot, wall):
+def test_state_after_an_interval_stopped_at_the_chart_limit(robot, wall, fast_step):
     """χ and q̈ in the stepper's state keep their meaning when an interval stops early."""
     q0 = project(wall, np.array(POINTS[1]))
     jac = wall.jacobian(q0)[0]
     side = float(np.sign(jac[1]))
     ratio = np.linalg.norm(jac) / (side * jac[1])  # σ_max(J)/|J_D| at the start
-    stepper = SharedSurfaceIntegrator(robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
-                                      chart_limit=1.02 * ratio, side=side, projection_tol=1e-12)
+    stepper = FAST[fast_step](robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
+                              chart_limit=1.02 * ratio, side=side, projection_tol=1e-12)
     stepper.x[stepper.slices["q"]] = q0
     ns = 200
     kuz = np.zeros((ns, 2))
@@ -146,9 +156,9 @@ def test_unknown_step_is_refused(robot, wall):
         simulate_hybrid(robot, ctrl, cycles=1, step="fast")
 
 
-def test_shared_step_refuses_per_step_terms(robot, wall):
-    stepper = SharedSurfaceIntegrator(robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
-                                      chart_limit=1e2, side=1.0, projection_tol=1e-12)
+def test_shared_step_refuses_per_step_terms(robot, wall, fast_step):
+    stepper = FAST[fast_step](robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
+                              chart_limit=1e2, side=1.0, projection_tol=1e-12)
     with pytest.raises(SimulationError, match="general step"):
         stepper.run(np.zeros((3, 2)), np.zeros((3, 1)), None, 0.0, None, ViscousFriction(wall, 0.5), False)
     with pytest.raises(SimulationError, match="interval grids"):

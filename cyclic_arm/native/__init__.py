@@ -1,0 +1,50 @@
+"""Compiled kernels: C++ loops on Pinocchio, built on first use and cached (see :mod:`.builder`).
+
+    kernel(name)      the loaded module of ``name.cpp`` in this package, built if needed
+    enabled()         False when ``$CYCLIC_ARM_NATIVE`` is 0, off, false or no
+    KERNELS           the kernels this package ships
+
+Each kernel replaces a Python loop that stays in the package as its reference: the tests hold
+the two equal. A failed build is remembered for the process, so it is attempted once.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from types import ModuleType
+
+from ..errors import NativeBuildError
+from .builder import build, cache_root, load_module, toolchain
+
+__all__ = ["KERNELS", "NativeBuildError", "build", "cache_root", "enabled", "kernel", "toolchain"]
+
+#: The kernels of this package (``<name>.cpp`` next to this file).
+KERNELS = ("shared_step",)
+
+_loaded: dict[str, ModuleType | NativeBuildError] = {}
+
+
+def enabled() -> bool:
+    """Whether ``step="auto"`` may use compiled kernels (``$CYCLIC_ARM_NATIVE`` unset or not 0/off/false/no)."""
+    return os.environ.get("CYCLIC_ARM_NATIVE", "1").strip().lower() not in {"0", "off", "false", "no"}
+
+
+def kernel(name: str) -> ModuleType:
+    """The kernel module ``name``, compiled on first use.
+
+    Raises:
+        NativeBuildError: the kernel cannot be built or loaded here (the same error on every
+            call of the process after the first failure).
+    """
+    if name not in KERNELS:
+        raise NativeBuildError(f"unknown kernel {name!r}; valid: {', '.join(KERNELS)}", field="native")
+    if name not in _loaded:
+        try:
+            _loaded[name] = load_module(build(Path(__file__).with_name(f"{name}.cpp")), f"_{name}")
+        except NativeBuildError as err:
+            _loaded[name] = err
+    found = _loaded[name]
+    if isinstance(found, NativeBuildError):
+        raise found
+    return found

@@ -1,0 +1,196 @@
+"""Compile a kernel of :mod:`cyclic_arm.native` against the installed Pinocchio, once, and load it.
+
+The ``pin`` wheel ships Pinocchio's headers, ``libpinocchio_default`` (the algorithms
+instantiated for ``double``) and boost.python under its ``cmeel.prefix``; ``cmeel-eigen`` adds
+Eigen's headers. A kernel is compiled with the system C++ compiler against exactly those, so
+that its ``pinocchio::Model`` is the one the Python bindings hold, and the module goes into a
+cache directory named after a hash of the source, the command and the Pinocchio version: a
+change in any of them builds a new module, and an unchanged one is loaded without compiling.
+
+Builds write to a temporary file and rename it into place under a file lock, so concurrent
+processes (e.g. the workers of a sweep) build once and never load a half-written module.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import functools
+import hashlib
+import importlib.util
+import logging
+import os
+import re
+import shlex
+import shutil
+import site
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+
+import pinocchio as pin
+
+from ..errors import NativeBuildError
+
+__all__ = ["Toolchain", "build", "cache_root", "load_module", "toolchain"]
+
+_log = logging.getLogger(__name__)
+
+#: Pinocchio's interface definitions when its CMake export cannot be read (those of pin 3 and 4).
+_DEFAULT_DEFINES = ("BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
+                    "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "BOOST_FUSION_INVOKE_MAX_ARITY=12")
+
+
+@dataclass(frozen=True)
+class Toolchain:
+    """How kernels are compiled: the compiler and where Pinocchio, Eigen and Python live.
+
+    Attributes:
+        compiler: the C++ compiler command (``$CXX``, else ``c++``).
+        include_dirs: Pinocchio's and boost's prefix, Eigen's headers, Python's headers.
+        library_dir: the prefix's ``lib`` (libpinocchio_default, boost.python), also the rpath.
+        libraries: the libraries linked.
+        defines: the preprocessor definitions Pinocchio's CMake targets export, plus
+            ``PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION`` (use the library's instantiations).
+        pinocchio_version: ``pinocchio.__version__``.
+    """
+
+    compiler: tuple[str, ...]
+    include_dirs: tuple[Path, ...]
+    library_dir: Path
+    libraries: tuple[str, ...]
+    defines: tuple[str, ...]
+    pinocchio_version: str
+
+    def command(self, source: Path, output: Path) -> list[str]:
+        """The compile-and-link command building ``source`` into the extension module ``output``."""
+        return [*self.compiler, "-std=c++17", "-O2", "-DNDEBUG", "-fPIC", "-shared", "-Wno-deprecated-declarations",
+                *(f"-D{d}" for d in self.defines), *(f"-I{d}" for d in self.include_dirs), str(source),
+                "-o", str(output), f"-L{self.library_dir}", f"-Wl,-rpath,{self.library_dir}",
+                *(f"-l{lib}" for lib in self.libraries)]
+
+
+def _pinocchio_prefix() -> Path:
+    """The install prefix of the imported Pinocchio (``…/cmeel.prefix`` for the ``pin`` wheel)."""
+    for parent in Path(pin.__file__).resolve().parents:
+        if (parent / "include" / "pinocchio").is_dir() and (parent / "lib").is_dir():
+            return parent
+    raise NativeBuildError(f"Pinocchio's C++ headers were not found above {pin.__file__}; the native step needs "
+                           "the `pin` wheel (or a Pinocchio install with headers)", field="native")
+
+
+def _eigen_include(prefix: Path) -> Path:
+    """The directory holding ``Eigen/Core``: the ``cmeel-eigen`` wheel's, else the system's."""
+    sites = [*site.getsitepackages(), site.getusersitepackages()]
+    candidates = [prefix / "include" / "eigen3", *(Path(s) / "cmeel.prefix" / "include" / "eigen3" for s in sites),
+                  Path("/usr/include/eigen3"), Path("/usr/local/include/eigen3")]
+    for path in candidates:
+        if (path / "Eigen" / "Core").is_file():
+            return path
+    raise NativeBuildError("Eigen's headers were not found; install them with `pip install cmeel-eigen`",
+                           field="native")
+
+
+def _defines(prefix: Path) -> tuple[str, ...]:
+    """The INTERFACE_COMPILE_DEFINITIONS of ``pinocchio::pinocchio_headers`` in Pinocchio's CMake export."""
+    targets = prefix / "lib" / "cmake" / "pinocchio" / "pinocchioTargets.cmake"
+    if targets.is_file():
+        found = re.search(r"pinocchio::pinocchio_headers PROPERTIES\s+INTERFACE_COMPILE_DEFINITIONS \"([^\"]*)\"",
+                          targets.read_text())
+        if found:
+            return (*found.group(1).split(";"), "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
+    return (*_DEFAULT_DEFINES, "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
+
+
+@functools.cache
+def toolchain() -> Toolchain:
+    """The toolchain for this interpreter and Pinocchio; raises :class:`~cyclic_arm.errors.NativeBuildError`."""
+    compiler = tuple(shlex.split(os.environ.get("CXX", "c++")))
+    if not compiler or shutil.which(compiler[0]) is None:
+        raise NativeBuildError(f"no C++ compiler {compiler[0] if compiler else ''!r} on PATH (set CXX, or install "
+                               "g++)", field="native")
+    prefix = _pinocchio_prefix()
+    libdir = prefix / "lib"
+    boost_python = f"boost_python{sys.version_info.major}{sys.version_info.minor}"
+    for lib in ("pinocchio_default", boost_python):
+        if not (libdir / f"lib{lib}.so").exists():
+            raise NativeBuildError(f"lib{lib}.so is not in {libdir}", field="native")
+    python_include = Path(sysconfig.get_paths()["include"])
+    if not (python_include / "Python.h").is_file():
+        raise NativeBuildError(f"Python's headers are not in {python_include} (install the python3-dev package)",
+                               field="native")
+    return Toolchain(compiler=compiler, include_dirs=(prefix / "include", _eigen_include(prefix), python_include),
+                     library_dir=libdir, libraries=("pinocchio_default", boost_python), defines=_defines(prefix),
+                     pinocchio_version=pin.__version__)
+
+
+def cache_root() -> Path:
+    """The cache directory: ``$CYCLIC_ARM_CACHE``, else ``$XDG_CACHE_HOME/cyclic_arm``, else ``~/.cache/cyclic_arm``.
+
+    Kernels are built under its ``native/`` subdirectory.
+    """
+    if os.environ.get("CYCLIC_ARM_CACHE"):
+        return Path(os.environ["CYCLIC_ARM_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "cyclic_arm"
+
+
+def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = None) -> Path:
+    """The extension module built from ``source`` (``name.cpp`` defining module ``_name``), compiling it if needed.
+
+    Args:
+        source: the kernel's C++ file.
+        root: the cache directory (default :func:`cache_root`).
+        tools: the toolchain (default :func:`toolchain`).
+
+    Returns:
+        the path of the module, ``root/native/<name>-<hash>/_<name><EXT_SUFFIX>``.
+
+    Raises:
+        NativeBuildError: no toolchain, or the compiler failed (the message ends with its output).
+    """
+    tools = tools or toolchain()
+    name = source.stem
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    probe = tools.command(source, Path(f"_{name}{suffix}"))
+    key = hashlib.sha256("\0".join([source.read_text(), *probe, tools.pinocchio_version, sys.version]).encode())
+    folder = (root or cache_root()) / "native" / f"{name}-{key.hexdigest()[:16]}"
+    module = folder / f"_{name}{suffix}"
+    if module.is_file():
+        return module
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if module.is_file():  # another process built it while we waited
+            return module
+        _log.warning("compiling the native kernel %s against Pinocchio %s (once; about a minute) into %s",
+                     source.name, tools.pinocchio_version, folder)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}-", suffix=suffix)
+        os.close(fd)
+        try:
+            done = subprocess.run(tools.command(source, Path(tmp)), capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                tail = "\n".join(done.stderr.strip().splitlines()[-15:])
+                raise NativeBuildError(f"compiling {source.name} failed (exit {done.returncode}):\n{tail}",
+                                       field="native")
+            os.replace(tmp, module)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+    return module
+
+
+def load_module(path: Path, name: str) -> ModuleType:
+    """Import the extension module at ``path`` as ``cyclic_arm.native.<name>``."""
+    spec = importlib.util.spec_from_file_location(f"cyclic_arm.native.{name}", path)
+    if spec is None or spec.loader is None:
+        raise NativeBuildError(f"{path} is not an extension module", field="native")
+    try:
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    except ImportError as err:
+        raise NativeBuildError(f"loading {path} failed: {err}; delete it to rebuild", field="native") from err
+    return module
