@@ -1,7 +1,8 @@
-"""Command-line interface: ``cyclic-arm run | demo | paper | robots | laws | check | bases | region | sweep``.
+"""Command-line interface: ``cyclic-arm run | demo | paper | robots | laws | native | check | bases | region | sweep``.
 
 Exit codes: 0 finished, 2 bad input (one line on stderr: ``error: field: problem``),
-3 diverged, 4 infeasible plan (``check``), 130 interrupted by SIGINT, 143 by SIGTERM.
+3 diverged, 4 infeasible plan (``check``), 5 a compiled kernel cannot be built here
+(``native``, or ``[constraint] step = "native"``), 130 interrupted by SIGINT, 143 by SIGTERM.
 Completed cycles of an interrupted or diverged run are still written when ``--out`` is given.
 """
 
@@ -17,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError, CyclicArmError
+from .errors import ConfigError, CyclicArmError, NativeBuildError
 from .results import Results
 from .viz.options import ViewOptions, add_view_arguments
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_SIGINT, EXIT_SIGTERM = 0, 2, 3, 130, 143
+EXIT_OK, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_NO_NATIVE, EXIT_SIGINT, EXIT_SIGTERM = 0, 2, 3, 5, 130, 143
 
 
 class _Terminated(KeyboardInterrupt):
@@ -168,6 +169,19 @@ def _laws() -> int:
     return EXIT_OK
 
 
+def _native() -> int:
+    from . import native
+
+    for name in native.KERNELS:
+        try:
+            module = native.kernel(name)
+        except NativeBuildError as exc:
+            sys.stderr.write(f"error: {exc}\n")
+            return EXIT_NO_NATIVE
+        print(f"{name}: {module.__file__}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cyclic-arm``."""
     p = _Parser(prog="cyclic-arm", description="Cyclic control of robot arms (Lucibello & Panzieri).")
@@ -187,6 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--ideal", action="store_true", help="exact encoder and true velocity (no quantisation)")
     sub.add_parser("robots", help="list the robot names that can be loaded")
     sub.add_parser("laws", help="list the update laws")
+    sub.add_parser("native", help="build the compiled kernels now (else built on first use); print where they are")
     from .design_cli import add_commands
 
     add_commands(sub)
@@ -217,10 +232,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             code = _run(scenario, args.cycles, args.out, ViewOptions.from_args(args))
         elif args.command == "robots":
             code = _robots()
+        elif args.command == "native":
+            code = _native()
         elif hasattr(args, "handler"):
             code = args.handler(args)
         else:
             code = _laws()
+    except NativeBuildError as exc:  # one line; `cyclic-arm native` shows the compiler's output
+        sys.stderr.write(f"error: {str(exc).splitlines()[0]} (`cyclic-arm native` shows the compiler's output)\n")
+        return EXIT_NO_NATIVE
     except CyclicArmError as exc:
         return _bad(str(exc))
     except OSError as exc:  # e.g. the disk filled up while writing results

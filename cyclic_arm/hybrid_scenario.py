@@ -5,7 +5,8 @@
 ``center`` [m] (a point of the line), ``direction``), optional ``friction`` (viscous,
 along the surface [N s/m]), ``independent`` (0-based joints used as ζ), and an optional
 sub-table ``[constraint.model]`` with the controller's approximate surface (same keys
-except ``frame`` and ``friction``; missing keys are taken from the true surface).
+except ``frame`` and ``friction``; missing keys are taken from the true surface), and
+``step``, the step integrator (:data:`~cyclic_arm.hybrid_steps.STEPS`, default "auto").
 ``[cycle] forces`` gives χ_k^d [N] per point (numbers when m = 1, or lists of m).
 """
 
@@ -20,6 +21,7 @@ from .constraint import FrameConstraint, ViscousFriction, make_constraint
 from .disturbance import PeriodicTorque
 from .errors import ConfigError
 from .hybrid_controller import HybridCycleController
+from .hybrid_steps import STEPS
 from .results import Results
 from .robot import Robot, load_robot
 from .simulate_hybrid import simulate_hybrid
@@ -43,6 +45,7 @@ class ConstraintSpec:
     model_kind: str | None = None
     model_geometry: dict[str, Any] | None = None
     independent: tuple[int, ...] | None = None
+    step: str = "auto"
 
 
 def _geometry(tab: dict[str, Any], kind: str, prefix: str, base: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -114,7 +117,10 @@ def parse_constraint(tab: Any) -> ConstraintSpec:
         if not isinstance(raw, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in raw):
             raise ConfigError("must be a list of 0-based joint indices", field="constraint.independent")
         independent = tuple(raw)
-    return ConstraintSpec(kind, frame, geo, friction, model_kind, model_geo, independent)
+    step = _str(tab.get("step", "auto"), "constraint.step")
+    if step not in STEPS:
+        raise ConfigError(f"unknown step {step!r}; valid: {', '.join(STEPS)}", field="constraint.step")
+    return ConstraintSpec(kind, frame, geo, friction, model_kind, model_geo, independent, step)
 
 
 def parse_forces(raw: Any, r: int) -> tuple[tuple[float, ...], ...]:
@@ -176,6 +182,7 @@ def build_hybrid(sc) -> tuple[Robot, HybridCycleController, dict[str, Any]]:
         "record": sc.simulation.record,
         "record_every": sc.simulation.record_every,
         "divergence_bound": sc.simulation.divergence_bound,
+        "step": spec.step,
     }
     return robot, ctrl, kwargs
 
@@ -185,7 +192,12 @@ def run_hybrid(sc, *, cycles: int | None = None, progress=None, record: bool | N
     from .scenario import overrides
 
     robot, ctrl, kwargs = build_hybrid(sc)
-    res = simulate_hybrid(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
+    try:
+        res = simulate_hybrid(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
+    except ConfigError as err:
+        if err.field != "step":
+            raise
+        raise ConfigError(err.message, field="constraint.step") from err
     res.meta["scenario"] = sc.name
     res.meta["slow_radius"] = ctrl.slow_radius()
     res.meta["friction"] = sc.constraint.friction

@@ -49,7 +49,7 @@ _TABLES = {
     "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound"},
     "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
     "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
-                   "independent"},
+                   "independent", "step"},
 }
 
 
