@@ -2,8 +2,10 @@
 
 For each case it measures, interleaved repeat by repeat in one process:
 
-* ``simulate_hybrid`` with the step it picks by default ("auto": the shared-surface step,
-  one ``pin.forwardDynamics`` per step, when the controller's surface is the true plane);
+* ``simulate_hybrid`` with the step it picks by default ("auto": the native step, the
+  shared-surface loop compiled, when the controller's surface is the true plane);
+* ``simulate_hybrid(step="shared-surface")``: that loop in Python, one ``pin.forwardDynamics``
+  per step (where it applies);
 * ``simulate_hybrid(step="general")``: the KKT step (``computeAllTerms`` + one LAPACK
   solve) that every other case uses;
 * (b) of BENCHMARKS.md: a bare Python loop of one ``pin.aba`` call per step on the same
@@ -26,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 import cyclic_arm as ca
+from cyclic_arm import native
 from cyclic_arm.constraint import FramePlane
 
 EPS, DT = 1e-3, 1e-3
@@ -85,45 +88,57 @@ def main() -> None:
              ("panda", "table z = 0.45 m", 0.0)]
     robots = {"two_link_paper": ca.load_robot("two_link_paper"),
               "panda": ca.load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])}
+    native.kernel("steps")  # built (once) before anything is timed
     rows = []
     for name, label, tilt in cases:
         robot = robots[name]
-        auto, general, bare = [], [], []
+        steps = ("auto", "shared-surface", "general") if tilt == 0 else ("auto", "general")
+        times: dict[str, list[float]] = {step: [] for step in (*steps, "bare")}
         for _ in range(args.repeats):
-            us, res = hybrid_us(robot, args.cycles, "auto", tilt_deg=tilt)
-            auto.append(us)
-            general.append(hybrid_us(robot, args.cycles, "general", tilt_deg=tilt)[0])
-            bare.append(bare_aba_us(robot, res.steps))
-        a, g, b = (statistics.median(x) for x in (auto, general, bare))
+            for step in steps:
+                us, res = hybrid_us(robot, args.cycles, step, tilt_deg=tilt)
+                times[step].append(us)
+                if step == "auto":
+                    default, nsteps = res.meta["hybrid_step"], res.steps
+            times["bare"].append(bare_aba_us(robot, nsteps))
+        med = {step: statistics.median(x) for step, x in times.items()}
         # medians of the per-repeat ratios of numbers measured back to back
-        ra = statistics.median(x / y for x, y in zip(auto, bare, strict=True))
-        rg = statistics.median(x / y for x, y in zip(general, bare, strict=True))
-        rows.append((name, label, robot.nv, res.steps, res.meta["hybrid_step"], a, g, b, ra, rg))
-        print(f"{name} / {label}: {res.meta['hybrid_step']} {a:.1f} µs/step, general {g:.1f}, bare aba {b:.2f}; "
-              f"ratios {ra:.1f}, {rg:.1f}", flush=True)
+        ratio = {step: statistics.median(x / y for x, y in zip(times[step], times["bare"], strict=True))
+                 for step in steps}
+        rows.append((name, label, robot.nv, nsteps, default, med, ratio))
+        print(f"{name} / {label}: default {default}; " + ", ".join(
+            f"{step} {med[step]:.1f} µs/step ({ratio[step]:.1f}×b)" for step in steps) +
+            f", bare aba {med['bare']:.2f}", flush=True)
+
+    def cell(table: dict[str, float], step: str, fmt: str) -> str:
+        return format(table[step], fmt) if step in table else "n/a"
 
     lines = [
         "# Hybrid (constrained) simulation: cost per step",
         "",
         f"`python benchmarks/bench_hybrid.py --repeats {args.repeats} --cycles {args.cycles}`; medians over "
-        f"{args.repeats} repeats, the three loops interleaved repeat by repeat in one process, ratios as medians "
+        f"{args.repeats} repeats, the loops interleaved repeat by repeat in one process, ratios as medians "
         "of the per-repeat ratios; "
         f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
         f"Pinocchio {pin.__version__}. The machine is shared, so compare the ratios, not the absolute numbers.",
         "",
-        "The default step is the *shared-surface* one when the controller's surface is the true plane: "
-        "per step two frame-Jacobian passes (v(q), ∂v/∂q before the step and for the post-step projection), "
-        "one `computeAllTerms` (B, c and the kinematics the drift is read from) and one `pin.forwardDynamics` "
-        "on those terms, the damping's dependent rows moved to the right-hand side. The *general* step (any "
-        "other case) replaces that `forwardDynamics` by an (n+m)×(n+m) system assembled in Python and one "
-        "LAPACK solve. (b) is one `pin.aba` call per step, nothing else. Target (issue 6): hybrid/(b) ≤ 8.",
+        "When the controller's surface is the true plane, the default step is the *native* one: the "
+        "shared-surface step compiled (`cyclic_arm/native/steps.cpp`, one C++ call per interval). Per "
+        "step it makes the calls of its Python reference, the *shared-surface* step: two frame-Jacobian passes "
+        "(v(q), ∂v/∂q before the step and for the post-step projection), one `computeAllTerms` (B, c and the "
+        "kinematics the drift is read from) and one `forwardDynamics` on those terms, the damping's dependent "
+        "rows moved to the right-hand side. The *general* step (any other case, e.g. the tilted model) "
+        "assembles an (n+m)×(n+m) system in Python and makes one LAPACK solve. (b) is one `pin.aba` call per "
+        "step, nothing else. Target (issue 6): hybrid/(b) ≤ 8.",
         "",
-        "| arm | case | n | steps | default step | default [µs/step] | general [µs/step] | (b) [µs/step] "
-        "| default/(b) | general/(b) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| arm | case | n | steps | default step | default [µs/step] | shared-surface (Python) [µs/step] "
+        "| general [µs/step] | (b) [µs/step] | default/(b) | shared-surface/(b) | general/(b) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    lines += [f"| {n} | {c} | {nv} | {s} | {k} | {a:.1f} | {g:.1f} | {b:.2f} | {ra:.1f} | {rg:.1f} |"
-              for n, c, nv, s, k, a, g, b, ra, rg in rows]
+    lines += [f"| {n} | {c} | {nv} | {s} | {k} | {m['auto']:.1f} | {cell(m, 'shared-surface', '.1f')} "
+              f"| {m['general']:.1f} | {m['bare']:.2f} | {r['auto']:.1f} | {cell(r, 'shared-surface', '.1f')} "
+              f"| {r['general']:.1f} |"
+              for n, c, nv, s, k, m, r in rows]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")

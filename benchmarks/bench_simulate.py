@@ -34,6 +34,7 @@ from bench_hybrid import CYCLES as HYBRID_CYCLES
 from bench_hybrid import hybrid_us
 
 import cyclic_arm as ca
+from cyclic_arm import native
 from cyclic_arm.scenario import load_scenario, run_scenario
 
 ARMS = {
@@ -214,6 +215,7 @@ def main() -> None:
 
     results = {}
     lines = []
+    native.kernel("steps")  # the hybrid runs' kernel, built (once) before anything is timed
     for name in ARMS:
         robot, cycle = make(name)
         m = None if args.no_mujoco else mujoco_model(robot)
@@ -229,7 +231,8 @@ def main() -> None:
                 cs.append(c1)
                 ds.append(d1)
             if name in HYBRID_ARMS:
-                hs.append(hybrid_us(robot, HYBRID_CYCLES, "auto")[0] * 1e-6)
+                us_h, res_h = hybrid_us(robot, HYBRID_CYCLES, "auto")
+                hs.append(us_h * 1e-6)
         wall_a = float(np.median(walls))
         a_i = np.array(walls) / res.steps
         a, b = wall_a / res.steps, float(np.median(bs))
@@ -248,7 +251,8 @@ def main() -> None:
         if hs:
             hb = np.array(hs) / np.array(bs)
             row.update({"hybrid_us": float(np.median(hs)) * 1e6, "hybrid_over_b": float(np.median(hb)),
-                        "hybrid_over_b_range": [float(hb.min()), float(hb.max())]})
+                        "hybrid_over_b_range": [float(hb.min()), float(hb.max())],
+                        "hybrid_step": res_h.meta["hybrid_step"]})
         row["scaling"] = bench_scaling(robot, cycle, args.repeats)
         results[name] = row
         print(name, json.dumps({k: v for k, v in row.items() if k != "scaling"}), flush=True)
@@ -280,14 +284,15 @@ def main() -> None:
     lines.append("\n## Constrained (hybrid, Section 3) simulation\n")
     lines.append("Two-link tip on the wall x = 0.6 m; panda hand on the table z = 0.45 m; "
                  f"{HYBRID_CYCLES} cycles per repeat, "
-                 "interleaved with (a)–(d); the default (shared-surface) step. `benchmarks/bench_hybrid.py` also "
-                 "times the general step.\n")
-    lines.append("| arm | hybrid µs/step | (b) bare aba µs/step | hybrid/b |")
-    lines.append("|---|---|---|---|")
+                 "interleaved with (a)–(d); the default step (\"auto\": the native one, the shared-surface loop "
+                 "compiled). `benchmarks/bench_hybrid.py` also times its Python reference and the general step.\n")
+    lines.append("| arm | step | hybrid µs/step | (b) bare aba µs/step | hybrid/b |")
+    lines.append("|---|---|---|---|---|")
     for name in ARMS:
         r = results[name]
         if "hybrid_us" in r:
-            lines.append(f"| {name} | {r['hybrid_us']:.2f} | {r['b_bare_aba_us']:.2f} | {r['hybrid_over_b']:.1f} "
+            lines.append(f"| {name} | {r['hybrid_step']} | {r['hybrid_us']:.2f} | {r['b_bare_aba_us']:.2f} "
+                         f"| {r['hybrid_over_b']:.1f} "
                          f"({spread(r['hybrid_over_b_range'], 1)}) |")
     lines.append("\n## Scaling with the number of cycles (no trajectory recorded)\n")
     lines.append("| arm | cycles | wall [s] | µs/step | peak traced memory [KiB] |")

@@ -5,8 +5,8 @@
 ``center`` [m] (a point of the line), ``direction``), optional ``friction`` (viscous,
 along the surface [N s/m]), ``independent`` (0-based joints used as ζ), and an optional
 sub-table ``[constraint.model]`` with the controller's approximate surface (same keys
-except ``frame`` and ``friction``; missing keys are taken from the true surface), and
-``step``, the step integrator (:data:`~cyclic_arm.hybrid_steps.STEPS`, default "auto").
+except ``frame`` and ``friction``; missing keys are taken from the true surface).
+``[simulation] step`` picks the step integrator (:data:`~cyclic_arm.hybrid_steps.STEPS`).
 ``[cycle] forces`` gives χ_k^d [N] per point (numbers when m = 1, or lists of m).
 """
 
@@ -21,7 +21,6 @@ from .constraint import FrameConstraint, ViscousFriction, make_constraint
 from .disturbance import PeriodicTorque
 from .errors import ConfigError
 from .hybrid_controller import HybridCycleController
-from .hybrid_steps import STEPS
 from .results import Results
 from .robot import Robot, load_robot
 from .simulate_hybrid import simulate_hybrid
@@ -45,7 +44,6 @@ class ConstraintSpec:
     model_kind: str | None = None
     model_geometry: dict[str, Any] | None = None
     independent: tuple[int, ...] | None = None
-    step: str = "auto"
 
 
 def _geometry(tab: dict[str, Any], kind: str, prefix: str, base: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -117,10 +115,7 @@ def parse_constraint(tab: Any) -> ConstraintSpec:
         if not isinstance(raw, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in raw):
             raise ConfigError("must be a list of 0-based joint indices", field="constraint.independent")
         independent = tuple(raw)
-    step = _str(tab.get("step", "auto"), "constraint.step")
-    if step not in STEPS:
-        raise ConfigError(f"unknown step {step!r}; valid: {', '.join(STEPS)}", field="constraint.step")
-    return ConstraintSpec(kind, frame, geo, friction, model_kind, model_geo, independent, step)
+    return ConstraintSpec(kind, frame, geo, friction, model_kind, model_geo, independent)
 
 
 def parse_forces(raw: Any, r: int) -> tuple[tuple[float, ...], ...]:
@@ -182,22 +177,18 @@ def build_hybrid(sc) -> tuple[Robot, HybridCycleController, dict[str, Any]]:
         "record": sc.simulation.record,
         "record_every": sc.simulation.record_every,
         "divergence_bound": sc.simulation.divergence_bound,
-        "step": spec.step,
+        "step": sc.simulation.step,
     }
     return robot, ctrl, kwargs
 
 
 def run_hybrid(sc, *, cycles: int | None = None, progress=None, record: bool | None = None) -> Results:
     """Build and simulate a constrained scenario; ``cycles``/``record`` override the file."""
-    from .scenario import overrides
+    from .scenario import overrides, step_field
 
     robot, ctrl, kwargs = build_hybrid(sc)
-    try:
+    with step_field():
         res = simulate_hybrid(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
-    except ConfigError as err:
-        if err.field != "step":
-            raise
-        raise ConfigError(err.message, field="constraint.step") from err
     res.meta["scenario"] = sc.name
     res.meta["slow_radius"] = ctrl.slow_radius()
     res.meta["friction"] = sc.constraint.friction

@@ -6,7 +6,7 @@ each a Python-to-C++ crossing that costs about as much as the arithmetic of a 2-
 :class:`NativeSharedSurfaceIntegrator` runs the same steps, in the same order and with the
 same Pinocchio functions (``computeFrameJacobian``, ``computeAllTerms``,
 ``getFrameClassicalAcceleration``, ``forwardDynamics``) on the same ``pin.Model`` and
-``pin.Data``, inside one call of the kernel ``cyclic_arm/native/shared_step.cpp`` per
+``pin.Data``, inside one call of the kernel ``cyclic_arm/native/steps.cpp`` per
 interval. The Python step stays the reference: the tests hold the two equal to rounding.
 """
 
@@ -37,7 +37,7 @@ class NativeSharedSurfaceIntegrator(SharedSurfaceIntegrator):
     def __init__(self, robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray, *,
                  eps: float, dt: float, alpha: float, chart_limit: float, side: float,
                  projection_tol: float) -> None:
-        kernel = native.kernel("shared_step")  # first, so that a missing toolchain costs no set-up
+        kernel = native.kernel("steps")  # first, so that a missing toolchain costs no set-up
         super().__init__(robot, true, model, independent, eps=eps, dt=dt, alpha=alpha, chart_limit=chart_limit,
                          side=side, projection_tol=projection_tol)
         tk = self.true

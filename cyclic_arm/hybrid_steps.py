@@ -9,18 +9,16 @@ The shared-surface steps apply when the controller's surface is the true one, m 
 surface is an affine frame constraint and ε ≠ 1, with no state-dependent disturbance or
 tangential reaction. All give the same results up to rounding (tested). "auto" uses the
 native step unless ``$CYCLIC_ARM_NATIVE`` is 0/off, or its build fails here (then it warns
-once and uses the Python step).
+once and uses the Python step; see :func:`cyclic_arm.native.auto_kernel`).
 """
 
 from __future__ import annotations
-
-import warnings
 
 import numpy as np
 
 from . import native
 from .constraint.base import Constraint
-from .errors import ConfigError, NativeBuildError
+from .errors import ConfigError
 from .hybrid_step import HybridIntervalIntegrator
 from .hybrid_step_native import NativeSharedSurfaceIntegrator
 from .hybrid_step_shared import SharedSurfaceIntegrator
@@ -30,8 +28,6 @@ __all__ = ["STEPS", "make_integrator", "step_name"]
 
 #: Values of ``simulate_hybrid(step=...)``.
 STEPS = ("auto", "native", "shared-surface", "general")
-
-_warned = False
 
 
 def step_name(stepper: HybridIntervalIntegrator) -> str:
@@ -50,7 +46,6 @@ def make_integrator(step: str, robot: Robot, true: Constraint, model: Constraint
         ConfigError: an unknown ``step``, or "native" / "shared-surface" where they do not apply.
         NativeBuildError: ``step="native"`` and the kernel cannot be built here.
     """
-    global _warned
     if step not in STEPS:
         raise ConfigError(f"unknown step {step!r}; valid: {', '.join(STEPS)}", field="step")
     options = {"eps": eps, "dt": dt, "alpha": alpha, "chart_limit": chart_limit, "side": side,
@@ -61,16 +56,8 @@ def make_integrator(step: str, robot: Robot, true: Constraint, model: Constraint
         raise ConfigError(f"the {step} step needs the controller's surface to be the true one, one affine frame "
                           "constraint (m = 1) of this robot, eps != 1, and no state-dependent disturbance or "
                           "tangential reaction; use step 'auto' or 'general'", field="step")
-    if step == "native" or (step == "auto" and shared and native.enabled()):
-        try:
-            return NativeSharedSurfaceIntegrator(robot, true, model, independent, **options)
-        except NativeBuildError as err:
-            if step == "native":
-                raise
-            if not _warned:
-                warnings.warn(f"{err}\nusing the Python shared-surface step (set CYCLIC_ARM_NATIVE=0 to skip "
-                              "the native build)", RuntimeWarning, stacklevel=3)
-                _warned = True
+    if step == "native" or (step == "auto" and shared and native.auto_kernel("steps") is not None):
+        return NativeSharedSurfaceIntegrator(robot, true, model, independent, **options)
     if shared:
         return SharedSurfaceIntegrator(robot, true, model, independent, **options)
     return HybridIntervalIntegrator(robot, true, model, independent, **options)

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -24,6 +26,8 @@ from .controller import CyclicController
 from .cycle import Cycle
 from .disturbance import PeriodicTorque
 from .errors import ConfigError
+from .hybrid_steps import STEPS as HYBRID_STEPS
+from .integrator_native import STEPS
 from .results import Results
 from .robot import Robot, load_robot
 from .simulate import simulate
@@ -46,10 +50,10 @@ _TABLES = {
     "cycle": {"points", "durations", "forces"},
     "controller": {"eps", "gain", "basis", "law", "options"},
     "disturbance": {"amplitude", "offset", "phase", "period"},
-    "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound"},
+    "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound", "step"},
     "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
     "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
-                   "independent", "step"},
+                   "independent"},
 }
 
 
@@ -76,7 +80,11 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class SimulationSpec:
-    """``[simulation]``: cycles, dt [s], initial offset [rad], recording, divergence bound [rad]."""
+    """``[simulation]``: cycles, dt [s], initial offset [rad], recording, divergence bound [rad], step loop.
+
+    ``step`` is ``simulate``'s (:data:`cyclic_arm.integrator_native.STEPS`) or, with a
+    ``[constraint]`` table, ``simulate_hybrid``'s (:data:`cyclic_arm.hybrid_steps.STEPS`).
+    """
 
     cycles: int = 40
     dt: float = 1e-3
@@ -84,6 +92,7 @@ class SimulationSpec:
     record: bool = False
     record_every: int = 10
     divergence_bound: float = 50.0
+    step: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -233,6 +242,7 @@ def parse_scenario(
         record=record,
         record_every=_num(sim.get("record_every", 10), "simulation.record_every", positive=True, integer=True),
         divergence_bound=_num(sim.get("divergence_bound", 50.0), "simulation.divergence_bound", positive=True),
+        step=_str(sim.get("step", "auto"), "simulation.step"),
     )
     sensors = None
     if "sensors" in doc:
@@ -249,6 +259,10 @@ def parse_scenario(
         forces = parse_forces(cyc["forces"], cycle.r)
     elif "forces" in cyc:
         raise ConfigError("forces are only used with a [constraint] table", field="cycle.forces")
+    valid = HYBRID_STEPS if constraint is not None else STEPS
+    if simulation.step not in valid:
+        raise ConfigError(f"unknown step {simulation.step!r}; valid{' with a [constraint] table' * bool(constraint)}: "
+                          f"{', '.join(valid)}", field="simulation.step")
     return Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces)
 
 
@@ -337,6 +351,7 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
         "record_every": sc.simulation.record_every,
         "divergence_bound": sc.simulation.divergence_bound,
         "inner": inner,
+        "step": sc.simulation.step,
     }
     return robot, ctrl, kwargs
 
@@ -351,6 +366,17 @@ def overrides(kwargs: dict[str, Any], *, cycles: int | None, record: bool | None
     return out
 
 
+@contextmanager
+def step_field() -> Iterator[None]:
+    """Re-raise a ``ConfigError`` on the simulator's ``step`` argument as ``simulation.step``."""
+    try:
+        yield
+    except ConfigError as err:
+        if err.field != "step":
+            raise
+        raise ConfigError(err.message, field="simulation.step") from err
+
+
 def run_scenario(sc: Scenario, *, cycles: int | None = None, progress=None, record: bool | None = None) -> Results:
     """Build and simulate a scenario; ``cycles``/``record`` override the file.
 
@@ -362,7 +388,8 @@ def run_scenario(sc: Scenario, *, cycles: int | None = None, progress=None, reco
 
         return run_hybrid(sc, cycles=cycles, progress=progress, record=record)
     robot, ctrl, kwargs = build(sc)
-    res = simulate(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
+    with step_field():
+        res = simulate(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
     res.meta["scenario"] = sc.name
     res.meta["slow_radius"] = ctrl.slow_radius()
     return res

@@ -25,7 +25,7 @@ from .controller import CyclicController
 from .disturbance import Disturbance, PeriodicTorque
 from .errors import ConfigError
 from .inner import HighGainLoop, InnerLoop
-from .integrator import IntervalIntegrator
+from .integrator_native import STEPS, NativeIntervalIntegrator, make_stepper
 from .results import Results, Trajectory
 from .robot import Robot
 
@@ -81,6 +81,7 @@ def simulate(
     start_in_equilibrium: bool = True,
     guard: Callable[[CyclicController, int, int, np.ndarray, np.ndarray], np.ndarray] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    step: str = "auto",
 ) -> Results:
     """Run ``cycles`` cycles of ``controller`` on ``robot``.
 
@@ -109,6 +110,10 @@ def simulate(
             :class:`cyclic_arm.guard.LimitGuard`, which scales the update when the planned
             slow trajectory would violate the limits).
         progress: called as ``progress(done, cycles)`` after each cycle.
+        step: "auto", "native" or "python" (:mod:`cyclic_arm.integrator_native`): "auto"
+            runs the compiled step loop where it applies (scalar damping, no sampled
+            position loop, no state-dependent disturbance) and the Python one otherwise;
+            both give the same results up to rounding, and ``meta["step"]`` says which ran.
 
     Returns:
         Results for the completed cycles (diverged or interrupted runs keep what they
@@ -123,6 +128,8 @@ def simulate(
     cycle.check_limits(robot.lower, robot.upper)
     if int(cycles) != cycles or cycles < 1:
         raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
+    if step not in STEPS:
+        raise ConfigError(f"unknown step {step!r}; valid: {', '.join(STEPS)}", field="step")
     cycles = int(cycles)
     steps = interval_steps(cycle.durations, dt)
     inner = inner if inner is not None else HighGainLoop(eps, n)
@@ -139,7 +146,9 @@ def simulate(
     v = np.zeros(n)
 
     damping = np.asarray(inner.damping, float)
-    stepper = IntervalIntegrator(robot.simulation_model(dt * damping), inner, dt, n)
+    per_step = disturbance if disturbance is not None and not disturbance.time_only else None
+    stepper = make_stepper(step, robot.simulation_model(dt * damping), inner, dt, n,
+                           state_disturbance=per_step is not None)
     lower, upper = robot.lower, robot.upper
     vlim, elim = robot.velocity_limit, robot.effort_limit
 
@@ -165,7 +174,6 @@ def simulate(
     t_now = 0.0
     step_count = 0
     x = np.concatenate([q, v])
-    per_step = disturbance if disturbance is not None and not disturbance.time_only else None
     time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
     wall0 = time.perf_counter()
     try:
@@ -241,7 +249,8 @@ def simulate(
         limit_violation=viol,
         wall_time_s=wall,
         steps=step_count,
-        meta=run_meta(controller, eps=getattr(inner, "eps", eps), dt=dt, inner_loop=type(inner).__name__),
+        meta={**run_meta(controller, eps=getattr(inner, "eps", eps), dt=dt, inner_loop=type(inner).__name__),
+              "step": "native" if isinstance(stepper, NativeIntervalIntegrator) else "python"},
         trajectory=trajectory,
         true_position=true_pos,
     )

@@ -91,21 +91,21 @@ def test_robots_and_laws(capsys):
 def test_native_builds_the_kernels_and_names_them(capsys):
     assert main(["native"]) == 0
     name, path = capsys.readouterr().out.strip().split(": ")
-    assert name == "shared_step" and Path(path).is_file()
+    assert name == "steps" and Path(path).is_file()
 
 
 def test_native_reports_a_failed_build_with_exit_5(tmp_path, capsys, monkeypatch):
     from cyclic_arm import native
     from cyclic_arm.errors import NativeBuildError
 
-    failure = NativeBuildError("compiling shared_step.cpp failed (exit 1):\nerror: boom", field="native")
-    monkeypatch.setitem(native._loaded, "shared_step", failure)
+    failure = NativeBuildError("compiling steps.cpp failed (exit 1):\nerror: boom", field="native")
+    monkeypatch.setitem(native._loaded, "steps", failure)
     assert main(["native"]) == 5
     assert "error: boom" in capsys.readouterr().err  # the compiler's output is shown here
-    wall = (EXAMPLES / "wall_two_link.toml").read_text().replace("[constraint]", '[constraint]\nstep = "native"')
+    wall = (EXAMPLES / "wall_two_link.toml").read_text().replace("[simulation]", '[simulation]\nstep = "native"')
     assert main(["run", write(tmp_path, wall), "--cycles", "1"]) == 5
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: native: compiling shared_step.cpp failed")
+    assert len(err) == 1 and err[0].startswith("error: native: compiling steps.cpp failed")
 
 
 def test_console_script_demo_subprocess(tmp_path):

@@ -65,9 +65,6 @@ def test_build_hybrid_uses_model_and_friction():
         ("[constraint.model]\nspin = 2", "forces = [5.0, 10.0, 5.0]", "constraint.model.spin", "unknown key"),
         ("[constraint.model]\nnormal = [0.0, 0.0]", "forces = [5.0, 10.0, 5.0]", "constraint.model.normal",
          "3 entries"),
-        ('step = "fast"', "forces = [5.0, 10.0, 5.0]", "constraint.step",
-         "unknown step 'fast'; valid: auto, native, shared-surface, general"),
-        ("step = 1", "forces = [5.0, 10.0, 5.0]", "constraint.step", "non-empty string"),
     ],
 )
 def test_constraint_table_errors(extra, forces, field, match):
@@ -115,20 +112,31 @@ def test_cli_bad_constraint_exits_2(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("step", ["general", "shared-surface", "native"])
-def test_step_is_chosen_in_the_constraint_table(tmp_path, step):
-    sc = _parse(f'step = "{step}"')
-    assert build_hybrid(sc)[2]["step"] == step
+def test_step_is_chosen_in_the_simulation_table(tmp_path, step):
+    text = BASE.format(extra_constraint="", forces="forces = [5.0, 10.0, 5.0]") + f'step = "{step}"\n'
+    assert build_hybrid(parse_scenario(text))[2]["step"] == step
     out = tmp_path / "out"
     path = tmp_path / "s.toml"
-    path.write_text(BASE.format(extra_constraint=f'step = "{step}"', forces="forces = [5.0, 10.0, 5.0]"))
+    path.write_text(text)
     assert main(["run", str(path), "--out", str(out)]) == 0
     assert json.loads((out / "summary.json").read_text())["hybrid_step"] == step
 
 
+@pytest.mark.parametrize(("step", "match"), [
+    ('"python"', "unknown step 'python'; valid with a \\[constraint\\] table: auto, native, shared-surface, general"),
+    ("1", "must be a non-empty string"),
+])
+def test_a_bad_step_is_refused_naming_the_field(step, match):
+    text = BASE.format(extra_constraint="", forces="forces = [5.0, 10.0, 5.0]") + f"step = {step}\n"
+    with pytest.raises(ConfigError, match=match) as exc:
+        parse_scenario(text)
+    assert exc.value.field == "simulation.step"
+
+
 def test_a_step_that_does_not_apply_exits_2_naming_the_field(tmp_path, capsys):
     path = tmp_path / "s.toml"
-    path.write_text(BASE.format(extra_constraint='step = "native"\n[constraint.model]\nnormal = [-0.99, -0.1, 0.0]',
-                                forces="forces = [5.0, 10.0, 5.0]"))
+    path.write_text(BASE.format(extra_constraint="[constraint.model]\nnormal = [-0.99, -0.1, 0.0]",
+                                forces="forces = [5.0, 10.0, 5.0]") + 'step = "native"\n')
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: constraint.step: the native step needs")
+    assert len(err) == 1 and err[0].startswith("error: simulation.step: the native step needs")

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from cyclic_arm import ConfigError, HybridCycleController, PeriodicTorque, hybrid_steps, native, simulate_hybrid
+from cyclic_arm import ConfigError, HybridCycleController, PeriodicTorque, native, simulate_hybrid
 from cyclic_arm.constraint import FramePlane, project
 from cyclic_arm.errors import NativeBuildError
 from cyclic_arm.hybrid_step_native import NativeSharedSurfaceIntegrator
@@ -46,8 +46,8 @@ def test_auto_takes_native_unless_disabled(two_link, wall, monkeypatch):
 
 
 def test_a_failed_build_falls_back_with_one_warning(two_link, wall, monkeypatch):
-    monkeypatch.setitem(native._loaded, "shared_step", NativeBuildError("no compiler here", field="native"))
-    monkeypatch.setattr(hybrid_steps, "_warned", False)
+    monkeypatch.setitem(native._loaded, "steps", NativeBuildError("no compiler here", field="native"))
+    monkeypatch.setattr(native, "_warned", set())
     with pytest.warns(RuntimeWarning, match="no compiler here") as record:
         first = run(two_link, wall, "auto", cycles=1)
         second = run(two_link, wall, "auto", cycles=1)

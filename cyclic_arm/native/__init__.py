@@ -1,6 +1,7 @@
 """Compiled kernels: C++ loops on Pinocchio, built on first use and cached (see :mod:`.builder`).
 
     kernel(name)      the loaded module of ``name.cpp`` in this package, built if needed
+    auto_kernel(name) the same for ``step="auto"``: None when disabled or unbuildable (warns once)
     enabled()         False when ``$CYCLIC_ARM_NATIVE`` is 0, off, false or no
     KERNELS           the kernels this package ships
 
@@ -11,18 +12,20 @@ the two equal. A failed build is remembered for the process, so it is attempted 
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 from types import ModuleType
 
 from ..errors import NativeBuildError
 from .builder import build, cache_root, load_module, toolchain
 
-__all__ = ["KERNELS", "NativeBuildError", "build", "cache_root", "enabled", "kernel", "toolchain"]
+__all__ = ["KERNELS", "NativeBuildError", "auto_kernel", "build", "cache_root", "enabled", "kernel", "toolchain"]
 
 #: The kernels of this package (``<name>.cpp`` next to this file).
-KERNELS = ("shared_step",)
+KERNELS = ("steps",)
 
 _loaded: dict[str, ModuleType | NativeBuildError] = {}
+_warned: set[str] = set()
 
 
 def enabled() -> bool:
@@ -48,3 +51,21 @@ def kernel(name: str) -> ModuleType:
     if isinstance(found, NativeBuildError):
         raise found
     return found
+
+
+def auto_kernel(name: str) -> ModuleType | None:
+    """:func:`kernel` for ``step="auto"``: None when :func:`enabled` is False or the build fails.
+
+    A failed build warns (``RuntimeWarning``, with the reason) once per kernel and process;
+    the caller then runs its Python loop.
+    """
+    if not enabled():
+        return None
+    try:
+        return kernel(name)
+    except NativeBuildError as err:
+        if name not in _warned:
+            _warned.add(name)
+            warnings.warn(f"{err}\nusing the Python step loop (set CYCLIC_ARM_NATIVE=0 to skip the native build)",
+                          RuntimeWarning, stacklevel=3)
+        return None

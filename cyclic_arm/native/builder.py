@@ -176,6 +176,7 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
                 tail = "\n".join(done.stderr.strip().splitlines()[-15:])
                 raise NativeBuildError(f"compiling {source.name} failed (exit {done.returncode}):\n{tail}",
                                        field="native")
+            os.chmod(tmp, 0o755)  # mkstemp's 0600 would keep it from other users of a shared cache
             os.replace(tmp, module)
         finally:
             if os.path.exists(tmp):

@@ -135,5 +135,5 @@ def test_enabled_reads_cyclic_arm_native(monkeypatch, value, on):
 
 
 def test_unknown_kernel_is_refused():
-    with pytest.raises(NativeBuildError, match="unknown kernel 'nope'; valid: shared_step"):
+    with pytest.raises(NativeBuildError, match="unknown kernel 'nope'; valid: steps"):
         native.kernel("nope")

@@ -1,6 +1,10 @@
-// The shared-surface hybrid step of cyclic_arm.hybrid_step_shared, compiled.
+// The step loops of cyclic_arm, compiled: each class runs one interval in one call, without the GIL.
 //
-// One interval of law (10) on the constrained dynamics (7), for one affine frame constraint
+// FreeStep: the loop of cyclic_arm.integrator.IntervalIntegrator (its common case: scalar damping D,
+// a time-only disturbance, no sampled position loop). Per step tau = b_j - D qdot, one aba on the
+// model whose armature is raised by dt D, qdot += dt qddot, q += dt qdot (semi-implicit Euler).
+//
+// SharedStep: the shared-surface hybrid step of cyclic_arm.hybrid_step_shared. One interval of law (10) on the constrained dynamics (7), for one affine frame constraint
 // v(q) = a0 . p(q) - b0 [m] that the controller shares with the plant (m = 1). Per step, in the
 // order of SharedSurfaceIntegrator.run (the Python reference, which this must equal to rounding):
 //   1. J and v(q) at q; the chart check on J_D; qdot onto J qdot = 0;
@@ -8,11 +12,14 @@
 //   3. tau = f0 - D qdot + k dt P_D' J_D^-1 r2 - d; one forwardDynamics(tau, J, gamma);
 //   4. semi-implicit Euler; one minimum-norm Newton step back onto v(q) = 0 when |v| > tol.
 // The state x = [q, qdot, qddot, chi, J, ...] is updated in place and copied into row j of X
-// after step j. The loop runs without the GIL.
+// after step j.
+//
+// Both equal their Python loops (the references, kept in the package) to rounding: tested.
 
 #include <Python.h>
 
 #include <boost/python.hpp>
+#include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/contact-dynamics.hpp>
 #include <pinocchio/algorithm/frames.hpp>
@@ -65,6 +72,46 @@ class NoGil {
 };
 
 int offset(const bp::dict& offsets, const char* name) { return bp::extract<int>(offsets[name]); }
+
+class FreeStep {
+ public:
+  // model, data: the pin.Model (armature raised by dt D) and its pin.Data, kept alive here;
+  // damping: D [N m s/rad]; dt [s].
+  FreeStep(bp::object model, bp::object data, double damping, double dt)
+      : model_obj_(model), data_obj_(data), model_(bp::extract<const pinocchio::Model&>(model)),
+        data_(bp::extract<pinocchio::Data&>(data)), n_(model_.nv), damping_(damping), dt_(dt) {
+    if (model_.nq != model_.nv) value_error("model: the free step needs nq == nv (no quaternion joints)");
+  }
+
+  // Integrates ns = len(b) steps from x = [q; qdot] (updated in place); b (ns, n) [N m] is the
+  // feed-forward minus the disturbance at each step end; rows (ns + 1, 2n) gets the start in
+  // row 0 and the state after step j in row j + 1. The last qddot is left in data.ddq.
+  void run(bp::object b_obj, bp::object x_obj, bp::object rows_obj) {
+    const Py_ssize_t ns = PyObject_Length(b_obj.ptr());
+    if (ns < 0) bp::throw_error_already_set();
+    const Py_ssize_t width = 2 * n_;
+    Buffer b(b_obj, "b", ns * n_, false), x(x_obj, "x", width, true), rows(rows_obj, "rows", (ns + 1) * width, true);
+    double* s = x.data();
+    Eigen::Map<Vec> q(s, n_), v(s + n_, n_);
+    NoGil nogil;
+    std::copy(s, s + width, rows.data());
+    for (Py_ssize_t j = 0; j < ns; ++j) {
+      tau_ = Eigen::Map<const Vec>(b.data() + j * n_, n_) - damping_ * v;
+      pinocchio::aba(model_, data_, q, v, tau_);
+      v += dt_ * data_.ddq;
+      q += dt_ * v;
+      std::copy(s, s + width, rows.data() + (j + 1) * width);
+    }
+  }
+
+ private:
+  bp::object model_obj_, data_obj_;
+  const pinocchio::Model& model_;
+  pinocchio::Data& data_;
+  int n_;
+  double damping_, dt_;
+  Vec tau_ = Vec::Zero(n_);
+};
 
 class SharedStep {
  public:
@@ -182,7 +229,11 @@ class SharedStep {
 
 }  // namespace
 
-BOOST_PYTHON_MODULE(_shared_step) {
+BOOST_PYTHON_MODULE(_steps) {
+  bp::class_<FreeStep, boost::noncopyable>(
+      "FreeStep", "The compiled free-arm step (see cyclic_arm.integrator).",
+      bp::init<bp::object, bp::object, double, double>())
+      .def("run", &FreeStep::run);
   bp::class_<SharedStep, boost::noncopyable>(
       "SharedStep", "The compiled shared-surface hybrid step (see cyclic_arm.hybrid_step_native).",
       bp::init<bp::object, bp::object, int, bp::object, double, int, double, double, double, double, double,
