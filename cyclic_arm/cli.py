@@ -2,7 +2,7 @@
 
 Exit codes: 0 finished, 2 bad input (one line on stderr: ``error: field: problem``),
 3 diverged, 4 infeasible plan (``check``), 5 a compiled kernel cannot be built here
-(``native``, or ``[constraint] step = "native"``), 130 interrupted by SIGINT, 143 by SIGTERM.
+(``native``, or ``[simulation] step = "native"``), 130 interrupted by SIGINT, 143 by SIGTERM.
 Completed cycles of an interrupted or diverged run are still written when ``--out`` is given.
 """
 

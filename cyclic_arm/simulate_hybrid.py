@@ -97,8 +97,9 @@ def simulate_hybrid(
         step: "auto", "native", "shared-surface" or "general" (:mod:`cyclic_arm.hybrid_steps`):
             "auto" takes the compiled shared-surface step when the controller's surface is
             the true one, m = 1, an affine frame constraint, and there is no state-dependent
-            disturbance or tangential reaction, and the general step otherwise. All give the
-            same results up to rounding; ``meta["hybrid_step"]`` says which one ran.
+            disturbance or tangential reaction (its Python loop if it cannot be built here),
+            and the general step otherwise. All give the same results up to rounding;
+            ``meta["hybrid_step"]`` says which one ran.
         progress: called as ``progress(done, cycles)`` after each cycle.
 
     Returns:

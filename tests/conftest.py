@@ -37,6 +37,18 @@ basis = "poly3"
     return text + f"\n[simulation]\ncycles = {cycles}\ndt = 1e-3\ninitial_offset = [0.05, -0.05]\n"
 
 
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """Skip ``native`` tests, saying why, where the compiled step loops cannot be built."""
+    if item.get_closest_marker("native") is None:
+        return
+    from cyclic_arm import native
+
+    try:
+        native.kernel("steps")
+    except ca.CyclicArmError as err:
+        pytest.skip(f"the native step loops cannot be built here: {str(err).splitlines()[0]}")
+
+
 @pytest.fixture(scope="session")
 def two_link() -> ca.Robot:
     return ca.load_robot("two_link_paper")

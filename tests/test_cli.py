@@ -88,6 +88,7 @@ def test_robots_and_laws(capsys):
     assert "paper" in out and "lifted-lqr" in out
 
 
+@pytest.mark.native
 def test_native_builds_the_kernels_and_names_them(capsys):
     assert main(["native"]) == 0
     name, path = capsys.readouterr().out.strip().split(": ")

@@ -111,7 +111,7 @@ def test_cli_bad_constraint_exits_2(tmp_path, capsys):
     assert len(err) == 1 and "rank-deficient" in err[0]
 
 
-@pytest.mark.parametrize("step", ["general", "shared-surface", "native"])
+@pytest.mark.parametrize("step", ["general", "shared-surface", pytest.param("native", marks=pytest.mark.native)])
 def test_step_is_chosen_in_the_simulation_table(tmp_path, step):
     text = BASE.format(extra_constraint="", forces="forces = [5.0, 10.0, 5.0]") + f'step = "{step}"\n'
     assert build_hybrid(parse_scenario(text))[2]["step"] == step

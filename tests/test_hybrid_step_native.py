@@ -14,6 +14,8 @@ from cyclic_arm.hybrid_step_native import NativeSharedSurfaceIntegrator
 POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
 FORCES = [5.0, 10.0, 5.0]
 
+pytestmark = pytest.mark.native
+
 
 def run(robot, surface, step, **kwargs):
     ctrl = HybridCycleController(surface, POINTS, FORCES, [1.0, 1.0, 1.0])
@@ -86,12 +88,32 @@ def test_the_kernel_checks_its_buffers(two_link, wall):
         kernel.run(np.zeros((3, 2)), np.zeros(3), None, False, s.x[:-1].copy(), X)
     with pytest.raises(TypeError):
         kernel.run(np.zeros((3, 2)), np.zeros(3), None, False, s.x.copy().tolist(), X)
-    s.run(np.zeros((3, 2)), np.zeros((3, 1)), None, 0.0, None, None, False)  # the right sizes run
+    kuz = np.full((3, 2), 2.0)
+    s.run(kuz, np.zeros((3, 1)), None, 0.0, None, None, False)  # the right sizes run
+    assert np.all(kuz == 2.0)  # only read
+
+
+def test_one_step_object_runs_in_one_thread_at_a_time(two_link, wall):
+    s = stepper(two_link, wall)
+    ns = 300_000
+    kuz, kuc = np.zeros((ns, 2)), np.full((ns, 1), 5.0e3)
+    thread = threading.Thread(target=s.run, args=(kuz, kuc, None, 0.0, None, None, False))
+    thread.start()
+    time.sleep(0.05)  # let it enter the kernel first
+    refused = False
+    small = np.zeros((1, 2)), np.zeros(1)
+    while thread.is_alive() and not refused:
+        try:
+            s._kernel.run(*small, None, False, s.x.copy(), s.buffer(1).copy())
+        except RuntimeError as err:
+            refused = "already running in another thread" in str(err)
+    thread.join()
+    assert refused
 
 
 def test_the_loop_releases_the_gil(two_link, wall):
     s = stepper(two_link, wall)
-    ns = 100_000
+    ns = 300_000
     kuz, kuc = np.zeros((ns, 2)), np.full((ns, 1), 5.0e3)
     gaps, done = [], threading.Event()
     took = []

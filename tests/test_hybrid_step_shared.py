@@ -31,7 +31,7 @@ def robot(two_link):
     return two_link
 
 
-@pytest.fixture(params=list(FAST))
+@pytest.fixture(params=["shared-surface", pytest.param("native", marks=pytest.mark.native)])
 def fast_step(request):
     return request.param
 

@@ -11,6 +11,8 @@ from cyclic_arm.inner import HighGainLoop
 from cyclic_arm.integrator_native import NativeIntervalIntegrator
 from cyclic_arm.scenario import build, load_scenario, parse_scenario
 
+pytestmark = pytest.mark.native
+
 
 def both(robot, controller_factory, **kwargs):
     return {step: simulate(robot, controller_factory(), step=step, **kwargs) for step in ("native", "python")}

@@ -9,6 +9,12 @@ change in any of them builds a new module, and an unchanged one is loaded withou
 
 Builds write to a temporary file and rename it into place under a file lock, so concurrent
 processes (e.g. the workers of a sweep) build once and never load a half-written module.
+
+ABI: Pinocchio's ``Model`` and ``Data`` must have the same layout on both sides. The kernel is
+compiled with the definitions of Pinocchio's CMake export, Eigen 3.4 (the ``pin`` wheels'),
+and Eigen's static alignment pinned to 16 bytes (the wheels' x86-64/aarch64 baseline), so
+that architecture flags in ``$CXX`` cannot change it. The cache key also holds the compiler's
+version and the identity (path, size, mtime) of the linked libraries and Eigen's headers.
 """
 
 from __future__ import annotations
@@ -42,6 +48,12 @@ _log = logging.getLogger(__name__)
 #: Pinocchio's interface definitions when its CMake export cannot be read (those of pin 3 and 4).
 _DEFAULT_DEFINES = ("BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
                     "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "BOOST_FUSION_INVOKE_MAX_ARITY=12")
+#: Definitions added to Pinocchio's: use libpinocchio_default's instantiations; fix Eigen's alignment.
+_OWN_DEFINES = ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "EIGEN_MAX_STATIC_ALIGN_BYTES=16")
+#: The Eigen version (world, major) the pin wheels are built with.
+EIGEN_VERSION = (3, 4)
+#: Longest compile allowed [s] (the lock is held meanwhile).
+COMPILE_TIMEOUT = 1800.0
 
 
 @dataclass(frozen=True)
@@ -53,9 +65,11 @@ class Toolchain:
         include_dirs: Pinocchio's and boost's prefix, Eigen's headers, Python's headers.
         library_dir: the prefix's ``lib`` (libpinocchio_default, boost.python), also the rpath.
         libraries: the libraries linked.
-        defines: the preprocessor definitions Pinocchio's CMake targets export, plus
-            ``PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION`` (use the library's instantiations).
+        defines: the preprocessor definitions of ``pinocchio::pinocchio_headers`` in
+            Pinocchio's CMake export, plus ``_OWN_DEFINES``.
         pinocchio_version: ``pinocchio.__version__``.
+        fingerprint: the compiler's version and the identity of the libraries and headers
+            used, for the cache key.
     """
 
     compiler: tuple[str, ...]
@@ -64,6 +78,7 @@ class Toolchain:
     libraries: tuple[str, ...]
     defines: tuple[str, ...]
     pinocchio_version: str
+    fingerprint: str
 
     def command(self, source: Path, output: Path) -> list[str]:
         """The compile-and-link command building ``source`` into the extension module ``output``."""
@@ -82,27 +97,56 @@ def _pinocchio_prefix() -> Path:
                            "the `pin` wheel (or a Pinocchio install with headers)", field="native")
 
 
+def eigen_version(include: Path) -> tuple[int, int, int]:
+    """(world, major, minor) of the Eigen headers under ``include`` (from ``Eigen/src/Core/util/Macros.h``)."""
+    text = (include / "Eigen" / "src" / "Core" / "util" / "Macros.h").read_text()
+    parts = [re.search(rf"#define EIGEN_{name}_VERSION (\d+)", text) for name in ("WORLD", "MAJOR", "MINOR")]
+    if not all(parts):
+        raise NativeBuildError(f"cannot read Eigen's version under {include}", field="native")
+    return tuple(int(m.group(1)) for m in parts)  # type: ignore[union-attr, return-value]
+
+
 def _eigen_include(prefix: Path) -> Path:
-    """The directory holding ``Eigen/Core``: the ``cmeel-eigen`` wheel's, else the system's."""
+    """The ``cmeel-eigen`` wheel's Eigen headers (3.4, as the ``pin`` wheels'); the system's are not used."""
     sites = [*site.getsitepackages(), site.getusersitepackages()]
-    candidates = [prefix / "include" / "eigen3", *(Path(s) / "cmeel.prefix" / "include" / "eigen3" for s in sites),
-                  Path("/usr/include/eigen3"), Path("/usr/local/include/eigen3")]
-    for path in candidates:
+    for path in [prefix / "include" / "eigen3", *(Path(s) / "cmeel.prefix" / "include" / "eigen3" for s in sites)]:
         if (path / "Eigen" / "Core").is_file():
+            found = eigen_version(path)
+            if found[:2] != EIGEN_VERSION:
+                have, want = ".".join(map(str, found)), ".".join(map(str, EIGEN_VERSION))
+                raise NativeBuildError(f"Eigen {have} under {path}, but Pinocchio's wheel is built with {want}: "
+                                       "`pip install 'cmeel-eigen>=3.4,<3.5'`", field="native")
             return path
-    raise NativeBuildError("Eigen's headers were not found; install them with `pip install cmeel-eigen`",
+    raise NativeBuildError("Eigen's headers were not found; install them with `pip install 'cmeel-eigen>=3.4,<3.5'`",
                            field="native")
 
 
-def _defines(prefix: Path) -> tuple[str, ...]:
-    """The INTERFACE_COMPILE_DEFINITIONS of ``pinocchio::pinocchio_headers`` in Pinocchio's CMake export."""
+def cmake_defines(prefix: Path) -> tuple[str, ...] | None:
+    """The INTERFACE_COMPILE_DEFINITIONS of ``pinocchio::pinocchio_headers`` in Pinocchio's CMake export, if found."""
     targets = prefix / "lib" / "cmake" / "pinocchio" / "pinocchioTargets.cmake"
-    if targets.is_file():
-        found = re.search(r"pinocchio::pinocchio_headers PROPERTIES\s+INTERFACE_COMPILE_DEFINITIONS \"([^\"]*)\"",
-                          targets.read_text())
-        if found:
-            return (*found.group(1).split(";"), "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
-    return (*_DEFAULT_DEFINES, "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION")
+    if not targets.is_file():
+        return None
+    found = re.search(r"pinocchio::pinocchio_headers PROPERTIES\s+INTERFACE_COMPILE_DEFINITIONS \"([^\"]*)\"",
+                      targets.read_text())
+    return tuple(found.group(1).split(";")) if found else None
+
+
+def _identity(path: Path) -> str:
+    """``realpath:size:mtime_ns`` of a file: changes when a package upgrade replaces it."""
+    real = path.resolve()
+    st = real.stat()
+    return f"{real}:{st.st_size}:{st.st_mtime_ns}"
+
+
+def _compiler_version(compiler: tuple[str, ...]) -> str:
+    try:
+        done = subprocess.run([*compiler, "--version"], capture_output=True, text=True, timeout=60, check=False)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        raise NativeBuildError(f"cannot run the C++ compiler {' '.join(compiler)!r}: {err}", field="native") from err
+    if done.returncode != 0:
+        raise NativeBuildError(f"`{' '.join(compiler)} --version` failed: {done.stderr.strip()[:200]}",
+                               field="native")
+    return done.stdout.strip().splitlines()[0] if done.stdout.strip() else ""
 
 
 @functools.cache
@@ -122,9 +166,13 @@ def toolchain() -> Toolchain:
     if not (python_include / "Python.h").is_file():
         raise NativeBuildError(f"Python's headers are not in {python_include} (install the python3-dev package)",
                                field="native")
-    return Toolchain(compiler=compiler, include_dirs=(prefix / "include", _eigen_include(prefix), python_include),
-                     library_dir=libdir, libraries=("pinocchio_default", boost_python), defines=_defines(prefix),
-                     pinocchio_version=pin.__version__)
+    eigen = _eigen_include(prefix)
+    libraries = ("pinocchio_default", boost_python)
+    fingerprint = "\0".join([_compiler_version(compiler), *(_identity(libdir / f"lib{lib}.so") for lib in libraries),
+                             _identity(eigen / "Eigen" / "src" / "Core" / "util" / "Macros.h")])
+    return Toolchain(compiler=compiler, include_dirs=(prefix / "include", eigen, python_include), library_dir=libdir,
+                     libraries=libraries, defines=(*(cmake_defines(prefix) or _DEFAULT_DEFINES), *_OWN_DEFINES),
+                     pinocchio_version=pin.__version__, fingerprint=fingerprint)
 
 
 def cache_root() -> Path:
@@ -150,28 +198,46 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
         the path of the module, ``root/native/<name>-<hash>/_<name><EXT_SUFFIX>``.
 
     Raises:
-        NativeBuildError: no toolchain, or the compiler failed (the message ends with its output).
+        NativeBuildError: no toolchain, the compiler failed or timed out (the message ends with
+            its output), or the cache directory cannot be written.
     """
     tools = tools or toolchain()
     name = source.stem
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
     probe = tools.command(source, Path(f"_{name}{suffix}"))
-    key = hashlib.sha256("\0".join([source.read_text(), *probe, tools.pinocchio_version, sys.version]).encode())
+    key = hashlib.sha256("\0".join([source.read_text(), *probe, tools.pinocchio_version, tools.fingerprint,
+                                    sys.version]).encode())
     folder = (root or cache_root()) / "native" / f"{name}-{key.hexdigest()[:16]}"
     module = folder / f"_{name}{suffix}"
     if module.is_file():
         return module
+    try:
+        _compile(tools, source, folder, module)
+    except OSError as err:
+        raise NativeBuildError(f"cannot build into {folder}: {err} (set CYCLIC_ARM_CACHE to a writable directory)",
+                               field="native") from err
+    return module
+
+
+def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None:
+    """Compile ``source`` into ``module`` under ``folder``'s lock, unless another process did meanwhile."""
+    name, suffix = source.stem, "".join(module.suffixes)
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if module.is_file():  # another process built it while we waited
-            return module
+            return
         _log.warning("compiling the native kernel %s against Pinocchio %s (once; about a minute) into %s",
                      source.name, tools.pinocchio_version, folder)
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}-", suffix=suffix)
         os.close(fd)
         try:
-            done = subprocess.run(tools.command(source, Path(tmp)), capture_output=True, text=True, check=False)
+            try:
+                done = subprocess.run(tools.command(source, Path(tmp)), capture_output=True, text=True, check=False,
+                                      timeout=COMPILE_TIMEOUT)
+            except subprocess.TimeoutExpired as err:
+                raise NativeBuildError(f"compiling {source.name} took over {COMPILE_TIMEOUT:g} s",
+                                       field="native") from err
             if done.returncode != 0:
                 tail = "\n".join(done.stderr.strip().splitlines()[-15:])
                 raise NativeBuildError(f"compiling {source.name} failed (exit {done.returncode}):\n{tail}",
@@ -181,7 +247,6 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
-    return module
 
 
 def load_module(path: Path, name: str) -> ModuleType:

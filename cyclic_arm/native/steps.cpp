@@ -28,6 +28,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <mutex>
 #include <string>
 
 namespace bp = boost::python;
@@ -61,6 +62,20 @@ class Buffer {
   Py_buffer view_{};
 };
 
+// Claims a kernel for one run: its scratch and its pin.Data are not shared between threads.
+class Claim {
+ public:
+  explicit Claim(std::mutex& busy) : lock_(busy, std::try_to_lock) {
+    if (!lock_.owns_lock()) {
+      PyErr_SetString(PyExc_RuntimeError, "this step is already running in another thread (one step per thread)");
+      throw bp::error_already_set();
+    }
+  }
+
+ private:
+  std::unique_lock<std::mutex> lock_;
+};
+
 // Releases the GIL for its lifetime (also when the loop throws).
 class NoGil {
  public:
@@ -91,6 +106,7 @@ class FreeStep {
     if (ns < 0) bp::throw_error_already_set();
     const Py_ssize_t width = 2 * n_;
     Buffer b(b_obj, "b", ns * n_, false), x(x_obj, "x", width, true), rows(rows_obj, "rows", (ns + 1) * width, true);
+    Claim claim(busy_);
     double* s = x.data();
     Eigen::Map<Vec> q(s, n_), v(s + n_, n_);
     NoGil nogil;
@@ -111,6 +127,7 @@ class FreeStep {
   int n_;
   double damping_, dt_;
   Vec tau_ = Vec::Zero(n_);
+  std::mutex busy_;
 };
 
 class SharedStep {
@@ -149,13 +166,14 @@ class SharedStep {
     std::unique_ptr<Buffer> dgrid;
     if (!dgrid_obj.is_none()) dgrid = std::make_unique<Buffer>(dgrid_obj, "dgrid", ns * n_, false);
     const double* d_all = dgrid ? dgrid->data() : nullptr;
+    Claim claim(busy_);
 
     double* s = x.data();
     Eigen::Map<Vec> q(s + oq_, n_), v(s + ov_, n_), acc_rec(s + oa_, n_), row(s + ojt_, n_), vp_rec(s + ovp_, n_),
         d_rec(s + od_, n_);
     double& chi = s[ochi_];
     const double dtk = dt_ * k_, alpha2 = alpha_ * alpha_, chi_scale = -1.0 / (k_ - 1.0);
-    const auto& p = data_.oMf[fid_].translation();
+    const Eigen::Vector3d& p = data_.oMf[fid_].translation();  // updated by computeFrameJacobian
     double viol_max = 0.0, defect_max = 0.0;
     long projections = 0;
     Py_ssize_t left = -1;
@@ -225,6 +243,7 @@ class SharedStep {
   Eigen::Matrix<double, 6, Eigen::Dynamic> jac6_ = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, n_);
   Eigen::Matrix<double, 1, Eigen::Dynamic> jac_ = Eigen::Matrix<double, 1, Eigen::Dynamic>::Zero(1, n_);
   Vec tau_ = Vec::Zero(n_), row_end_ = Vec::Zero(n_), gamma_ = Vec::Zero(1);
+  std::mutex busy_;
 };
 
 }  // namespace

@@ -1,6 +1,7 @@
 """Building and loading compiled kernels: the toolchain, the cache, failures and concurrency."""
 
 import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -16,6 +17,8 @@ TINY = """\
 int twice(int x) { return 2 * x; }
 BOOST_PYTHON_MODULE(_tiny) { boost::python::def("twice", &twice); }
 """
+
+pytestmark = pytest.mark.native
 
 
 @pytest.fixture
@@ -46,9 +49,54 @@ def test_toolchain_points_at_the_installed_pinocchio_eigen_and_python():
     for header in headers:
         assert any((d / header).is_file() for d in tools.include_dirs), header
     assert (tools.library_dir / "libpinocchio_default.so").exists()
-    # Pinocchio's CMake export: the MPL limits its variants were compiled with
-    assert "BOOST_MPL_LIMIT_LIST_SIZE=30" in tools.defines
-    assert "PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION" in tools.defines
+    # the definitions come from Pinocchio's CMake export, not from the fallback list
+    exported = build_mod.cmake_defines(tools.library_dir.parent)
+    assert exported is not None and "BOOST_MPL_LIMIT_LIST_SIZE=30" in exported
+    assert tools.defines[: len(exported)] == exported
+    assert build_mod.eigen_version(tools.include_dirs[1])[:2] == build_mod.EIGEN_VERSION
+    assert "libpinocchio_default.so" in tools.fingerprint
+
+
+def fake_prefix(root, *, targets=None, eigen=None):
+    if targets is not None:
+        cmake = root / "lib" / "cmake" / "pinocchio"
+        cmake.mkdir(parents=True)
+        (cmake / "pinocchioTargets.cmake").write_text(targets)
+    if eigen is not None:
+        core = root / "include" / "eigen3" / "Eigen"
+        (core / "src" / "Core" / "util").mkdir(parents=True)
+        (core / "Core").write_text("")
+        macros = "".join(f"#define EIGEN_{name}_VERSION {value}\n"
+                         for name, value in zip(("WORLD", "MAJOR", "MINOR"), eigen, strict=True))
+        (core / "src" / "Core" / "util" / "Macros.h").write_text(macros)
+    return root
+
+
+def test_cmake_defines_are_read_from_the_headers_target(tmp_path):
+    text = """set_target_properties(pinocchio::pinocchio_headers PROPERTIES
+  INTERFACE_COMPILE_DEFINITIONS "FOO=1;BAR"
+  INTERFACE_INCLUDE_DIRECTORIES "${_IMPORT_PREFIX}/include"
+)
+set_target_properties(pinocchio::pinocchio_default PROPERTIES
+  INTERFACE_COMPILE_DEFINITIONS "OTHER"
+)"""
+    assert build_mod.cmake_defines(fake_prefix(tmp_path / "a", targets=text)) == ("FOO=1", "BAR")
+    assert build_mod.cmake_defines(fake_prefix(tmp_path / "b", targets="nothing here")) is None
+    assert build_mod.cmake_defines(tmp_path / "c") is None
+
+
+def test_an_eigen_other_than_the_wheels_is_refused(tmp_path):
+    prefix = fake_prefix(tmp_path, eigen=(5, 0, 0))
+    assert build_mod.eigen_version(prefix / "include" / "eigen3") == (5, 0, 0)
+    with pytest.raises(NativeBuildError, match=r"Eigen 5\.0\.0 under .*built with 3\.4"):
+        build_mod._eigen_include(prefix)
+
+
+def test_an_unwritable_cache_is_a_build_error(tiny, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(NativeBuildError, match=r"cannot build into .*CYCLIC_ARM_CACHE"):
+        native.build(tiny, root=blocker)
 
 
 def test_a_kernel_is_compiled_once_and_then_loaded_from_the_cache(tiny, tmp_path, counted):
@@ -86,6 +134,17 @@ def test_concurrent_builds_compile_once(tiny, tmp_path, counted):
         t.join()
     assert not errors and len(set(paths)) == 1 and len(paths) == 3
     assert len(counted) == 1
+
+
+def test_concurrent_processes_compile_once(tiny, tmp_path):
+    code = ("import logging, sys; from pathlib import Path; logging.basicConfig(level=logging.WARNING); "
+            "from cyclic_arm.native import build; print(build(Path(sys.argv[1]), root=Path(sys.argv[2])))")
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tiny), str(tmp_path)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert len({out.strip() for out, _ in outs}) == 1
+    assert sum("compiling the native kernel" in err for _, err in outs) == 1
 
 
 def test_a_compiler_error_is_reported_with_its_output(tiny, tmp_path):
