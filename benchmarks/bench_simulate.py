@@ -67,12 +67,13 @@ def make(name: str):
     return robot, cycle
 
 
-def bench_simulate(robot, cycle, cycles: int, repeats: int) -> tuple[float, ca.Results]:
+def bench_simulate(robot, cycle, cycles: int, repeats: int, step: str = "auto") -> tuple[float, ca.Results]:
     out = {}
 
     def run():
         ctrl = ca.CyclicController(cycle, gain=0.5)
-        out["res"] = ca.simulate(robot, ctrl, cycles=cycles, eps=EPS, dt=DT, initial_offset=np.full(robot.nv, 0.02))
+        out["res"] = ca.simulate(robot, ctrl, cycles=cycles, eps=EPS, dt=DT, initial_offset=np.full(robot.nv, 0.02),
+                                 step=step)
 
     wall = median_time(run, repeats)
     return wall, out["res"]
@@ -221,10 +222,11 @@ def main() -> None:
         m = None if args.no_mujoco else mujoco_model(robot)
         # (a), (b), (c), (d) interleaved: one repeat of each in turn, so that load on the shared
         # machine hits them alike; medians over the repeats
-        walls, bs, cs, ds, hs = [], [], [], [], []
+        walls, pys, bs, cs, ds, hs = [], [], [], [], [], []
         for _ in range(args.repeats):
             wall_a, res = bench_simulate(robot, cycle, args.cycles, 1)
             walls.append(wall_a)
+            pys.append(bench_simulate(robot, cycle, args.cycles, 1, step="python")[0] / res.steps)
             bs.append(bench_bare_aba(robot, 20000, 1))
             if m is not None:
                 c1, d1, err_c = bench_mujoco(robot, cycle, m, args.cycles, 1)
@@ -239,14 +241,19 @@ def main() -> None:
         # ratios: medians of the per-repeat ratios of numbers measured back to back (robust to
         # the shared machine's speed drifting between repeats), with their spread
         ab = a_i / np.array(bs)
-        row = {"nv": robot.nv, "wall_50_cycles_s": wall_a, "a_simulate_us": a * 1e6, "b_bare_aba_us": b * 1e6,
-               "a_over_b": float(np.median(ab)), "a_over_b_range": [float(ab.min()), float(ab.max())],
+        pyb = np.array(pys) / np.array(bs)
+        row = {"nv": robot.nv, "step": res.meta["step"], "wall_50_cycles_s": wall_a, "a_simulate_us": a * 1e6,
+               "b_bare_aba_us": b * 1e6, "a_over_b": float(np.median(ab)),
+               "a_over_b_range": [float(ab.min()), float(ab.max())], "python_loop_us": float(np.median(pys)) * 1e6,
+               "python_over_b": float(np.median(pyb)), "python_over_b_range": [float(pyb.min()), float(pyb.max())],
                "final_position_error": res.final()["position"]}
         if m is not None:
             c, dd = float(np.median(cs)), float(np.median(ds))
             ac = a_i / np.array(cs)
+            pyc = np.array(pys) / np.array(cs)
             row.update({"c_mujoco_us": c * 1e6, "d_rollout_us": dd * 1e6, "a_over_c": float(np.median(ac)),
-                        "a_over_c_range": [float(ac.min()), float(ac.max())],
+                        "a_over_c_range": [float(ac.min()), float(ac.max())], "python_over_c": float(np.median(pyc)),
+                        "python_over_c_range": [float(pyc.min()), float(pyc.max())],
                         "mujoco_qacc_vs_aba": mujoco_consistency(robot, m), "mujoco_final_error": err_c})
         if hs:
             hb = np.array(hs) / np.array(bs)
@@ -270,17 +277,22 @@ def main() -> None:
                  f"{__import__('os').cpu_count()} CPUs, pinocchio {pin.__version__}"
                  + ("" if args.no_mujoco else f", mujoco {__import__('mujoco').__version__}") + ".\n")
     lines.append(f"ε = {EPS:g}, dt = {DT:g} s, 3-point cycle of 1 s intervals, {args.cycles} cycles.\n")
-    lines.append("| arm | nv | (a) simulate µs/step | (b) bare aba µs/step | (c) MuJoCo loop µs/step "
-                 "| (d) rollout µs/step | a/b | a/c | 50-cycle wall [s] | final error [rad] |")
-    lines.append("|---|---|---|---|---|---|---|---|---|---|")
+    lines.append("(a) runs `simulate`'s default step (\"auto\": the compiled loop, column *step*); (a′) is the same "
+                 "run with `step=\"python\"`, the Python loop it replaced, timed in the same repeats.\n")
+    lines.append("| arm | nv | step | (a) simulate µs/step | (a′) Python loop µs/step | (b) bare aba µs/step "
+                 "| (c) MuJoCo loop µs/step | (d) rollout µs/step | a/b | a/c | a′/b | a′/c | 50-cycle wall [s] "
+                 "| final error [rad] |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in ARMS:
         r = results[name]
         c = f"{r['c_mujoco_us']:.2f}" if "c_mujoco_us" in r else "–"
         dd = f"{r['d_rollout_us']:.2f}" if "d_rollout_us" in r else "–"
         ac = f"{r['a_over_c']:.2f} ({spread(r['a_over_c_range'])})" if "a_over_c" in r else "–"
-        lines.append(f"| {name} | {r['nv']} | {r['a_simulate_us']:.2f} | {r['b_bare_aba_us']:.2f} | {c} | {dd} "
-                     f"| {r['a_over_b']:.2f} ({spread(r['a_over_b_range'])}) | {ac} | {r['wall_50_cycles_s']:.2f} "
-                     f"| {r['final_position_error']:.1e} |")
+        pc = f"{r['python_over_c']:.2f} ({spread(r['python_over_c_range'])})" if "python_over_c" in r else "–"
+        lines.append(f"| {name} | {r['nv']} | {r['step']} | {r['a_simulate_us']:.2f} | {r['python_loop_us']:.2f} "
+                     f"| {r['b_bare_aba_us']:.2f} | {c} | {dd} | {r['a_over_b']:.2f} ({spread(r['a_over_b_range'])}) "
+                     f"| {ac} | {r['python_over_b']:.2f} ({spread(r['python_over_b_range'])}) | {pc} "
+                     f"| {r['wall_50_cycles_s']:.2f} | {r['final_position_error']:.1e} |")
     lines.append("\n## Constrained (hybrid, Section 3) simulation\n")
     lines.append("Two-link tip on the wall x = 0.6 m; panda hand on the table z = 0.45 m; "
                  f"{HYBRID_CYCLES} cycles per repeat, "
