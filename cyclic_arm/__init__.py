@@ -11,6 +11,8 @@ Layers, each importing only those below it (data flows down):
       hybrid_scenario        the [constraint] table and the hybrid run (Section 3)
     simulate                 semi-implicit closed loop on Pinocchio; returns Results
       simulate_hybrid        constrained plant, force loop of law (10) solved per step
+      integrator(_native),   the step loops in Python (the references) and compiled; which one
+      hybrid_step(s/_shared/_native)  runs: simulate(step=...), simulate_hybrid(step=...)
     controller               CyclicController: slow model + basis + update law
       hybrid_controller      HybridCycleController: (ζ, χ) cycles on the stacked slow model
       laws                   law (5) and lifted-form laws (UpdateLaw contract)
@@ -18,6 +20,7 @@ Layers, each importing only those below it (data flows down):
                              lifted (Γ, Φ, Ω), (ρ, χ) model
       inner                  InnerLoop contract; Section 2's high-gain loop, Section 4's PD loops, law (10)
     robot, constraint        Pinocchio wrapper; surfaces v(q), charts s(ζ), M, N, R, G
+    native                   C++ step kernels (steps.cpp) built on first use against the installed pin
     disturbance              d(q̇, q, t)
     sensors                  encoders (quantisation, noise, dropouts), velocity estimation
     results, io, errors      plain data, atomic writes, CyclicArmError hierarchy
