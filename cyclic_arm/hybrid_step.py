@@ -61,7 +61,10 @@ class HybridIntervalIntegrator:
         max_violation: max |v(q)| [m] at the start of the steps so far.
         max_defect: max |v(q)| [m] after a step, before the projection.
         projections: number of Newton projections.
+        step_name: the ``simulate_hybrid(step=...)`` value of this step (``meta["hybrid_step"]``).
     """
+
+    step_name = "general"
 
     def __init__(self, robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray, *,
                  eps: float, dt: float, alpha: float, chart_limit: float, side: float,

@@ -18,7 +18,6 @@ from . import native
 from .constraint.base import Constraint
 from .constraint.reaction import TangentialReaction
 from .disturbance import Disturbance
-from .errors import SimulationError
 from .hybrid_step import LeftChartError
 from .hybrid_step_shared import SharedSurfaceIntegrator
 from .robot import Robot
@@ -33,6 +32,8 @@ class NativeSharedSurfaceIntegrator(SharedSurfaceIntegrator):
     kernel cannot be built here, and :class:`~cyclic_arm.errors.ConfigError` where
     :meth:`applies` is False.
     """
+
+    step_name = "native"
 
     def __init__(self, robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray, *,
                  eps: float, dt: float, alpha: float, chart_limit: float, side: float,
@@ -56,15 +57,8 @@ class NativeSharedSurfaceIntegrator(SharedSurfaceIntegrator):
             SimulationError: a state-dependent disturbance or tangential reaction, or grids of
                 the wrong shape.
         """
-        if disturbance is not None or tangential is not None:
-            raise SimulationError("the shared-surface step takes only a time-only disturbance grid; use "
-                                  "the general step for state-dependent disturbances or a tangential reaction",
-                                  field="step")
-        ns, n = kuz.shape[0], self.n
-        if kuz.shape != (ns, n) or kuc.shape != (ns, 1) or (dgrid is not None and dgrid.shape != (ns, n)):
-            raise SimulationError(f"interval grids must be kuz ({ns}, {n}), kuc ({ns}, 1) and dgrid ({ns}, {n}); "
-                                  f"got {kuz.shape}, {kuc.shape}, {None if dgrid is None else dgrid.shape}")
-        X = self.buffer(ns)
+        self.check_run(kuz, kuc, dgrid, disturbance, tangential)
+        X = self.buffer(kuz.shape[0])
         grids = [np.ascontiguousarray(g, float) for g in (kuz, kuc)]
         d = None if dgrid is None else np.ascontiguousarray(dgrid, float)
         left, viol, defect, nproj = self._kernel.run(grids[0], grids[1], d, bool(record), self.x, X)

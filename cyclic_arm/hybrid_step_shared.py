@@ -53,6 +53,8 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
     :meth:`applies` is False.
     """
 
+    step_name = "shared-surface"
+
     @staticmethod
     def applies(robot: Robot, true: Constraint, model: Constraint, *, eps: float, state_disturbance: bool,
                 tangential: bool) -> bool:
@@ -86,6 +88,18 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
         """k dt on every joint [kg m²] (the general step puts it on the independent ones)."""
         return np.full(self.n, self.dtk)
 
+    def check_run(self, kuz: np.ndarray, kuc: np.ndarray, dgrid: np.ndarray | None, disturbance: Disturbance | None,
+                  tangential: TangentialReaction | None) -> None:
+        """Refuse per-step terms and grids of the wrong shape (:class:`~cyclic_arm.errors.SimulationError`)."""
+        if disturbance is not None or tangential is not None:
+            raise SimulationError("the shared-surface step takes only a time-only disturbance grid; use "
+                                  "the general step for state-dependent disturbances or a tangential reaction",
+                                  field="step")
+        ns, n = kuz.shape[0], self.n
+        if kuz.shape != (ns, n) or kuc.shape != (ns, 1) or (dgrid is not None and dgrid.shape != (ns, n)):
+            raise SimulationError(f"interval grids must be kuz ({ns}, {n}), kuc ({ns}, 1) and dgrid ({ns}, {n}); "
+                                  f"got {kuz.shape}, {kuc.shape}, {None if dgrid is None else dgrid.shape}")
+
     def run(self, kuz: np.ndarray, kuc: np.ndarray, dgrid: np.ndarray | None, t0: float,
             disturbance: Disturbance | None, tangential: TangentialReaction | None, record: bool) -> np.ndarray:
         """As :meth:`HybridIntervalIntegrator.run`, with ``disturbance`` and ``tangential`` None.
@@ -94,14 +108,8 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
         and the rows' q̈ block is filled only when ``record`` is set (``x`` always ends with
         the last step's q̈).
         """
-        if disturbance is not None or tangential is not None:
-            raise SimulationError("the shared-surface step takes only a time-only disturbance grid; use "
-                                  "the general step for state-dependent disturbances or a tangential reaction",
-                                  field="step")
+        self.check_run(kuz, kuc, dgrid, disturbance, tangential)
         ns, n, dt = kuz.shape[0], self.n, self.dt
-        if kuz.shape != (ns, n) or kuc.shape != (ns, 1) or (dgrid is not None and dgrid.shape != (ns, n)):
-            raise SimulationError(f"interval grids must be kuz ({ns}, {n}), kuc ({ns}, 1) and dgrid ({ns}, {n}); "
-                                  f"got {kuz.shape}, {kuc.shape}, {None if dgrid is None else dgrid.shape}")
         X = self.buffer(ns)
         sl, x = self.slices, self.x
         q, v, xa, xchi = x[sl["q"]], x[sl["v"]], x[sl["a"]], x[sl["chi"]]

@@ -24,17 +24,10 @@ from .hybrid_step_native import NativeSharedSurfaceIntegrator
 from .hybrid_step_shared import SharedSurfaceIntegrator
 from .robot import Robot
 
-__all__ = ["STEPS", "make_integrator", "step_name"]
+__all__ = ["STEPS", "make_integrator"]
 
 #: Values of ``simulate_hybrid(step=...)``.
 STEPS = ("auto", "native", "shared-surface", "general")
-
-
-def step_name(stepper: HybridIntervalIntegrator) -> str:
-    """The ``step`` value that selects ``stepper``'s class (``meta["hybrid_step"]``)."""
-    if isinstance(stepper, NativeSharedSurfaceIntegrator):
-        return "native"
-    return "shared-surface" if isinstance(stepper, SharedSurfaceIntegrator) else "general"
 
 
 def make_integrator(step: str, robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray, *,

@@ -31,7 +31,12 @@ class IntervalIntegrator:
         inner: the inner loop (damping D, optional sampled position feedback).
         dt: step [s].
         n: joints.
+
+    Attributes:
+        step_name: the ``simulate(step=...)`` value of this loop (``meta["step"]``).
     """
+
+    step_name = "python"
 
     def __init__(self, model: pin.Model, inner: InnerLoop, dt: float, n: int) -> None:
         self.model = model

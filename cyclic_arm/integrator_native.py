@@ -43,6 +43,8 @@ class NativeIntervalIntegrator(IntervalIntegrator):
         ConfigError: ``inner`` has per-joint damping or a sampled position loop.
     """
 
+    step_name = "native"
+
     def __init__(self, model: pin.Model, inner: InnerLoop, dt: float, n: int) -> None:
         kernel = native.kernel("steps")
         super().__init__(model, inner, dt, n)

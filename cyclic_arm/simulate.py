@@ -25,7 +25,7 @@ from .controller import CyclicController
 from .disturbance import Disturbance, PeriodicTorque
 from .errors import ConfigError
 from .inner import HighGainLoop, InnerLoop
-from .integrator_native import STEPS, NativeIntervalIntegrator, make_stepper
+from .integrator_native import make_stepper
 from .results import Results, Trajectory
 from .robot import Robot
 
@@ -128,8 +128,6 @@ def simulate(
     cycle.check_limits(robot.lower, robot.upper)
     if int(cycles) != cycles or cycles < 1:
         raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
-    if step not in STEPS:
-        raise ConfigError(f"unknown step {step!r}; valid: {', '.join(STEPS)}", field="step")
     cycles = int(cycles)
     steps = interval_steps(cycle.durations, dt)
     inner = inner if inner is not None else HighGainLoop(eps, n)
@@ -250,7 +248,7 @@ def simulate(
         wall_time_s=wall,
         steps=step_count,
         meta={**run_meta(controller, eps=getattr(inner, "eps", eps), dt=dt, inner_loop=type(inner).__name__),
-              "step": "native" if isinstance(stepper, NativeIntervalIntegrator) else "python"},
+              "step": stepper.step_name},
         trajectory=trajectory,
         true_position=true_pos,
     )

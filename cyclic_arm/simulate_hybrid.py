@@ -30,7 +30,7 @@ from .disturbance import Disturbance, PeriodicTorque
 from .errors import ConfigError, SimulationError
 from .hybrid_controller import HybridCycleController
 from .hybrid_step import LeftChartError
-from .hybrid_steps import STEPS, make_integrator, step_name
+from .hybrid_steps import make_integrator
 from .inner.hybrid import HybridHighGainLoop
 from .results import HybridTrajectory, Results
 from .robot import Robot
@@ -115,8 +115,6 @@ def simulate_hybrid(
                           f"(n={true.n}, m={true.m}), model (n={model_c.n}, m={model_c.m})", field="constraint")
     if int(cycles) != cycles or cycles < 1:
         raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
-    if step not in STEPS:
-        raise ConfigError(f"unknown step {step!r}; valid: {', '.join(STEPS)}", field="step")
     cycles = int(cycles)
     durations = controller.durations
     steps = interval_steps(durations, dt)
@@ -293,7 +291,7 @@ def simulate_hybrid(
             "max_constraint_violation": max_violation,
             "max_constraint_defect_before_projection": stepper.max_defect,
             "projections": stepper.projections,
-            "hybrid_step": step_name(stepper),
+            "hybrid_step": stepper.step_name,
         },
         trajectory=trajectory,
     )

@@ -158,8 +158,8 @@ def toolchain() -> Toolchain:
                                "g++)", field="native")
     prefix = _pinocchio_prefix()
     libdir = prefix / "lib"
-    boost_python = f"boost_python{sys.version_info.major}{sys.version_info.minor}"
-    for lib in ("pinocchio_default", boost_python):
+    libraries = ("pinocchio_default", f"boost_python{sys.version_info.major}{sys.version_info.minor}")
+    for lib in libraries:
         if not (libdir / f"lib{lib}.so").exists():
             raise NativeBuildError(f"lib{lib}.so is not in {libdir}", field="native")
     python_include = Path(sysconfig.get_paths()["include"])
@@ -167,7 +167,6 @@ def toolchain() -> Toolchain:
         raise NativeBuildError(f"Python's headers are not in {python_include} (install the python3-dev package)",
                                field="native")
     eigen = _eigen_include(prefix)
-    libraries = ("pinocchio_default", boost_python)
     fingerprint = "\0".join([_compiler_version(compiler), *(_identity(libdir / f"lib{lib}.so") for lib in libraries),
                              _identity(eigen / "Eigen" / "src" / "Core" / "util" / "Macros.h")])
     return Toolchain(compiler=compiler, include_dirs=(prefix / "include", eigen, python_include), library_dir=libdir,

@@ -86,15 +86,40 @@ class NoGil {
   PyThreadState* state_;
 };
 
-int offset(const bp::dict& offsets, const char* name) { return bp::extract<int>(offsets[name]); }
+// offsets[name], checked to leave room for ``size`` values in a state of ``width``.
+int offset(const bp::dict& offsets, const char* name, int size, int width) {
+  const int o = bp::extract<int>(offsets[name]);
+  if (o < 0 || o + size > width) value_error(std::string("offsets: ") + name);
+  return o;
+}
 
-class FreeStep {
- public:
-  // model, data: the pin.Model (armature raised by dt D) and its pin.Data, kept alive here;
-  // damping: D [N m s/rad]; dt [s].
-  FreeStep(bp::object model, bp::object data, double damping, double dt)
+// The first dimension of a sequence (the number of steps of a grid).
+Py_ssize_t length(const bp::object& obj) {
+  const Py_ssize_t ns = PyObject_Length(obj.ptr());
+  if (ns < 0) bp::throw_error_already_set();
+  return ns;
+}
+
+// What every step loop holds: the pin.Model and pin.Data it runs on (kept alive here) and the
+// lock that lets one thread at a time use them.
+class PinocchioLoop {
+ protected:
+  PinocchioLoop(bp::object model, bp::object data)
       : model_obj_(model), data_obj_(data), model_(bp::extract<const pinocchio::Model&>(model)),
-        data_(bp::extract<pinocchio::Data&>(data)), n_(model_.nv), damping_(damping), dt_(dt) {
+        data_(bp::extract<pinocchio::Data&>(data)), n_(model_.nv) {}
+
+  bp::object model_obj_, data_obj_;
+  const pinocchio::Model& model_;
+  pinocchio::Data& data_;
+  const int n_;
+  std::mutex busy_;
+};
+
+class FreeStep : PinocchioLoop {
+ public:
+  // model, data: the pin.Model (armature raised by dt D) and its pin.Data; damping: D [N m s/rad]; dt [s].
+  FreeStep(bp::object model, bp::object data, double damping, double dt)
+      : PinocchioLoop(model, data), damping_(damping), dt_(dt) {
     if (model_.nq != model_.nv) value_error("model: the free step needs nq == nv (no quaternion joints)");
   }
 
@@ -102,8 +127,7 @@ class FreeStep {
   // feed-forward minus the disturbance at each step end; rows (ns + 1, 2n) gets the start in
   // row 0 and the state after step j in row j + 1. The last qddot is left in data.ddq.
   void run(bp::object b_obj, bp::object x_obj, bp::object rows_obj) {
-    const Py_ssize_t ns = PyObject_Length(b_obj.ptr());
-    if (ns < 0) bp::throw_error_already_set();
+    const Py_ssize_t ns = length(b_obj);
     const Py_ssize_t width = 2 * n_;
     Buffer b(b_obj, "b", ns * n_, false), x(x_obj, "x", width, true), rows(rows_obj, "rows", (ns + 1) * width, true);
     Claim claim(busy_);
@@ -121,37 +145,31 @@ class FreeStep {
   }
 
  private:
-  bp::object model_obj_, data_obj_;
-  const pinocchio::Model& model_;
-  pinocchio::Data& data_;
-  int n_;
   double damping_, dt_;
   Vec tau_ = Vec::Zero(n_);
-  std::mutex busy_;
 };
 
-class SharedStep {
+class SharedStep : PinocchioLoop {
  public:
-  // model, data: the pin.Model (armature raised by k dt) and its pin.Data, kept alive here.
+  // model, data: the pin.Model (armature raised by k dt) and its pin.Data.
   // a0 (3): the surface normal row [1]; b0 [m]; dep: the dependent joint D; k = 1/eps [1];
   // dt [s]; alpha: Baumgarte [1/s]; limit: side * chart_limit; tol: projection threshold [m];
   // offsets: the start of "q", "v", "a", "chi", "jt", "vp", "d" in the state vector.
   SharedStep(bp::object model, bp::object data, int frame_id, bp::object a0, double b0, int dep, double k,
              double dt, double alpha, double limit, double tol, bp::dict offsets, int width)
-      : model_obj_(model), data_obj_(data), model_(bp::extract<const pinocchio::Model&>(model)),
-        data_(bp::extract<pinocchio::Data&>(data)), n_(model_.nv), fid_(frame_id), dep_(dep), width_(width),
-        b0_(b0), k_(k), dt_(dt), alpha_(alpha), limit_(limit), tol_(tol) {
+      : PinocchioLoop(model, data), fid_(frame_id), dep_(dep), width_(width), b0_(b0), k_(k), dt_(dt),
+        alpha_(alpha), limit_(limit), tol_(tol) {
     if (frame_id < 0 || frame_id >= model_.nframes) value_error("frame_id: not a frame of the model");
     if (dep < 0 || dep >= n_) value_error("dep: not a joint velocity index");
     Buffer a(a0, "a0", 3, false);
     a0_ = Eigen::Map<const Eigen::Vector3d>(a.data());
-    for (const char* name : {"q", "v", "a", "chi", "jt", "vp", "d"}) {
-      const int o = offset(offsets, name);
-      if (o < 0 || o + (std::string(name) == "chi" ? 1 : n_) > width) value_error(std::string("offsets: ") + name);
-    }
-    oq_ = offset(offsets, "q"), ov_ = offset(offsets, "v"), oa_ = offset(offsets, "a");
-    ochi_ = offset(offsets, "chi"), ojt_ = offset(offsets, "jt"), ovp_ = offset(offsets, "vp");
-    od_ = offset(offsets, "d");
+    oq_ = offset(offsets, "q", n_, width);
+    ov_ = offset(offsets, "v", n_, width);
+    oa_ = offset(offsets, "a", n_, width);
+    ochi_ = offset(offsets, "chi", 1, width);
+    ojt_ = offset(offsets, "jt", n_, width);
+    ovp_ = offset(offsets, "vp", n_, width);
+    od_ = offset(offsets, "d", n_, width);
   }
 
   // Integrates ns = len(kc) steps; kuz (ns, n) and dgrid (ns, n) or None are read only.
@@ -159,8 +177,7 @@ class SharedStep {
   // left = the step at which J_D left the chart (q is then that step's start), else -1.
   bp::tuple run(bp::object kuz_obj, bp::object kc_obj, bp::object dgrid_obj, bool record, bp::object x_obj,
                 bp::object rows_obj) {
-    const Py_ssize_t ns = PyObject_Length(kc_obj.ptr());
-    if (ns < 0) bp::throw_error_already_set();
+    const Py_ssize_t ns = length(kc_obj);
     Buffer kc(kc_obj, "kuc", ns, false), kuz(kuz_obj, "kuz", ns * n_, false);
     Buffer x(x_obj, "x", width_, true), rows(rows_obj, "rows", ns * width_, true);
     std::unique_ptr<Buffer> dgrid;
@@ -232,10 +249,7 @@ class SharedStep {
   }
 
  private:
-  bp::object model_obj_, data_obj_;
-  const pinocchio::Model& model_;
-  pinocchio::Data& data_;
-  int n_, fid_, dep_, width_;
+  int fid_, dep_, width_;
   int oq_ = 0, ov_ = 0, oa_ = 0, ochi_ = 0, ojt_ = 0, ovp_ = 0, od_ = 0;
   Eigen::Vector3d a0_;
   double b0_, k_, dt_, alpha_, limit_, tol_;
@@ -243,7 +257,6 @@ class SharedStep {
   Eigen::Matrix<double, 6, Eigen::Dynamic> jac6_ = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, n_);
   Eigen::Matrix<double, 1, Eigen::Dynamic> jac_ = Eigen::Matrix<double, 1, Eigen::Dynamic>::Zero(1, n_);
   Vec tau_ = Vec::Zero(n_), row_end_ = Vec::Zero(n_), gamma_ = Vec::Zero(1);
-  std::mutex busy_;
 };
 
 }  // namespace
