@@ -5,8 +5,8 @@ The set: the default scenario with its disturbance, three bundled scenarios
 sweep. Every run goes through the installed ``cyclic-arm`` command, so the record does
 not depend on where the code lives inside the package: it is what a refactor must keep.
 
-    python benchmarks/behaviour.py record benchmarks/results/behaviour.json
-    python benchmarks/behaviour.py compare benchmarks/results/behaviour.json
+    python benchmarks/behaviour.py record docs/generated/behaviour.json
+    python benchmarks/behaviour.py compare docs/generated/behaviour.json
 
 ``compare`` prints, per run, the largest absolute and relative difference of every
 number, and exits 1 when one differs by more than rounding (``--atol``, ``--rtol``).

@@ -8,10 +8,10 @@ For each case it measures, interleaved repeat by repeat in one process:
   per step (where it applies);
 * ``simulate_hybrid(step="general")``: the KKT step (``computeAllTerms`` + one LAPACK
   solve) that every other case uses;
-* (b) of BENCHMARKS.md: a bare Python loop of one ``pin.aba`` call per step on the same
+* (b) of docs/generated/benchmarks.md: a bare Python loop of one ``pin.aba`` call per step on the same
   model, the floor for a Pinocchio loop driven from Python.
 
-Medians over the repeats; the table goes to benchmarks/results/hybrid.md.
+Medians over the repeats; the table goes to docs/generated/bench_hybrid.md.
 
     python benchmarks/bench_hybrid.py [--repeats 7] [--cycles 10]
 """
@@ -81,7 +81,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--cycles", type=int, default=CYCLES)
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "hybrid.md"))
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "generated" / "bench_hybrid.md"))
     args = parser.parse_args()
 
     cases = [("two_link_paper", "wall x = 0.6 m", 0.0), ("two_link_paper", "wall, controller's wall tilted 2°", 2.0),

@@ -3,9 +3,9 @@
 Times the 50-cycle run (median over repeats), then measures what the README states:
 the continuous versus the sampled-data slow model, ideal versus quantised sensors, and the
 bandwidth of the velocity differentiator. Writes a Markdown table to
-benchmarks/results/paper.md (or --out).
+docs/generated/bench_paper.md (or --out).
 
-    python benchmarks/bench_paper.py [--repeats 5] [--out benchmarks/results/paper.md]
+    python benchmarks/bench_paper.py [--repeats 5] [--out docs/generated/bench_paper.md]
 """
 
 import argparse
@@ -68,7 +68,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5, help="timing repeats (median reported)")
     ap.add_argument("--cycles", type=int, default=100, help="cycles of the design runs (floors over cycles 41..end)")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "paper.md"))
+    ap.add_argument("--out", default=str(ROOT / "docs" / "generated" / "bench_paper.md"))
     args = ap.parse_args()
 
     lines = ["# `cyclic-arm paper` benchmark", "",

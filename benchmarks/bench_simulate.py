@@ -12,9 +12,9 @@ For each arm (two-link, UR5, panda with fingers locked) it measures, in one run:
 It also reports the wall time over 10, 50 and 200 cycles, the peak memory
 (tracemalloc) of runs without recording, and the 40-cycle default run. Medians over
 repeats; ratios are taken between numbers measured side by side in this run. The table
-goes to BENCHMARKS.md (``--out``) and, with ``--json``, to a JSON file.
+goes to docs/generated/benchmarks.md (``--out``) and, with ``--json``, to a JSON file.
 
-    python benchmarks/bench_simulate.py [--repeats 5] [--out BENCHMARKS.md] [--json bench.json]
+    python benchmarks/bench_simulate.py [--repeats 5] [--out docs/generated/benchmarks.md] [--json bench.json]
 """
 
 from __future__ import annotations
@@ -209,7 +209,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--cycles", type=int, default=50)
-    p.add_argument("--out", default="BENCHMARKS.md")
+    p.add_argument("--out", default="docs/generated/benchmarks.md")
     p.add_argument("--json")
     p.add_argument("--no-mujoco", action="store_true")
     args = p.parse_args()

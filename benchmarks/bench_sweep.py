@@ -1,7 +1,7 @@
 """Wall time of a sweep: serial vs 2 local worker processes vs a 2-worker Dask LocalCluster.
 
 All three run in this one process, alternated over ``--repeats`` rounds; the table of
-medians and the parallel/serial ratios goes to ``benchmarks/results/sweep.md``. The CSV
+medians and the parallel/serial ratios goes to ``docs/generated/bench_sweep.md``. The CSV
 of every parallel run is checked to equal the serial one.
 
     PYTHONPATH=$PWD python benchmarks/bench_sweep.py [--sweep examples/sweeps/two_link.toml] [--repeats 2]
@@ -28,7 +28,7 @@ def main() -> None:
     ap.add_argument("--sweep", default=str(ROOT / "examples/sweeps/two_link.toml"))
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster")
-    ap.add_argument("--out", default=str(ROOT / "benchmarks/results/sweep.md"))
+    ap.add_argument("--out", default=str(ROOT / "docs/generated/bench_sweep.md"))
     args = ap.parse_args()
     spec = load_sweep(args.sweep)
     n = len(spec.points())

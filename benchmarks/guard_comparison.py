@@ -3,9 +3,9 @@
 UR5 and panda (gravity on) on 3-point cycles with a T-periodic disturbance of 2 N m per
 joint, law (5), ε = 1e-3, 40 cycles. Two starts: in equilibrium (the default: the inner
 loop holds the arm at t = 0) and from zero torque (the arm falls at t = 0, and the
-measured q̈ carries B⁻¹g into the first plans). Writes docs/guard/guard.md.
+measured q̈ carries B⁻¹g into the first plans). Writes docs/generated/guard.md.
 
-    python benchmarks/guard_comparison.py [--cycles 40] [--out docs/guard/guard.md]
+    python benchmarks/guard_comparison.py [--cycles 40] [--out docs/generated/guard.md]
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ ARMS = {
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--cycles", type=int, default=40)
-    p.add_argument("--out", default="docs/guard/guard.md")
+    p.add_argument("--out", default="docs/generated/guard.md")
     args = p.parse_args()
     rows = ["| arm | start | guard | worst position excess [rad] | worst velocity excess [rad/s] "
             "| worst effort excess [N m] | guard acted | cycles to 1e-4 rad | final error [rad] |",

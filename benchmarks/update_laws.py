@@ -1,6 +1,6 @@
 """Benchmark the update laws (issue 9): cycles to 1e-6 rad, largest ε, disturbance and noise.
 
-Writes a Markdown table file (default docs/laws/laws.md) and the raw numbers as JSON next
+Writes a Markdown table file (default docs/generated/laws.md) and the raw numbers as JSON next
 to it. Every number is measured by simulation here; nothing is copied from elsewhere.
 
     PYTHONPATH=. python benchmarks/update_laws.py            # about 4 to 5 minutes on one core
@@ -88,7 +88,7 @@ def fmt(x: float | None, spec: str = ".1e") -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--out", default="docs/laws/laws.md", help="Markdown output; JSON is written next to it")
+    ap.add_argument("--out", default="docs/generated/laws.md", help="Markdown output; JSON is written next to it")
     ap.add_argument("--quick", action="store_true", help="fewer ε values and cycles")
     ap.add_argument("--render-only", action="store_true", help="rewrite the Markdown from the existing JSON")
     args = ap.parse_args()

@@ -2,7 +2,7 @@
 
 Runs the two-link default (40 cycles) and the UR5 example's cycle (30 cycles), exports
 each as the self-contained HTML of ``cyclic-arm run --html``, and photographs it at a
-given page time. Writes docs/img/two_link_cycle.png and docs/img/ur5_cycle.png (or
+given page time. Writes docs/generated/img/two_link_cycle.png and docs/generated/img/ur5_cycle.png (or
 into --out). Needs chromium (Debian: apt-get install chromium); ends by itself.
 """
 

@@ -15,7 +15,7 @@ T_w^{degree+1−i} for the i-th derivative. Quantisation error is bounded (±res
 reading), and the update law's integrators settle where the *estimated* errors vanish on
 average, so the true error stays at the level of the estimation error unless the law
 amplifies it: law (5) and the lifted LQR feed the estimated q̈ back through P_k⁻¹ (see
-docs/laws/laws.md for the measured levels).
+docs/generated/laws.md for the measured levels).
 
 Inner loop only: the wrapped loop keeps its damping, feed-forward and integrators. To get
 a reading at every step the wrapper declares a sampled loop with zero position gain
