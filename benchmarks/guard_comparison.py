@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
-from cyclic_arm.guard import LimitGuard
+from cyclic_arm.control.guard import LimitGuard
 
 ARMS = {
     "ur5": ([[0.0, -1.2, 1.0, -0.5, 0.3, 0.0], [0.6, -1.0, 0.6, -0.9, 0.0, 0.4],

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
-from cyclic_arm.design import corrected_maps
+from cyclic_arm.control import corrected_maps
 from cyclic_arm.inner import EncoderMeasurement, HighGainLoop
 
 TOL = 1e-6  # rad

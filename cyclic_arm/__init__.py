@@ -26,7 +26,7 @@ Layers, each importing only those below it (data flows down):
     results, io, errors      plain data, atomic writes, CyclicArmError hierarchy
 """
 
-from .controller import CyclicController
+from .control.cyclic import CyclicController
 from .cycle import Cycle
 from .disturbance import CallableDisturbance, Disturbance, PeriodicTorque
 from .errors import (
@@ -39,14 +39,14 @@ from .errors import (
     RobotNotFound,
     SimulationError,
 )
-from .hybrid_controller import HybridCycleController
+from .control.hybrid import HybridCycleController
 from .inner import HighGainLoop, HybridHighGainLoop, InnerLoop, PDLoop
 from .laws import LAWS, LiftedLQRLaw, PaperLaw, UpdateLaw
 from .results import Results, Trajectory
 from .robot import Robot, available_robots, load_robot
 from .sensors import Differentiator, Encoder
-from .simulate import simulate
-from .simulate_hybrid import simulate_hybrid
+from .sim.free import simulate
+from .sim.hybrid import simulate_hybrid
 from .slow import (
     Basis,
     CallableBasis,

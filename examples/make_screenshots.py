@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
-from cyclic_arm.scenario import build, load_scenario, run_scenario
+from cyclic_arm.scenario.core import build, load_scenario, run_scenario
 from cyclic_arm.viz import export_html, screenshot
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -13,8 +13,8 @@ import argparse
 import time
 from pathlib import Path
 
-from cyclic_arm.plot_run import write_run_plots
-from cyclic_arm.scenario import build, load_scenario, run_scenario
+from cyclic_arm.plots.run import write_run_plots
+from cyclic_arm.scenario.core import build, load_scenario, run_scenario
 from cyclic_arm.viz import LiveServer, export_html, play_live
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

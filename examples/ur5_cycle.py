@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
-from cyclic_arm.plot_run import write_run_plots
+from cyclic_arm.plots.run import write_run_plots
 from cyclic_arm.viz import LiveServer, export_html, play_live
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)

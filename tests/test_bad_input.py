@@ -10,7 +10,7 @@ import pytest
 from conftest import scenario_text
 
 import cyclic_arm as ca
-from cyclic_arm.cli import main
+from cyclic_arm.cli.app import main
 from cyclic_arm.robot import _bundled_urdf
 
 BASE = scenario_text(cycles=2, disturbance=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from conftest import scenario_text
 
-from cyclic_arm.cli import main
+from cyclic_arm.cli.app import main
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "scenarios"
 

@@ -36,7 +36,7 @@ def test_constrained_wall_example_runs():
 
 @pytest.mark.parametrize("scenario", sorted(p.name for p in (EXAMPLES / "scenarios").glob("*.toml")))
 def test_example_scenarios_run(tmp_path, scenario):
-    from cyclic_arm.cli import main
+    from cyclic_arm.cli.app import main
 
     code = main(["run", str(EXAMPLES / "scenarios" / scenario), "--cycles", "1", "--out", str(tmp_path)])
     assert code in (0, 3)  # one cycle: finished (or a deliberately aggressive scenario stopped)

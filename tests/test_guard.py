@@ -3,7 +3,7 @@ import pytest
 from conftest import UR5_POINTS
 
 import cyclic_arm as ca
-from cyclic_arm.guard import LimitGuard
+from cyclic_arm.control.guard import LimitGuard
 
 
 def test_guard_scales_an_unsafe_plan_into_the_limits(two_link, paper_cycle):

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from cyclic_arm import ConfigError
-from cyclic_arm.cli import main
-from cyclic_arm.hybrid_scenario import build_hybrid
-from cyclic_arm.scenario import load_scenario, parse_scenario
+from cyclic_arm.cli.app import main
+from cyclic_arm.scenario.hybrid import build_hybrid
+from cyclic_arm.scenario.core import load_scenario, parse_scenario
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "scenarios"
 

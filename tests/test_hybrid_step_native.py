@@ -9,7 +9,7 @@ import pytest
 from cyclic_arm import ConfigError, HybridCycleController, PeriodicTorque, native, simulate_hybrid
 from cyclic_arm.constraint import FramePlane, project
 from cyclic_arm.errors import NativeBuildError
-from cyclic_arm.hybrid_step_native import NativeSharedSurfaceIntegrator
+from cyclic_arm.sim.steps.shared_native import NativeSharedSurfaceIntegrator
 
 POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
 FORCES = [5.0, 10.0, 5.0]

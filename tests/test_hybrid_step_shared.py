@@ -12,9 +12,9 @@ from cyclic_arm import (
     simulate_hybrid,
 )
 from cyclic_arm.constraint import CallableConstraint, FrameLine, FramePlane, FrameSphere, ViscousFriction, project
-from cyclic_arm.hybrid_step import LeftChartError
-from cyclic_arm.hybrid_step_native import NativeSharedSurfaceIntegrator
-from cyclic_arm.hybrid_step_shared import SharedSurfaceIntegrator
+from cyclic_arm.sim.steps.hybrid import LeftChartError
+from cyclic_arm.sim.steps.shared_native import NativeSharedSurfaceIntegrator
+from cyclic_arm.sim.steps.shared import SharedSurfaceIntegrator
 
 POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
 FORCES = [5.0, 10.0, 5.0]

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from cyclic_arm.cli import main
-from cyclic_arm.experiments import run_paper
-from cyclic_arm.experiments.paper import KD, paper_controller
+from cyclic_arm.cli.app import main
+from cyclic_arm.studies import run_paper
+from cyclic_arm.studies.paper import KD, paper_controller
 
 
 @pytest.fixture(scope="module")

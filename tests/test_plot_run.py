@@ -8,8 +8,8 @@ from PIL import Image
 
 import cyclic_arm as ca
 from cyclic_arm.errors import ConfigError
-from cyclic_arm.plot_run import write_run_plots
-from cyclic_arm.scenario import build, load_scenario
+from cyclic_arm.plots.run import write_run_plots
+from cyclic_arm.scenario.core import build, load_scenario
 
 C0 = np.array([0x1F, 0x77, 0xB4])  # matplotlib's first line colour (point 1 / joint 1)
 C1 = np.array([0xFF, 0x7F, 0x0E])  # the second (point 2 / joint 2)
@@ -74,7 +74,7 @@ def test_no_cycle_is_refused(tmp_path, run):
 
 
 def test_cli_plots(tmp_path):
-    from cyclic_arm.cli import main
+    from cyclic_arm.cli.app import main
 
     assert main(["demo", "--cycles", "3", "--plots", str(tmp_path / "p")]) == 0
     assert len(list((tmp_path / "p").glob("*.png"))) == 6

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controller import CyclicController
+from ..control.cyclic import CyclicController
 from ..disturbance import Disturbance
 from ..robot import Robot
 from .plan import SlowPlan, slow_plan

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controller import CyclicController
+from ..control.cyclic import CyclicController
 from ..disturbance import Disturbance, PeriodicTorque
 from ..errors import ConfigError
 from ..robot import Robot

@@ -9,7 +9,7 @@ import pytest
 from cyclic_arm import Cycle, CyclicController, PeriodicTorque, Robot
 from cyclic_arm.analysis.feasibility import check_plan, find_violations, format_report
 from cyclic_arm.analysis.plan import slow_plan
-from cyclic_arm.cli import main
+from cyclic_arm.cli.app import main
 
 ROOT = Path(__file__).resolve().parents[2]
 CYCLE = Cycle([[np.pi / 4, -np.pi / 4], [np.pi / 4, 0.0], [0.0, 0.0]], [1.0, 0.8, 1.2])
@@ -91,7 +91,7 @@ def test_ur5_short_cycle_is_flagged_and_long_one_passes(capsys, tmp_path):
 
 
 def test_ur5_fast_torques_exceed_effort_limits(ur5):
-    from cyclic_arm.scenario import build, load_scenario
+    from cyclic_arm.scenario.core import build, load_scenario
 
     robot, ctrl, _ = build(load_scenario(ROOT / "examples/scenarios/ur5_fast.toml"))
     rep = check_plan(ctrl, robot, samples=100)

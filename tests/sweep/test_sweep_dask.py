@@ -3,7 +3,7 @@
 import pytest
 from sweep_files import TINY
 
-from cyclic_arm.cli import main
+from cyclic_arm.cli.app import main
 from cyclic_arm.sweep import format_csv, parse_sweep, run_sweep
 
 distributed = pytest.importorskip("distributed")

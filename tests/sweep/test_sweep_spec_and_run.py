@@ -7,7 +7,7 @@ import pytest
 from sweep_files import BASE, TINY
 
 from cyclic_arm import CyclicController, PeriodicTorque, load_robot, simulate
-from cyclic_arm.cli import main
+from cyclic_arm.cli.app import main
 from cyclic_arm.errors import ConfigError, CyclicArmError
 from cyclic_arm.sweep import format_csv, parse_sweep, run_sweep
 from cyclic_arm.sweep.executors import process_pool

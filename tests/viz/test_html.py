@@ -66,7 +66,7 @@ def test_cli_demo_html_with_show_cycles(tmp_path):
     (["--html", "x.html", "--show-cycles", "a"], "'a' is not an integer"),
 ])
 def test_cli_refuses_bad_view_flags_with_exit_2(tmp_path, monkeypatch, capsys, argv, msg):
-    from cyclic_arm.cli import main
+    from cyclic_arm.cli.app import main
 
     monkeypatch.chdir(tmp_path)
     assert main(["demo", "--cycles", "2", *argv]) == 2

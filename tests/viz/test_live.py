@@ -89,7 +89,7 @@ def test_cli_viz_server_uses_a_running_server_and_leaves_it_running():
 
 
 def test_viz_server_must_be_loopback():
-    from cyclic_arm.cli import main
+    from cyclic_arm.cli.app import main
 
     assert main(["demo", "--viz", "--viz-server", "tcp://10.0.0.1:6000"]) == 2
     assert main(["demo", "--viz-server", "tcp://127.0.0.1:6000"]) == 2  # without --viz

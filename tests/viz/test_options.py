@@ -3,7 +3,7 @@ import argparse
 import pytest
 
 from cyclic_arm.errors import ConfigError
-from cyclic_arm.viz.options import ViewOptions, _ranges, add_view_arguments
+from cyclic_arm.cli.view import ViewOptions, _ranges, add_view_arguments
 
 
 def _parse(*argv):

@@ -17,11 +17,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from . import native
-from .disturbance import Disturbance
-from .errors import ConfigError, SimulationError
-from .inner import InnerLoop
-from .integrator import IntervalIntegrator
+from ... import native
+from ...disturbance import Disturbance
+from ...errors import ConfigError, SimulationError
+from ...inner import InnerLoop
+from .free import IntervalIntegrator
 
 __all__ = ["STEPS", "NativeIntervalIntegrator", "make_stepper", "native_applies"]
 

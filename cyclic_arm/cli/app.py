@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError, CyclicArmError, NativeBuildError
-from .results import Results
-from .viz.options import ViewOptions, add_view_arguments
+from ..errors import ConfigError, CyclicArmError, NativeBuildError
+from ..results import Results
+from .view import ViewOptions, add_view_arguments
 
 __all__ = ["main"]
 
@@ -106,7 +106,7 @@ def _report(res: Results, out: Path | None) -> int:
 
 
 def _run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | None = None) -> int:
-    from .scenario import load_scenario, run_scenario, scenario_warnings
+    from ..scenario.core import load_scenario, run_scenario, scenario_warnings
 
     sc = load_scenario(scenario)
     for warning in scenario_warnings(sc):
@@ -125,7 +125,7 @@ def _run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions |
 
 
 def _paper(cycles: int, out: str, ideal: bool) -> int:
-    from .experiments import format_paper, run_paper, write_paper
+    from ..studies import format_paper, run_paper, write_paper
 
     if Path(out).exists() and not Path(out).is_dir():
         return _bad(f"--out: {out!r} exists and is not a directory")
@@ -152,7 +152,7 @@ def _paper(cycles: int, out: str, ideal: bool) -> int:
 
 
 def _robots() -> int:
-    from .robot import available_robots
+    from ..robot import available_robots
 
     for group, names in available_robots().items():
         print(f"{group}: {', '.join(names)}")
@@ -161,7 +161,7 @@ def _robots() -> int:
 
 
 def _laws() -> int:
-    from .laws import LAWS
+    from ..laws import LAWS
 
     width = max(len(k) for k in LAWS)
     for name in sorted(LAWS):
@@ -170,7 +170,7 @@ def _laws() -> int:
 
 
 def _native() -> int:
-    from . import native
+    from .. import native
 
     for name in native.KERNELS:
         try:
@@ -202,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("robots", help="list the robot names that can be loaded")
     sub.add_parser("laws", help="list the update laws")
     sub.add_parser("native", help="build the compiled kernels now (else built on first use); print where they are")
-    from .design_cli import add_commands
+    from .design import add_commands
 
     add_commands(sub)
     return p
@@ -281,6 +281,3 @@ def _bad(message: str) -> int:
     sys.stderr.write(f"error: {message}\n")
     return EXIT_BAD_INPUT
 
-
-if __name__ == "__main__":
-    sys.exit(main())

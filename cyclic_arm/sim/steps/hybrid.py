@@ -28,10 +28,10 @@ import pinocchio as pin
 from scipy.linalg.blas import daxpy, ddot
 from scipy.linalg.lapack import dgesv
 
-from .constraint.base import Constraint
-from .constraint.kinematics import surface_kinematics
-from .disturbance import Disturbance
-from .robot import Robot
+from ...constraint.base import Constraint
+from ...constraint.kinematics import surface_kinematics
+from ...disturbance import Disturbance
+from ...robot import Robot
 
 __all__ = ["HybridIntervalIntegrator", "LeftChartError"]
 

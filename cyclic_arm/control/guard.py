@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .analysis.plan import slow_states
-from .controller import CyclicController
-from .errors import ConfigError
-from .robot import Robot
+from ..analysis.plan import slow_states
+from .cyclic import CyclicController
+from ..errors import ConfigError
+from ..robot import Robot
 
 __all__ = ["GuardEvent", "LimitGuard"]
 

@@ -33,13 +33,13 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import daxpy, dcopy, ddot
 
-from .constraint.base import Constraint
-from .constraint.kinematics import AffineFrameKinematics, surface_kinematics
-from .constraint.reaction import TangentialReaction
-from .disturbance import Disturbance
-from .errors import ConfigError, SimulationError
-from .hybrid_step import HybridIntervalIntegrator, LeftChartError
-from .robot import Robot
+from ...constraint.base import Constraint
+from ...constraint.kinematics import AffineFrameKinematics, surface_kinematics
+from ...constraint.reaction import TangentialReaction
+from ...disturbance import Disturbance
+from ...errors import ConfigError, SimulationError
+from .hybrid import HybridIntervalIntegrator, LeftChartError
+from ...robot import Robot
 
 __all__ = ["SharedSurfaceIntegrator"]
 

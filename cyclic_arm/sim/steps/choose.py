@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import native
-from .constraint.base import Constraint
-from .errors import ConfigError
-from .hybrid_step import HybridIntervalIntegrator
-from .hybrid_step_native import NativeSharedSurfaceIntegrator
-from .hybrid_step_shared import SharedSurfaceIntegrator
-from .robot import Robot
+from ... import native
+from ...constraint.base import Constraint
+from ...errors import ConfigError
+from .hybrid import HybridIntervalIntegrator
+from .shared_native import NativeSharedSurfaceIntegrator
+from .shared import SharedSurfaceIntegrator
+from ...robot import Robot
 
 __all__ = ["STEPS", "make_integrator"]
 

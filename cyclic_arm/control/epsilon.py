@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..controller import CyclicController
+from .cyclic import CyclicController
 from ..cycle import Cycle
 from ..errors import ConfigError
 from ..robot import Robot

@@ -16,8 +16,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import daxpy, dcopy
 
-from .disturbance import Disturbance
-from .inner import InnerLoop
+from ...disturbance import Disturbance
+from ...inner import InnerLoop
 
 __all__ = ["IntervalIntegrator"]
 

@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from .constraint.base import Constraint, project
-from .constraint.chart import PARTITION_COND_LIMIT, Chart, choose_partition
-from .constraint.decomposition import check_G
-from .controller import CyclicController
-from .cycle import Cycle
-from .errors import ConfigError, ConstraintError
-from .slow import Basis, hybrid_basis, hybrid_model
+from ..constraint.base import Constraint, project
+from ..constraint.chart import PARTITION_COND_LIMIT, Chart, choose_partition
+from ..constraint.decomposition import check_G
+from .cyclic import CyclicController
+from ..cycle import Cycle
+from ..errors import ConfigError, ConstraintError
+from ..slow import Basis, hybrid_basis, hybrid_model
 
 __all__ = ["HybridCycleController"]
 

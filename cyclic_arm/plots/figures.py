@@ -15,8 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .errors import ConfigError
-from .results import Results
+from ..errors import ConfigError
+from ..results import Results
 
 __all__ = ["POINT_MARKERS", "plot_convergence", "plot_cycle_signal"]
 

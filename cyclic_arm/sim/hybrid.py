@@ -24,17 +24,17 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from .constraint.base import Constraint, project
-from .constraint.reaction import TangentialReaction
-from .disturbance import Disturbance, PeriodicTorque
-from .errors import ConfigError, SimulationError
-from .hybrid_controller import HybridCycleController
-from .hybrid_step import LeftChartError
-from .hybrid_steps import make_integrator
-from .inner.hybrid import HybridHighGainLoop
-from .results import HybridTrajectory, Results
-from .robot import Robot
-from .simulate import interval_steps, run_meta
+from ..constraint.base import Constraint, project
+from ..constraint.reaction import TangentialReaction
+from ..disturbance import Disturbance, PeriodicTorque
+from ..errors import ConfigError, SimulationError
+from ..control.hybrid import HybridCycleController
+from .steps.hybrid import LeftChartError
+from .steps.choose import make_integrator
+from ..inner.hybrid import HybridHighGainLoop
+from ..results import HybridTrajectory, Results
+from ..robot import Robot
+from .free import interval_steps, run_meta
 
 __all__ = ["simulate_hybrid"]
 

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import native
-from .constraint.base import Constraint
-from .constraint.reaction import TangentialReaction
-from .disturbance import Disturbance
-from .hybrid_step import LeftChartError
-from .hybrid_step_shared import SharedSurfaceIntegrator
-from .robot import Robot
+from ... import native
+from ...constraint.base import Constraint
+from ...constraint.reaction import TangentialReaction
+from ...disturbance import Disturbance
+from .hybrid import LeftChartError
+from .shared import SharedSurfaceIntegrator
+from ...robot import Robot
 
 __all__ = ["NativeSharedSurfaceIntegrator"]
 

@@ -17,13 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from .constraint import FrameConstraint, ViscousFriction, make_constraint
-from .disturbance import PeriodicTorque
-from .errors import ConfigError
-from .hybrid_controller import HybridCycleController
-from .results import Results
-from .robot import Robot, load_robot
-from .simulate_hybrid import simulate_hybrid
+from ..constraint import FrameConstraint, ViscousFriction, make_constraint
+from ..disturbance import PeriodicTorque
+from ..errors import ConfigError
+from ..control.hybrid import HybridCycleController
+from ..results import Results
+from ..robot import Robot, load_robot
+from ..sim.hybrid import simulate_hybrid
 
 __all__ = ["ConstraintSpec", "build_hybrid", "parse_constraint", "parse_forces", "run_hybrid"]
 
@@ -47,7 +47,7 @@ class ConstraintSpec:
 
 
 def _geometry(tab: dict[str, Any], kind: str, prefix: str, base: dict[str, Any] | None = None) -> dict[str, Any]:
-    from .scenario import _num, _vec
+    from .core import _num, _vec
 
     if kind not in _GEOMETRY:
         raise ConfigError(f"unknown kind {kind!r}; valid: {', '.join(_GEOMETRY)}", field=f"{prefix}.kind")
@@ -80,7 +80,7 @@ def _geometry(tab: dict[str, Any], kind: str, prefix: str, base: dict[str, Any] 
 
 def parse_constraint(tab: Any) -> ConstraintSpec:
     """Validate a ``[constraint]`` table (every problem names its field)."""
-    from .scenario import _TABLES, _num, _str
+    from .core import _TABLES, _num, _str
 
     keys = _TABLES["constraint"]
     if not isinstance(tab, dict):
@@ -120,7 +120,7 @@ def parse_constraint(tab: Any) -> ConstraintSpec:
 
 def parse_forces(raw: Any, r: int) -> tuple[tuple[float, ...], ...]:
     """Validate ``[cycle] forces``: r numbers, or r lists of m numbers [N]."""
-    from .scenario import _num, _vec
+    from .core import _num, _vec
 
     if not isinstance(raw, list) or len(raw) != r:
         raise ConfigError(f"must have one entry per point ({r})", field="cycle.forces")
@@ -184,7 +184,7 @@ def build_hybrid(sc) -> tuple[Robot, HybridCycleController, dict[str, Any]]:
 
 def run_hybrid(sc, *, cycles: int | None = None, progress=None, record: bool | None = None) -> Results:
     """Build and simulate a constrained scenario; ``cycles``/``record`` override the file."""
-    from .scenario import overrides, step_field
+    from .core import overrides, step_field
 
     robot, ctrl, kwargs = build_hybrid(sc)
     with step_field():

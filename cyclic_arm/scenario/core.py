@@ -22,15 +22,15 @@ from typing import Any
 
 import numpy as np
 
-from .controller import CyclicController
-from .cycle import Cycle
-from .disturbance import PeriodicTorque
-from .errors import ConfigError
-from .hybrid_steps import STEPS as HYBRID_STEPS
-from .integrator_native import STEPS
-from .results import Results
-from .robot import Robot, load_robot
-from .simulate import simulate
+from ..control.cyclic import CyclicController
+from ..cycle import Cycle
+from ..disturbance import PeriodicTorque
+from ..errors import ConfigError
+from ..sim.steps.choose import STEPS as HYBRID_STEPS
+from ..sim.steps.free_native import STEPS
+from ..results import Results
+from ..robot import Robot, load_robot
+from ..sim.free import simulate
 
 __all__ = [
     "DEFAULT_SCENARIO",
@@ -250,7 +250,7 @@ def parse_scenario(
         sensors = {k: _num(v, f"sensors.{k}", integer=k in ("seed", "degree")) for k, v in sen.items()}
     constraint, forces = None, None
     if "constraint" in doc:
-        from .hybrid_scenario import parse_constraint, parse_forces
+        from .hybrid import parse_constraint, parse_forces
 
         constraint = parse_constraint(doc["constraint"])
         if "forces" not in cyc:
@@ -316,7 +316,7 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
     opts = dict(sc.controller.options)
     if sc.controller.law == "eps-corrected" and not {"L", "P"} <= set(opts):
         # a model-based law: its corrected maps are computed from the robot here (issue 9)
-        from .design.epsilon import corrected_maps
+        from ..control.epsilon import corrected_maps
 
         extra: dict[str, Any] = {k: _num(opts.pop(k), f"controller.options.{k}") for k in ("scale", "accel_lag")
                                  if k in opts}
@@ -331,8 +331,8 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
     inner = None
     if sc.sensors is not None:
         # sensor faults (issue 8): z is estimated from an encoder read at every step
-        from .inner import EncoderMeasurement, HighGainLoop
-        from .sensors import Encoder
+        from ..inner import EncoderMeasurement, HighGainLoop
+        from ..sensors import Encoder
 
         enc_keys = ("resolution", "noise_std", "dropout", "seed")
         encoder = Encoder(**{k: v for k, v in sc.sensors.items() if k in enc_keys})
@@ -384,7 +384,7 @@ def run_scenario(sc: Scenario, *, cycles: int | None = None, progress=None, reco
     (:func:`cyclic_arm.hybrid_scenario.run_hybrid`).
     """
     if sc.constraint is not None:
-        from .hybrid_scenario import run_hybrid
+        from .hybrid import run_hybrid
 
         return run_hybrid(sc, cycles=cycles, progress=progress, record=record)
     robot, ctrl, kwargs = build(sc)

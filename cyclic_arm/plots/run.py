@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
-from .plots import plot_convergence, plot_cycle_signal
-from .results import Results
+from ..errors import ConfigError
+from .figures import plot_convergence, plot_cycle_signal
+from ..results import Results
 
 __all__ = ["write_run_plots"]
 

@@ -1,4 +1,4 @@
-"""Experiments that compose robot, inner loop, controller and simulation: Section 4's run."""
+"""Studies driven by scenarios: Section 4's experiment, the comparison of bases, the region of convergence."""
 
 from .paper import PaperReport, format_paper, run_paper, write_paper
 

@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from .cycle import Cycle
-from .errors import ConfigError
-from .laws import LAWS, Design, UpdateLaw, slow_radius
-from .slow import Basis, SlowModel, lift, make_basis, triple_integrator
-from .slow.model import check_invertible
+from ..cycle import Cycle
+from ..errors import ConfigError
+from ..laws import LAWS, Design, UpdateLaw, slow_radius
+from ..slow import Basis, SlowModel, lift, make_basis, triple_integrator
+from ..slow.model import check_invertible
 
 __all__ = ["CyclicController"]
 

@@ -17,12 +17,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
-from .clips import default_cycles, parse_show_cycles
-from .server import loopback_zmq_url
+from ..viz.clips import default_cycles, parse_show_cycles
+from ..viz.server import loopback_zmq_url
 
 if TYPE_CHECKING:
     from ..results import Results
-    from ..scenario import Scenario
+    from ..scenario.core import Scenario
 
 __all__ = ["ViewOptions", "add_view_arguments"]
 
@@ -138,7 +138,7 @@ class ViewOptions:
             return
         durations = scenario.cycle.durations
         if self.plots is not None:
-            from ..plot_run import write_run_plots
+            from ..plots.run import write_run_plots
 
             paths = write_run_plots(res, self.plots, durations)
             out(f"wrote {len(paths)} plots into {self.plots}")
@@ -151,13 +151,13 @@ class ViewOptions:
                            locked_joints=spec.locked_joints, gravity=spec.gravity)
         cycles = self.cycles_for(res.cycles)
         if self.html is not None:
-            from .html import export_html
+            from ..viz.html import export_html
 
             path = export_html(robot, res, durations, self.html, cycles=cycles)
             out(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, cycles {_ranges(cycles)})")
         if self.viz:
-            from .live import play_live
-            from .server import LiveServer
+            from ..viz.live import play_live
+            from ..viz.server import LiveServer
 
             server = None if self.viz_server is None else LiveServer.connect(self.viz_server)
             play_live(robot, res, durations, cycles=cycles, speed=self.speed, wait=self.wait, out=out, server=server)

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import CyclicController
+from ..control.cyclic import CyclicController
 from ..cycle import Cycle
 from ..errors import ConfigError
 from ..inner import PDLoop
@@ -38,7 +38,7 @@ from ..io import atomic_write_json
 from ..results import Results
 from ..robot import load_robot
 from ..sensors import Encoder
-from ..simulate import interval_steps, simulate
+from ..sim.free import interval_steps, simulate
 from ..slow import SlowModel, pd_loop_model
 
 __all__ = [
@@ -317,7 +317,7 @@ def run_paper(
 
 def write_paper(report: PaperReport, out: str | Path) -> list[Path]:
     """Write fig3–fig8.png and summary.json into ``out``; returns the paths."""
-    from ..plots import plot_convergence, plot_cycle_signal
+    from ..plots.figures import plot_convergence, plot_cycle_signal
 
     out = Path(out)
     res, c = report.pd.results, report.figure_cycle

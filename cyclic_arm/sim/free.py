@@ -21,13 +21,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .controller import CyclicController
-from .disturbance import Disturbance, PeriodicTorque
-from .errors import ConfigError
-from .inner import HighGainLoop, InnerLoop
-from .integrator_native import make_stepper
-from .results import Results, Trajectory
-from .robot import Robot
+from ..control.cyclic import CyclicController
+from ..disturbance import Disturbance, PeriodicTorque
+from ..errors import ConfigError
+from ..inner import HighGainLoop, InnerLoop
+from .steps.free_native import make_stepper
+from ..results import Results, Trajectory
+from ..robot import Robot
 
 __all__ = ["interval_steps", "run_meta", "simulate"]
 

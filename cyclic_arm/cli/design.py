@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import atomic_write_bytes
+from ..io import atomic_write_bytes
 
 __all__ = ["EXIT_INFEASIBLE", "add_commands", "cmd_bases", "cmd_check", "cmd_region", "cmd_sweep"]
 
@@ -56,8 +56,8 @@ def _plan_csv(rep) -> bytes:
 
 def cmd_check(args: argparse.Namespace) -> int:
     """``cyclic-arm check SCENARIO``: the slow plan against the limits, before any simulation."""
-    from .analysis.feasibility import check_plan, format_report
-    from .scenario import build, load_scenario
+    from ..analysis.feasibility import check_plan, format_report
+    from ..scenario.core import build, load_scenario
 
     robot, ctrl, kw = build(load_scenario(args.scenario))
     rep = check_plan(ctrl, robot, samples=args.samples, disturbance=kw["disturbance"])
@@ -70,9 +70,9 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_bases(args: argparse.Namespace) -> int:
     """``cyclic-arm bases SCENARIO``: slow-solution indices and measured rate per basis."""
-    from .analysis.bases import compare_bases, format_bases
-    from .scenario import load_scenario
-    from .sweep.executors import open_executor
+    from ..studies.bases import compare_bases, format_bases
+    from ..scenario.core import load_scenario
+    from ..sweep.executors import open_executor
 
     sc = load_scenario(args.scenario)
     names = [b.strip() for b in args.bases.split(",") if b.strip()]
@@ -87,9 +87,9 @@ def cmd_bases(args: argparse.Namespace) -> int:
 
 def cmd_region(args: argparse.Namespace) -> int:
     """``cyclic-arm region SCENARIO``: Lyapunov function and sampled region of convergence."""
-    from .analysis.region import estimate_region, lyapunov
-    from .scenario import build, load_scenario
-    from .sweep.executors import open_executor
+    from ..analysis.region import estimate_region, lyapunov
+    from ..scenario.core import build, load_scenario
+    from ..sweep.executors import open_executor
 
     sc = load_scenario(args.scenario)
     _, ctrl, _ = build(sc)
@@ -111,8 +111,8 @@ def cmd_region(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``cyclic-arm sweep SWEEP.toml``: the combinations on local processes or a Dask cluster."""
-    from .sweep import format_markdown, load_sweep, plot_sweep, run_sweep
-    from .sweep.executors import open_executor
+    from ..sweep import format_markdown, load_sweep, plot_sweep, run_sweep
+    from ..sweep.executors import open_executor
 
     spec = load_sweep(args.sweep)
     out = Path(args.out)

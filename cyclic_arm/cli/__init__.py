@@ -1,0 +1,5 @@
+"""The ``cyclic-arm`` command line."""
+
+from .app import main
+
+__all__ = ["main"]

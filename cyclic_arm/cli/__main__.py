@@ -1,0 +1,7 @@
+"""``python -m cyclic_arm.cli``."""
+
+import sys
+
+from .app import main
+
+sys.exit(main())
