@@ -27,6 +27,7 @@ Layers, each importing only those below it (data flows down):
 """
 
 from .control.cyclic import CyclicController
+from .control.hybrid import HybridCycleController
 from .cycle import Cycle
 from .disturbance import CallableDisturbance, Disturbance, PeriodicTorque
 from .errors import (
@@ -39,7 +40,6 @@ from .errors import (
     RobotNotFound,
     SimulationError,
 )
-from .control.hybrid import HybridCycleController
 from .inner import HighGainLoop, HybridHighGainLoop, InnerLoop, PDLoop
 from .laws import LAWS, LiftedLQRLaw, PaperLaw, UpdateLaw
 from .results import Results, Trajectory

@@ -62,3 +62,15 @@ class VizError(CyclicArmError, RuntimeError):
 
 class NativeBuildError(CyclicArmError, RuntimeError):
     """A compiled kernel cannot be built or loaded (no compiler, no headers, or the compiler failed)."""
+
+
+class LeftChartError(SimulationError):
+    """The arm left the chart's domain: its dependent block J̃_D became singular or changed sign.
+
+    Attributes:
+        q: the configuration where it happened [rad], as a tuple.
+    """
+
+    def __init__(self, q, message: str = "the arm left the chart's domain") -> None:
+        super().__init__(message, field="constraint.independent")
+        self.q = tuple(float(v) for v in q)  # a copy: q is often a view of a live state

@@ -15,7 +15,21 @@ import numpy as np
 
 from .io import atomic_write_json, atomic_write_npz
 
-__all__ = ["HybridTrajectory", "Results", "Trajectory"]
+__all__ = ["UNITS", "HybridTrajectory", "Results", "Trajectory"]
+
+#: Unit of each error block [SI]: the position blocks of a free arm, and the tangent and
+#: force blocks of an arm on a surface (the tangent block stacks ζ, ζ̇ and ζ̈ of joint
+#: coordinates, so it has no single unit beyond rad-based ones).
+UNITS = {
+    "position": "rad",
+    "velocity": "rad/s",
+    "acceleration": "rad/s²",
+    "jerk": "rad/s³",
+    "reference": "rad",
+    "tangent": "rad, rad/s, rad/s²",
+    "force": "N",
+    "torque": "N m",
+}
 
 
 @dataclass
@@ -69,6 +83,9 @@ class Results:
         true_position: (cycles, r) max-abs error of the *true* joint positions at the
             interval ends [rad]; differs from ``errors["position"]`` when the measurement
             is imperfect (encoder quantisation, noise, dropped samples).
+        durations: the cycle's interval durations δ_k [s], (r,).
+        joint_points: the cycle's joint points q_k^d [rad], (r, n); on a surface, the
+            points projected onto it.
     """
 
     robot: str
@@ -89,11 +106,22 @@ class Results:
     meta: dict[str, Any] = field(default_factory=dict)
     trajectory: Trajectory | None = None
     true_position: np.ndarray | None = None
+    durations: np.ndarray | None = None
+    joint_points: np.ndarray | None = None
 
     @property
     def cycles(self) -> int:
         """Completed cycles."""
         return int(self.states.shape[0])
+
+    @property
+    def period(self) -> float:
+        """The cycle period T = Σ δ_k [s] (NaN when the durations are unknown)."""
+        return float(np.sum(self.durations)) if self.durations is not None else float("nan")
+
+    def unit(self, block: str) -> str:
+        """The unit of an error block, e.g. ``"rad"`` for ``"position"`` (``""`` when unknown)."""
+        return UNITS.get(block, "")
 
     def final(self) -> dict[str, float]:
         """Per block, the max error over points in the last completed cycle (NaN if none)."""
@@ -143,6 +171,7 @@ class Results:
                 "r": self.r,
                 "cycles": self.cycles,
                 **self.meta,
+                "units": {b: self.unit(b) for b in self.blocks},
                 "errors": {b: self.errors[b] for b in self.blocks},
                 "final": self.final(),
                 **({} if self.true_position is None else {
@@ -173,6 +202,9 @@ class Results:
             arrays[f"errors_{b}"] = self.errors[b]
         if self.true_position is not None:
             arrays["true_position"] = self.true_position
+        for key in ("durations", "joint_points"):
+            if getattr(self, key) is not None:
+                arrays[key] = getattr(self, key)
         if self.trajectory is not None:
             for key in ("t", "q", "v", "tau"):
                 arrays[f"traj_{key}"] = getattr(self.trajectory, key)
@@ -194,7 +226,7 @@ class Results:
                 traj = Trajectory(z["traj_t"], z["traj_q"], z["traj_v"], z["traj_tau"])
             known = {"robot", "nv", "r", "cycles", "errors", "final", "diverged", "interrupted", "stop_reason",
                      "max_limit_violation", "limit_violation", "wall_time_s", "steps", "true_position",
-                     "final_true_position"}
+                     "final_true_position", "units"}
             return cls(
                 robot=summ["robot"],
                 nv=summ["nv"],
@@ -214,4 +246,6 @@ class Results:
                 meta={k: v for k, v in summ.items() if k not in known},
                 trajectory=traj,
                 true_position=z["true_position"] if "true_position" in z else None,
+                durations=z["durations"] if "durations" in z else None,
+                joint_points=z["joint_points"] if "joint_points" in z else None,
             )

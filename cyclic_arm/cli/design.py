@@ -70,8 +70,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_bases(args: argparse.Namespace) -> int:
     """``cyclic-arm bases SCENARIO``: slow-solution indices and measured rate per basis."""
-    from ..studies.bases import compare_bases, format_bases
     from ..scenario.core import load_scenario
+    from ..studies.bases import compare_bases, format_bases
     from ..sweep.executors import open_executor
 
     sc = load_scenario(args.scenario)

@@ -30,11 +30,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cyclic import CyclicController
 from ..cycle import Cycle
 from ..errors import ConfigError
 from ..robot import Robot
 from ..slow.basis import Basis, gauss_nodes, iterated_integrals
+from .cyclic import CyclicController
 
 __all__ = ["corrected_maps", "first_order_end_state"]
 

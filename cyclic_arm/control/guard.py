@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..analysis.plan import slow_states
-from .cyclic import CyclicController
 from ..errors import ConfigError
 from ..robot import Robot
+from .cyclic import CyclicController
 
 __all__ = ["GuardEvent", "LimitGuard"]
 

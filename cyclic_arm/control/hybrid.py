@@ -23,10 +23,10 @@ import numpy as np
 from ..constraint.base import Constraint, project
 from ..constraint.chart import PARTITION_COND_LIMIT, Chart, choose_partition
 from ..constraint.decomposition import check_G
-from .cyclic import CyclicController
 from ..cycle import Cycle
 from ..errors import ConfigError, ConstraintError
 from ..slow import Basis, hybrid_basis, hybrid_model
+from .cyclic import CyclicController
 
 __all__ = ["HybridCycleController"]
 

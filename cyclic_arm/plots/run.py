@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from .figures import plot_convergence, plot_cycle_signal
 from ..results import Results
+from .figures import plot_convergence, plot_cycle_signal
 
 __all__ = ["write_run_plots"]
 

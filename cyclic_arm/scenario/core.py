@@ -26,11 +26,10 @@ from ..control.cyclic import CyclicController
 from ..cycle import Cycle
 from ..disturbance import PeriodicTorque
 from ..errors import ConfigError
-from ..sim.steps.choose import STEPS as HYBRID_STEPS
-from ..sim.steps.free_native import STEPS
 from ..results import Results
 from ..robot import Robot, load_robot
 from ..sim.free import simulate
+from ..sim.steps import step_names
 
 __all__ = [
     "DEFAULT_SCENARIO",
@@ -259,7 +258,7 @@ def parse_scenario(
         forces = parse_forces(cyc["forces"], cycle.r)
     elif "forces" in cyc:
         raise ConfigError("forces are only used with a [constraint] table", field="cycle.forces")
-    valid = HYBRID_STEPS if constraint is not None else STEPS
+    valid = step_names("hybrid" if constraint is not None else "free")
     if simulation.step not in valid:
         raise ConfigError(f"unknown step {simulation.step!r}; valid{' with a [constraint] table' * bool(constraint)}: "
                           f"{', '.join(valid)}", field="simulation.step")

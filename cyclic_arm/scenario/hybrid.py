@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from ..constraint import FrameConstraint, ViscousFriction, make_constraint
+from ..control.hybrid import HybridCycleController
 from ..disturbance import PeriodicTorque
 from ..errors import ConfigError
-from ..control.hybrid import HybridCycleController
 from ..results import Results
 from ..robot import Robot, load_robot
 from ..sim.hybrid import simulate_hybrid

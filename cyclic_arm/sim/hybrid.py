@@ -1,4 +1,4 @@
-r"""Closed-loop simulation of a hybrid force/position cycle on a rigid bilateral surface.
+r"""An arm on a rigid bilateral surface under law (10): :func:`simulate_hybrid`.
 
 The plant is (7), B q̈ + c + d = f + (∂v/∂q)'χ + r^t, on the true surface v(q) = 0; the
 motor torque is law (10) built on the controller's model (ṽ, s̃), which may differ. Law
@@ -13,12 +13,11 @@ with J = ∂v/∂q and drift = (d/dt ∂v/∂q)·q̇ of the true surface, and a 
 Then q̇ ← q̇ + dt q̈, q ← q + dt q̇ (semi-implicit Euler); q is projected back onto
 v(q) = 0 by a minimum-norm Newton step and q̇ onto the tangent space, J q̇ = 0
 (post-stabilisation), so |v(q)| stays at rounding level and the Baumgarte term is
-only a safeguard. Time-dependent terms are taken at t_{n+1}, as in :func:`cyclic_arm.simulate`.
+only a safeguard. Time-dependent terms are taken at t_{n+1}, as in :func:`~.free.simulate`.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -26,17 +25,26 @@ import pinocchio as pin
 
 from ..constraint.base import Constraint, project
 from ..constraint.reaction import TangentialReaction
-from ..disturbance import Disturbance, PeriodicTorque
-from ..errors import ConfigError, SimulationError
 from ..control.hybrid import HybridCycleController
-from .steps.hybrid import LeftChartError
-from .steps.choose import make_integrator
+from ..disturbance import Disturbance, PeriodicTorque
+from ..errors import ConfigError, LeftChartError, SimulationError
 from ..inner.hybrid import HybridHighGainLoop
 from ..results import HybridTrajectory, Results
 from ..robot import Robot
-from .free import interval_steps, run_meta
+from .loop import (
+    ClosedLoop,
+    DivergenceRule,
+    IntervalReport,
+    RunStopped,
+    check_cycles,
+    interval_steps,
+    run_cycles,
+    run_meta,
+    start_configuration,
+)
+from .steps import Grid, HybridProblem, make_step
 
-__all__ = ["simulate_hybrid"]
+__all__ = ["ConstrainedArm", "simulate_hybrid"]
 
 
 def _tangent_velocity(v: np.ndarray, jac: np.ndarray) -> np.ndarray:
@@ -45,6 +53,150 @@ def _tangent_velocity(v: np.ndarray, jac: np.ndarray) -> np.ndarray:
         row = jac[0]
         return v - row * ((row @ v) / (row @ row))
     return v - jac.T @ np.linalg.solve(jac @ jac.T, jac @ v)
+
+
+class ConstrainedArm(ClosedLoop):
+    """Law (10) closed around an arm on the true surface ``true``, with the force loop solved per step.
+
+    Args:
+        robot: the plant.
+        controller: the hybrid cycle controller (its ``constraint`` is the model ṽ).
+        true: the true surface v.
+        q0: initial configuration on v = 0 [rad]; chi0: normal force at t = 0 [N].
+        eps: ε of law (10); dt: step [s]; steps: steps per interval.
+        disturbance: d of (1) [N m], or None; tangential: r^t, or None.
+        alpha: Baumgarte α [1/s]; projection_tol: |v(q)| [m] that triggers a projection.
+        chart_limit: σ_max(J̃)/σ_min(J̃_D) beyond which the run stops.
+        step: the step loop's name; record_every: decimation of the trajectory [steps].
+    """
+
+    position_label = "ζ"
+
+    def __init__(self, robot: Robot, controller: HybridCycleController, true: Constraint, q0: np.ndarray,
+                 chi0: np.ndarray, *, eps: float, dt: float, steps: list[int], disturbance: Disturbance | None,
+                 tangential: TangentialReaction | None, alpha: float, projection_tol: float, chart_limit: float,
+                 step: str, record_every: int = 10) -> None:
+        model_c = controller.constraint
+        n, m = robot.nv, true.m
+        p = n - m
+        self.robot, self.controller, self.true, self.n, self.m = robot, controller, true, n, m
+        self.q0, self.chi0, self.dt, self.eps = q0, chi0, float(dt), float(eps)
+        self.steps, self.record_every = steps, int(record_every)
+        self.disturbance, self.tangential, self.chart_limit = disturbance, tangential, float(chart_limit)
+        self.blocks = ("tangent", "force")
+        nz = controller.targets.shape[1]
+        self.block_columns = {"tangent": slice(0, 3 * p), "force": slice(3 * p, nz)}
+        self.position_columns = slice(0, p)
+        self.same = model_c is true
+        chart = self.chart = controller.chart
+        dep0 = int(chart.dependent[0])
+        side = float(np.sign(model_c.jacobian(controller.joint_points[-1])[0, dep0])) if m == 1 else 1.0
+        self.inner = HybridHighGainLoop(eps, chart.independent, n, m)
+        state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
+        self.stepper = make_step(step, HybridProblem(robot, true, model_c, chart.independent, eps=eps, dt=dt,
+                                                     alpha=alpha, chart_limit=chart_limit, side=side,
+                                                     projection_tol=projection_tol, disturbance=state_dist,
+                                                     tangential=tangential))
+        self.step_name = self.stepper.name
+        self.time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
+        self.f = np.zeros(n)
+
+    def start(self) -> np.ndarray:
+        """At rest on the surface, in equilibrium: f + J'χ₀ = c(q0, 0) + d(0)."""
+        robot, true, n, q = self.robot, self.true, self.n, self.q0
+        v, chi = np.zeros(n), self.chi0
+        mdl = robot.model
+        _, jac0 = true.value_jacobian(q)
+        jt0 = jac0 if self.same else self.controller.constraint.jacobian(q)
+        d0 = self.disturbance.torque(0.0, q, v) if self.disturbance is not None else np.zeros(n)
+        f_hold = np.array(pin.nonLinearEffects(mdl, mdl.createData(), q, v)) + d0 - jac0.T @ chi
+        self.inner.reset(f_hold, self.chart.tangent_from_jacobian(jt0), jt0, chi)
+        st = self.stepper
+        st.max_violation = float(np.max(np.abs(true.value(q))))
+        x = st.x
+        x[st.slices["q"]], x[st.slices["v"]], x[st.slices["chi"]] = q, v, chi
+        self.f = f_hold.copy()
+        return self.inner.measure(q, v, np.zeros(n), chi)
+
+    def interval(self, h: int, k: int, w: np.ndarray, t0: float, step0: int, record: bool) -> IntervalReport:
+        """Law (10)'s feed-forward from [w; ω], the steps, and the stacked z measured at the end."""
+        st, n, inner = self.stepper, self.n, self.inner
+        x, view, sl = st.x, st.view, st.slices
+        xq, xv, xa, xchi = (x[sl[name]] for name in ("q", "v", "a", "chi"))
+        ns, delta = self.steps[k], float(self.controller.durations[k])
+        tg = self.time_grids[ns]
+        gain = 1.0 / self.eps
+        uz, uc = inner.feedforward(self.controller.basis, delta, w, tg)
+        dgrid = None
+        if self.disturbance is not None and self.disturbance.time_only:
+            dgrid = self.disturbance.sample(t0 + tg)
+        kuz = np.zeros((ns, n))  # (1/ε) u_ζ on I, 0 on D; the step may use it as scratch
+        kuz[:, self.chart.independent] = gain * uz
+        q_start, v_start = xq.copy(), np.abs(xv)
+        try:
+            rows = st.run(Grid(t0, step0, kuz, gain * uc, dgrid, record))
+        except LeftChartError as exc:
+            raise RunStopped(
+                f"the arm left the chart's domain in cycle {h + 1}: ζ = q{(self.chart.independent + 1).tolist()} "
+                f"is ill-conditioned at q = {np.round(exc.q, 4).tolist()} (σ_max(J)/σ_min(J_D) > "
+                f"{self.chart_limit:.0e}); move the cycle points away from there or choose other "
+                "independent joints") from exc
+        except np.linalg.LinAlgError as exc:
+            if h == 0 and k == 0:
+                raise SimulationError(f"the constrained dynamics are singular at the start: {exc}",
+                                      field="constraint") from exc
+            raise RunStopped(f"singular constrained dynamics in cycle {h + 1}: {exc}") from exc
+        Q, V, CHI = view(rows, "q"), view(rows, "v"), view(rows, "chi")
+        F = inner.torques(view(rows, "jt"), uz, uc, V, CHI)
+        samples = None
+        sel = np.arange(self.record_every - 1, ns, self.record_every) if record else None
+        if sel is not None and sel.size:
+            qs = np.vstack([q_start, Q[:-1]])[sel]  # q at the step start
+            d_rec = view(rows, "d")[sel] if self.disturbance is not None else np.zeros((sel.size, n))
+            rt_rec = view(rows, "rt")[sel] if self.tangential is not None else np.zeros((sel.size, n))
+            samples = (t0 + tg[sel], qs, view(rows, "vp")[sel], F[sel], view(rows, "a")[sel], CHI[sel], rt_rec,
+                       d_rec)
+        f_abs = np.maximum(np.abs(self.f), np.abs(F).max(axis=0))
+        self.f = F[-1].copy()
+        q = xq.copy()
+        xv[:] = _tangent_velocity(xv, self.true.jacobian(q))  # as the next step would: measure ζ̇ on the surface
+        v = xv.copy()
+        z = inner.measure(q, v, xa, xchi)
+        stop = None
+        if not np.all(np.isfinite(z)):
+            stop = f"non-finite state in cycle {h + 1}, interval {k + 1}"
+        elif not self.chart.well_conditioned(q, limit=self.chart_limit):
+            stop = (f"the arm left the chart's domain in cycle {h + 1}, interval {k + 1}: "
+                    f"ζ = q{(self.chart.independent + 1).tolist()} is ill-conditioned there "
+                    f"(σ_max(J)/σ_min(J_D) = {self.chart.condition(q):.3g})")
+        return IntervalReport(
+            z=z,
+            torque=self.f,
+            q_lo=np.minimum(q_start, Q.min(axis=0)),
+            q_hi=np.maximum(q_start, Q.max(axis=0)),
+            v_abs=np.maximum(v_start, np.abs(V).max(axis=0)),
+            f_abs=f_abs,
+            samples=samples,
+            stop=stop,
+        )
+
+    def trajectory(self, parts: list[tuple[np.ndarray, ...]]) -> HybridTrajectory:
+        """(t, q, q̇, f) with q̈, χ, r^t and d of the recorded samples."""
+        cols = [np.concatenate([part[i] for part in parts]) for i in range(8)]
+        return HybridTrajectory(cols[0], cols[1], cols[2], cols[3], a=cols[4], chi=cols[5], rt=cols[6], d=cols[7])
+
+    def meta(self) -> dict[str, object]:
+        """The surfaces, the chart and how well the constraint held."""
+        st = self.stepper
+        xq = st.x[st.slices["q"]]
+        return {
+            "constraint": self.true.name,
+            "constraint_model": self.controller.constraint.name,
+            "independent_joints": self.controller.independent.tolist(),
+            "max_constraint_violation": max(st.max_violation, float(np.abs(self.true.value(xq)).max())),
+            "max_constraint_defect_before_projection": st.max_defect,
+            "projections": st.projections,
+        }
 
 
 def simulate_hybrid(
@@ -66,6 +218,7 @@ def simulate_hybrid(
     record: bool = False,
     record_every: int = 10,
     divergence_bound: float = 50.0,
+    divergence_growth: float = 10.0,
     step: str = "auto",
     progress: Callable[[int, int], None] | None = None,
 ) -> Results:
@@ -92,14 +245,14 @@ def simulate_hybrid(
             uses ∂s̃/∂ζ, which blows up there.
         record: keep a :class:`~cyclic_arm.results.HybridTrajectory`.
         record_every: decimation of the recorded trajectory [steps].
-        divergence_bound: stop as diverged when the ζ error exceeds this [rad], or when a
-            cycle's error exceeds 1e3 times the best so far and 0.1 rad.
-        step: "auto", "native", "shared-surface" or "general" (:mod:`cyclic_arm.hybrid_steps`):
+        divergence_bound, divergence_growth: the :class:`~cyclic_arm.sim.loop.DivergenceRule`
+            on the ζ error, as for :func:`~.free.simulate`.
+        step: "auto", "native", "shared-surface" or "general" (:mod:`cyclic_arm.sim.steps`):
             "auto" takes the compiled shared-surface step when the controller's surface is
             the true one, m = 1, an affine frame constraint, and there is no state-dependent
             disturbance or tangential reaction (its Python loop if it cannot be built here),
             and the general step otherwise. All give the same results up to rounding;
-            ``meta["hybrid_step"]`` says which one ran.
+            ``meta["step"]`` says which one ran.
         progress: called as ``progress(done, cycles)`` after each cycle.
 
     Returns:
@@ -113,185 +266,20 @@ def simulate_hybrid(
     if true.n != n or model_c.n != n or model_c.m != m:
         raise ConfigError(f"constraint and controller must be for {n} joints and the same m; got true "
                           f"(n={true.n}, m={true.m}), model (n={model_c.n}, m={model_c.m})", field="constraint")
-    if int(cycles) != cycles or cycles < 1:
-        raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
-    cycles = int(cycles)
+    cycles = check_cycles(cycles)
     durations = controller.durations
     steps = interval_steps(durations, dt)
-    period = float(np.sum(durations))
+    rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
     if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
-        disturbance = disturbance.with_period(period)
-    same = model_c is true
-    chart = controller.chart
-    dep0 = int(chart.dependent[0])
-    side = float(np.sign(model_c.jacobian(controller.joint_points[-1])[0, dep0])) if m == 1 else 1.0
-    inner = HybridHighGainLoop(eps, chart.independent, n, m)
+        disturbance = disturbance.with_period(float(np.sum(durations)))
     alpha = 0.25 / dt if baumgarte is None else float(baumgarte)
-
-    if q0 is None:
-        off = np.zeros(n) if initial_offset is None else np.asarray(initial_offset, float)
-        if off.shape != (n,) or not np.all(np.isfinite(off)):
-            raise ConfigError(f"must be {n} finite values [rad]", field="simulation.initial_offset")
-        q0 = controller.joint_points[-1] + off
-    q0 = np.asarray(q0, float)
-    if q0.shape != (n,) or not np.all(np.isfinite(q0)):
-        raise ConfigError(f"q0 must be {n} finite values [rad]", field="simulation.q0")
-    q = project(true, q0, field="simulation.q0")
-    v = np.zeros(n)
+    q = project(true, start_configuration(q0, initial_offset, controller.joint_points[-1]), field="simulation.q0")
     chi = controller.forces[-1].copy() if initial_force is None else np.asarray(initial_force, float).reshape(m)
-
-    mdl, data = robot.model, robot.model.createData()
-    lower, upper = robot.lower, robot.upper
-    vlim, elim = robot.velocity_limit, robot.effort_limit
-
-    # start at rest, in equilibrium: f + J'χ₀ = c(q0, 0) + d(0)
-    _, jac0 = true.value_jacobian(q)
-    jt0 = jac0 if same else model_c.jacobian(q)
-    d0 = disturbance.torque(0.0, q, v) if disturbance is not None else np.zeros(n)
-    f_hold = np.array(pin.nonLinearEffects(mdl, data, q, v)) + d0 - jac0.T @ chi
-    inner.reset(f_hold, chart.tangent_from_jacobian(jt0), jt0, chi)
-    z = inner.measure(q, v, np.zeros(n), chi)
-    controller.reset(z)
-
-    r = controller.cycle.r
-    nz = controller.targets.shape[1]
-    p = n - m
-    states = np.zeros((cycles, r, nz))
-    torques = np.zeros((cycles, r, n))
-    controls = np.zeros((cycles, r, controller.basis.size))
-    viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
-    state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
-    stepper = make_integrator(step, robot, true, model_c, chart.independent, state_disturbance=state_dist is not None,
-                              tangential=tangential is not None, eps=eps, dt=dt, alpha=alpha,
-                              chart_limit=chart_limit, side=side, projection_tol=projection_tol)
-    stepper.max_violation = float(np.max(np.abs(true.value(q))))
-    x, view = stepper.x, stepper.view
-    xq, xv, xa, xchi = (x[stepper.slices[name]] for name in ("q", "v", "a", "chi"))
-    xq[:], xv[:], xchi[:] = q, v, chi
-    gain = 1.0 / eps
-    ind = chart.independent
-    traj: list[tuple[np.ndarray, ...]] = []
-    diverged, interrupted, reason = False, False, None
-    best = np.inf
-    done = 0
-    t_now = 0.0
-    step_count = 0
-    f = f_hold.copy()
-    time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
-    wall0 = time.perf_counter()
-    try:
-        with np.errstate(all="ignore"):
-            for h in range(cycles):
-                for k in range(r):
-                    ns, delta = steps[k], float(durations[k])
-                    tg = time_grids[ns]
-                    w = controller.plan(k, z)
-                    uz, uc = inner.feedforward(controller.basis, delta, w, tg)
-                    dgrid = None
-                    if disturbance is not None and disturbance.time_only:
-                        dgrid = disturbance.sample(t_now + tg)
-                    kuz = np.zeros((ns, n))  # (1/ε) u_ζ on I, 0 on D; the step may use it as scratch
-                    kuz[:, ind] = gain * uz
-                    q_start, v_start = xq.copy(), np.abs(xv)
-                    X = stepper.run(kuz, gain * uc, dgrid, t_now, state_dist, tangential, record)
-                    Q, V, CHI = view(X, "q"), view(X, "v"), view(X, "chi")
-                    F = inner.torques(view(X, "jt"), uz, uc, V, CHI)
-                    rec = np.arange(record_every - 1, ns, record_every) if record else None
-                    if rec is not None and rec.size:
-                        qs = np.vstack([q_start, Q[:-1]])[rec]  # q at the step start
-                        d_rec = view(X, "d")[rec] if disturbance is not None else np.zeros((rec.size, n))
-                        rt_rec = view(X, "rt")[rec] if tangential is not None else np.zeros((rec.size, n))
-                        traj.append((t_now + tg[rec], qs, view(X, "vp")[rec], F[rec], view(X, "a")[rec],
-                                     CHI[rec], rt_rec, d_rec))
-                    qmin = np.minimum(q_start, Q.min(axis=0))
-                    qmax = np.maximum(q_start, Q.max(axis=0))
-                    vmax = np.maximum(v_start, np.abs(V).max(axis=0))
-                    fmax = np.maximum(np.abs(f), np.abs(F).max(axis=0))
-                    f = F[-1].copy()
-                    t_now += delta
-                    step_count += ns
-                    q = xq.copy()
-                    xv[:] = _tangent_velocity(xv, true.jacobian(q))  # as the next step would: measure ζ̇ on the surface
-                    v = xv.copy()
-                    z = inner.measure(q, v, xa, xchi)
-                    states[h, k] = z
-                    torques[h, k] = f
-                    controls[h, k] = w
-                    viol["position"] = max(viol["position"], float(np.max(np.maximum(qmax - upper, lower - qmin))))
-                    viol["velocity"] = max(viol["velocity"], float(np.max(vmax - vlim, initial=0.0)))
-                    viol["effort"] = max(viol["effort"], float(np.max(fmax - elim, initial=0.0)))
-                    viol["position"] = max(viol["position"], 0.0)
-                    if not np.all(np.isfinite(z)):
-                        diverged, reason = True, f"non-finite state in cycle {h + 1}, interval {k + 1}"
-                        break
-                    if not chart.well_conditioned(q, limit=chart_limit):
-                        diverged = True
-                        reason = (f"the arm left the chart's domain in cycle {h + 1}, interval {k + 1}: "
-                                  f"ζ = q{(chart.independent + 1).tolist()} is ill-conditioned there "
-                                  f"(σ_max(J)/σ_min(J_D) = {chart.condition(q):.3g})")
-                        break
-                    controller.observe(k, z)
-                if diverged:
-                    break
-                err = float(np.max(np.abs(states[h, :, :p] - controller.targets[:, :p])))
-                best = min(best, err)
-                if err > divergence_bound or (err > 1e3 * best and err > 0.1):
-                    diverged = True
-                    reason = f"ζ error {err:.3g} rad in cycle {h + 1} (best so far {best:.3g})"
-                done = h + 1
-                if progress is not None:
-                    progress(done, cycles)
-                if diverged:
-                    break
-    except KeyboardInterrupt:
-        interrupted, reason = True, "interrupted"
-    except LeftChartError as exc:
-        diverged = True
-        reason = (f"the arm left the chart's domain in cycle {done + 1}: ζ = q{(chart.independent + 1).tolist()} "
-                  f"is ill-conditioned at q = {np.round(exc.q, 4).tolist()} (σ_max(J)/σ_min(J_D) > "
-                  f"{chart_limit:.0e}); move the cycle points away from there or choose other "
-                  "independent joints")
-    except np.linalg.LinAlgError as exc:
-        if done == 0 and step_count == 0:
-            raise SimulationError(f"the constrained dynamics are singular at the start: {exc}",
-                                  field="constraint") from exc
-        diverged, reason = True, f"singular constrained dynamics in cycle {done + 1}: {exc}"
-    wall = time.perf_counter() - wall0
-    max_violation = max(stepper.max_violation, float(np.abs(true.value(xq)).max()))
-
-    states, torques, controls = states[:done], torques[:done], controls[:done]
-    dev = np.abs(states - controller.targets[None]) if done else np.zeros((0, r, nz))
-    errors = {"tangent": dev[:, :, : 3 * p].max(axis=2), "force": dev[:, :, 3 * p :].max(axis=2)}
-    trajectory = None
-    if record and traj:
-        cols = [np.concatenate([part[i] for part in traj]) for i in range(8)]
-        trajectory = HybridTrajectory(cols[0], cols[1], cols[2], cols[3],
-                                      a=cols[4], chi=cols[5], rt=cols[6], d=cols[7])
-    return Results(
-        robot=robot.name,
-        nv=n,
-        r=r,
-        blocks=("tangent", "force"),
-        errors=errors,
-        states=states,
-        targets=controller.targets,
-        torques=torques,
-        controls=controls,
-        diverged=diverged,
-        interrupted=interrupted,
-        stop_reason=reason,
-        limit_violation=viol,
-        wall_time_s=wall,
-        steps=step_count,
-        meta={
-            **run_meta(controller, eps=eps, dt=dt, inner_loop="HybridHighGainLoop"),
-            "constraint": true.name,
-            "constraint_model": model_c.name,
-            "independent_joints": controller.independent.tolist(),
-            "max_constraint_violation": max_violation,
-            "max_constraint_defect_before_projection": stepper.max_defect,
-            "projections": stepper.projections,
-            "hybrid_step": stepper.step_name,
-        },
-        trajectory=trajectory,
-    )
+    arm = ConstrainedArm(robot, controller, true, q, chi, eps=eps, dt=dt, steps=steps, disturbance=disturbance,
+                         tangential=tangential, alpha=alpha, projection_tol=projection_tol, chart_limit=chart_limit,
+                         step=step, record_every=record_every)
+    meta = run_meta(controller, eps=eps, dt=dt, inner_loop="HybridHighGainLoop")
+    return run_cycles(controller, arm, cycles=cycles, steps=steps, dt=dt, robot_name=robot.name,
+                      limits=(robot.lower, robot.upper, robot.velocity_limit, robot.effort_limit),
+                      divergence=rule, record=record, progress=progress, meta=meta,
+                      joint_points=controller.joint_points)

@@ -18,9 +18,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..scenario.core import Scenario, build, run_scenario
 from ..analysis.plan import slow_plan
 from ..analysis.rate import convergence_rate
+from ..scenario.core import Scenario, build, run_scenario
 
 __all__ = ["BasisRow", "compare_bases", "format_bases", "simulate_rate"]
 

@@ -1,7 +1,7 @@
 """The sweep on a real Dask LocalCluster (2 workers, loopback) equals the serial run."""
 
 import pytest
-from sweep_files import TINY
+from problems import TINY
 
 from cyclic_arm.cli.app import main
 from cyclic_arm.sweep import format_csv, parse_sweep, run_sweep

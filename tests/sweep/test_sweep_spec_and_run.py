@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sweep_files import BASE, TINY
+from problems import BASE, TINY
 
 from cyclic_arm import CyclicController, PeriodicTorque, load_robot, simulate
 from cyclic_arm.cli.app import main

@@ -1,4 +1,4 @@
-r"""The step loop: semi-implicit Euler of (1) under the inner loop f = −D q̇ + b − K_p ⊙ q̂_s.
+r"""The free-arm step, the reference: semi-implicit Euler of (1) under f = −D q̇ + b − K_p ⊙ q̂_s.
 
 One ABA call per step, on a model copy whose armature is raised by dt·D, solves
 
@@ -16,72 +16,51 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import daxpy, dcopy
 
-from ...disturbance import Disturbance
-from ...inner import InnerLoop
+from .base import FreeProblem, Grid, Step
 
-__all__ = ["IntervalIntegrator"]
+__all__ = ["PythonFreeStep"]
 
 
-class IntervalIntegrator:
-    """Integrates one interval at a time for a fixed model, inner loop and dt.
-
-    Args:
-        model: Pinocchio model with armature already raised by dt·D (see
-            :meth:`cyclic_arm.robot.Robot.simulation_model`).
-        inner: the inner loop (damping D, optional sampled position feedback).
-        dt: step [s].
-        n: joints.
+class PythonFreeStep(Step):
+    """Integrates one interval at a time of a :class:`~.base.FreeProblem`.
 
     Attributes:
-        step_name: the ``simulate(step=...)`` value of this loop (``meta["step"]``).
+        x: [q; q̇] [rad, rad/s] (slices ``q``, ``v``).
+        held: (ns, n) the held position feedback K_p ⊙ q̂_s of each step of the last run [N m].
+        acceleration: q̈ of the last step [rad/s²].
     """
 
-    step_name = "python"
+    name = "python"
+    kind = "free"
 
-    def __init__(self, model: pin.Model, inner: InnerLoop, dt: float, n: int) -> None:
-        self.model = model
-        self.data = model.createData()
-        self.inner = inner
-        self.dt = float(dt)
-        self.n = n
-        self.damping = np.asarray(inner.damping, float)
+    def __init__(self, problem: FreeProblem) -> None:
+        self.problem = problem
+        self.model = problem.model
+        self.data = self.model.createData()
+        self.inner = problem.inner
+        self.dt = float(problem.dt)
+        self.n = n = problem.n
+        self.damping = np.asarray(self.inner.damping, float)
         self.scalar_damping = bool(np.all(self.damping == self.damping[0]))
-        self.kp = None if inner.position_gain is None else np.asarray(inner.position_gain, float)
-        self.every = int(inner.sample_steps) if self.kp is not None else 0
+        self.kp = None if self.inner.position_gain is None else np.asarray(self.inner.position_gain, float)
+        self.every = int(self.inner.sample_steps) if self.kp is not None else 0
         self.hold = np.zeros(n)
+        self.x = np.zeros(2 * n)
+        self.slices = {"q": slice(0, n), "v": slice(n, 2 * n)}
+        self.held = np.zeros((0, n))
+        self.acceleration = np.zeros(n)
         self._buffers: dict[int, np.ndarray] = {}
 
     def buffer(self, ns: int) -> np.ndarray:
-        """Preallocated (ns+1, 2n) buffer of stacked states [q, q̇] for an interval of ns steps."""
+        """Preallocated (ns+1, 2n) buffer: the start state, then the state after each step."""
         if ns not in self._buffers:
             self._buffers[ns] = np.empty((ns + 1, 2 * self.n))
         return self._buffers[ns]
 
-    def run(
-        self,
-        x: np.ndarray,
-        b: np.ndarray,
-        *,
-        t0: float,
-        step0: int,
-        disturbance: Disturbance | None,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Integrate len(b) steps from x = [q; q̇] (updated in place).
-
-        Args:
-            x: stacked state, overwritten with the state at the interval end.
-            b: (ns, n) feed-forward minus time-only disturbance at t_{n+1} [N m]; it is
-                overwritten (used as scratch for τ).
-            t0: absolute time of the interval start [s].
-            step0: absolute index of the first step (for the sampling phase).
-            disturbance: a state-dependent disturbance called per step, or None.
-
-        Returns:
-            X: (ns+1, 2n) states at the step ends (row 0 is the start);
-            fb: (ns, n) held position feedback K_p ⊙ q̂_s applied at each step [N m];
-            a: acceleration of the last step [rad/s²].
-        """
-        ns, n, dt = b.shape[0], self.n, self.dt
+    def run(self, grid: Grid) -> np.ndarray:
+        """Integrate the grid's steps; ``grid.u`` is b at t_{j+1} and is used as scratch for τ."""
+        b, t0, step0, disturbance = grid.u, grid.t0, grid.step0, self.problem.disturbance
+        ns, n, dt, x = b.shape[0], self.n, self.dt, self.x
         X = self.buffer(ns)
         X[0] = x
         q, v = x[:n], x[n:]
@@ -113,4 +92,6 @@ class IntervalIntegrator:
                 daxpy(a, v, n, dt)
                 daxpy(v, q, n, dt)
                 rows[j][:] = x
-        return X, fb, np.array(a)
+        self.held = fb
+        self.acceleration = np.array(a)
+        return X[1:]

@@ -28,52 +28,35 @@ import pinocchio as pin
 from scipy.linalg.blas import daxpy, ddot
 from scipy.linalg.lapack import dgesv
 
-from ...constraint.base import Constraint
 from ...constraint.kinematics import surface_kinematics
-from ...disturbance import Disturbance
-from ...robot import Robot
+from ...errors import LeftChartError
+from .base import Grid, HybridProblem, Step
 
-__all__ = ["HybridIntervalIntegrator", "LeftChartError"]
-
-
-class LeftChartError(Exception):
-    """Raised inside the step loop when the chart's dependent block J̃_D becomes singular."""
-
-    def __init__(self, q: np.ndarray) -> None:
-        super().__init__("left the chart")
-        self.q = np.array(q)
+__all__ = ["GeneralHybridStep"]
 
 
-class HybridIntervalIntegrator:
-    """Integrates one interval of the hybrid closed loop at a time.
-
-    Args:
-        robot: the plant.
-        true: the true surface v; model: the controller's ṽ (may be ``true``).
-        independent: the joints I that are ζ (the chart's partition).
-        eps: ε of law (10); dt: step [s]; alpha: Baumgarte α [1/s].
-        chart_limit: with m = 1, stop when |J̃_D| σ-ratio passes this or J̃_D changes sign.
-        side: the sign J̃_D has on the cycle (m = 1).
-        projection_tol: |v(q)| [m] above which q is projected back after a step.
+class GeneralHybridStep(Step):
+    """Integrates one interval of a :class:`~.base.HybridProblem` at a time: any surfaces, any terms.
 
     Attributes:
         x: the state [q, q̇, q̈, χ, J̃ (m·n), q̇ before the solve, r^t, d] (updated in place).
         max_violation: max |v(q)| [m] at the start of the steps so far.
         max_defect: max |v(q)| [m] after a step, before the projection.
         projections: number of Newton projections.
-        step_name: the ``simulate_hybrid(step=...)`` value of this step (``meta["hybrid_step"]``).
     """
 
-    step_name = "general"
+    name = "general"
+    kind = "hybrid"
 
-    def __init__(self, robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray, *,
-                 eps: float, dt: float, alpha: float, chart_limit: float, side: float,
-                 projection_tol: float) -> None:
+    def __init__(self, problem: HybridProblem) -> None:
+        self.problem = problem
+        robot, true, model = problem.robot, problem.true, problem.model
+        eps, dt, alpha = problem.eps, problem.dt, problem.alpha
         n, m = robot.nv, true.m
         self.n, self.m = n, m
         self.dt, self.alpha, self.k = float(dt), float(alpha), 1.0 / float(eps)
         self.dtk = self.dt * self.k
-        self.ind = np.asarray(independent, int)
+        self.ind = np.asarray(problem.independent, int)
         self.dep = np.setdiff1d(np.arange(n), self.ind)
         self.mask = np.zeros(n)
         self.mask[self.ind] = 1.0
@@ -83,7 +66,8 @@ class HybridIntervalIntegrator:
         self.same = model is true
         self.tilde = self.true if self.same else surface_kinematics(model, self.model, self.model.createData(),
                                                                     source=robot.model)
-        self.chart_limit, self.side, self.tol = float(chart_limit), float(side), float(projection_tol)
+        self.chart_limit, self.side, self.tol = float(problem.chart_limit), float(problem.side), \
+            float(problem.projection_tol)
         self.max_violation, self.max_defect, self.projections = 0.0, 0.0, 0
         o = np.cumsum([0, n, n, n, m, m * n, n, n, n])
         self.slices = {name: slice(int(o[i]), int(o[i + 1]))
@@ -95,10 +79,10 @@ class HybridIntervalIntegrator:
         """The armature added to the simulated model [kg m²]: the I block of dt·D, (dt/ε) E_I."""
         return self.dtk * self.mask
 
-    def view(self, X: np.ndarray, name: str) -> np.ndarray:
-        """The ``name`` part of stacked rows X (…, width), e.g. ``"jt"`` as (…, m, n)."""
-        part = X[..., self.slices[name]]
-        return part.reshape(*X.shape[:-1], self.m, self.n) if name == "jt" else part
+    def view(self, rows: np.ndarray, name: str) -> np.ndarray:
+        """The ``name`` part of rows (…, width), ``"jt"`` as (…, m, n)."""
+        part = rows[..., self.slices[name]]
+        return part.reshape(*rows.shape[:-1], self.m, self.n) if name == "jt" else part
 
     def buffer(self, ns: int) -> np.ndarray:
         """Preallocated (ns, width) rows of the state after each step of an ns-step interval."""
@@ -106,23 +90,17 @@ class HybridIntervalIntegrator:
             self._buffers[ns] = np.empty((ns, self.x.size))
         return self._buffers[ns]
 
-    def run(self, kuz: np.ndarray, kuc: np.ndarray, dgrid: np.ndarray | None, t0: float,
-            disturbance: Disturbance | None, tangential, record: bool) -> np.ndarray:
-        """Integrate len(kuz) steps from the state in ``x``; return the rows after each step.
+    def run(self, grid: Grid) -> np.ndarray:
+        """Integrate the grid's steps from the state in ``x``; return the rows after each step.
 
-        Args:
-            kuz: (1/ε) u_ζ(t_{j+1}) scattered on the independent joints, zero on D (ns, n).
-            kuc: (1/ε) u_χ(t_{j+1}) (ns, m).
-            dgrid: the time-only disturbance d(t_{j+1}) (ns, n) [N m], or None.
-            t0: time at the interval start [s] (for a state-dependent disturbance).
-            disturbance: a state-dependent disturbance (when ``dgrid`` is None), or None.
-            tangential: the tangential reaction r^t, or None.
-            record: also store q̇ before the solve, r^t and d in each row.
+        With ``grid.record``, each row also stores q̇ before the solve, r^t and d.
 
         Raises:
             LeftChartError: the chart's fold was crossed (m = 1).
             numpy.linalg.LinAlgError: the constrained-dynamics matrix is singular.
         """
+        kuz, kuc, dgrid, t0, record = grid.u, grid.uc, grid.d, grid.t0, grid.record
+        disturbance, tangential = self.problem.disturbance, self.problem.tangential
         ns, n, m, dt = kuz.shape[0], self.n, self.m, self.dt
         X = self.buffer(ns)
         rows = list(X)

@@ -1,7 +1,7 @@
 r"""The hybrid step when the controller's surface is the true one: Pinocchio's constrained dynamics.
 
 With ṽ = v (one affine frame constraint, m = 1, e.g. a plane) the (n+1) system of
-:mod:`cyclic_arm.hybrid_step`,
+:mod:`~.hybrid`,
 
     [[B + dt·D,  C − J'], [J, 0]] [q̈; χ] = [f₀ − D q̇ − c − d;  r₂],
 
@@ -18,7 +18,7 @@ the LAPACK solve, and the same ``computeAllTerms`` gives the drift.
 
 r₂ = −drift − α² v(q): the Baumgarte velocity term −2α J q̇ is dropped because q̇ has just
 been projected onto J q̇ = 0, where it vanishes to rounding. The results equal
-:class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator`'s up to rounding (tested).
+:class:`~.hybrid.GeneralHybridStep`'s up to rounding (tested).
 
 J is evaluated twice per step, at the step start and after it for the projection. Reusing the
 post-step J (taken before the projection) at the next start saves one pass (measured: 15 % of
@@ -33,52 +33,42 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.blas import daxpy, dcopy, ddot
 
-from ...constraint.base import Constraint
 from ...constraint.kinematics import AffineFrameKinematics, surface_kinematics
-from ...constraint.reaction import TangentialReaction
-from ...disturbance import Disturbance
-from ...errors import ConfigError, SimulationError
-from .hybrid import HybridIntervalIntegrator, LeftChartError
-from ...robot import Robot
+from ...errors import LeftChartError, SimulationError
+from .base import Grid, HybridProblem
+from .hybrid import GeneralHybridStep
 
-__all__ = ["SharedSurfaceIntegrator"]
+__all__ = ["SharedSurfaceStep"]
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
 
 
-class SharedSurfaceIntegrator(HybridIntervalIntegrator):
-    """:class:`~cyclic_arm.hybrid_step.HybridIntervalIntegrator` for ṽ = v, m = 1, affine frame constraint.
+class SharedSurfaceStep(GeneralHybridStep):
+    """:class:`~.hybrid.GeneralHybridStep` for ṽ = v, m = 1, one affine frame constraint."""
 
-    Takes the same arguments and raises :class:`~cyclic_arm.errors.ConfigError` where
-    :meth:`applies` is False.
-    """
+    name = "shared-surface"
+    reference = "general"
 
-    step_name = "shared-surface"
+    @classmethod
+    def refusal(cls, problem: HybridProblem) -> str | None:
+        """It needs ṽ = v, m = 1, an affine frame constraint of the robot's model, ε ≠ 1, and no
+        state-dependent disturbance or tangential reaction.
 
-    @staticmethod
-    def applies(robot: Robot, true: Constraint, model: Constraint, *, eps: float, state_disturbance: bool,
-                tangential: bool) -> bool:
-        """Whether this step may replace the general one.
-
-        It may when the controller's model is the true surface, m = 1, the surface is an
-        affine frame constraint of ``robot``'s model, ε ≠ 1 (at ε = 1 the force loop's block
-        (1/ε − 1) J' vanishes and the general step reports the singular system), and there is
-        no state-dependent disturbance or tangential reaction (those go through the general step).
+        At ε = 1 the force loop's block (1/ε − 1) J' vanishes and the general step reports the
+        singular system; the per-step terms go through the general step.
         """
-        if model is not true or true.m != 1 or eps == 1.0 or state_disturbance or tangential:
-            return False
-        kin = surface_kinematics(true, robot.model, robot.model.createData())
-        return isinstance(kin, AffineFrameKinematics)
+        true = problem.true
+        if problem.model is not true or true.m != 1 or problem.eps == 1.0 or problem.disturbance is not None \
+                or problem.tangential is not None:
+            return ("needs the controller's surface to be the true one, one affine frame constraint (m = 1) of "
+                    "this robot, eps != 1, and no state-dependent disturbance or tangential reaction")
+        robot = problem.robot
+        if not isinstance(surface_kinematics(true, robot.model, robot.model.createData()), AffineFrameKinematics):
+            return "needs the surface to be an affine frame constraint (a plane) of this robot"
+        return None
 
-    def __init__(self, robot: Robot, true: Constraint, model: Constraint, independent: np.ndarray, *,
-                 eps: float, dt: float, alpha: float, chart_limit: float, side: float,
-                 projection_tol: float) -> None:
-        if not self.applies(robot, true, model, eps=eps, state_disturbance=False, tangential=False):
-            raise ConfigError("the shared-surface step needs the controller's surface to be the true one, "
-                              "one affine frame constraint (m = 1) of this robot and eps != 1; use the "
-                              "general step", field="step")
-        super().__init__(robot, true, model, independent, eps=eps, dt=dt, alpha=alpha, chart_limit=chart_limit,
-                         side=side, projection_tol=projection_tol)
+    def __init__(self, problem: HybridProblem) -> None:
+        super().__init__(problem)
         # one solve at rest sizes data.lambda_c, so that the loop can keep live views of it
         n = self.n
         pin.forwardDynamics(self.model, self.data, pin.neutral(self.model), np.zeros(n), np.zeros(n),
@@ -88,27 +78,25 @@ class SharedSurfaceIntegrator(HybridIntervalIntegrator):
         """k dt on every joint [kg m²] (the general step puts it on the independent ones)."""
         return np.full(self.n, self.dtk)
 
-    def check_run(self, kuz: np.ndarray, kuc: np.ndarray, dgrid: np.ndarray | None, disturbance: Disturbance | None,
-                  tangential: TangentialReaction | None) -> None:
-        """Refuse per-step terms and grids of the wrong shape (:class:`~cyclic_arm.errors.SimulationError`)."""
-        if disturbance is not None or tangential is not None:
-            raise SimulationError("the shared-surface step takes only a time-only disturbance grid; use "
-                                  "the general step for state-dependent disturbances or a tangential reaction",
-                                  field="step")
+    def check_run(self, grid: Grid) -> None:
+        """Refuse grids of the wrong shape (:class:`~cyclic_arm.errors.SimulationError`)."""
+        kuz, kuc, dgrid = grid.u, grid.uc, grid.d
         ns, n = kuz.shape[0], self.n
+        if kuc is None:
+            raise SimulationError("the hybrid steps need the force-channel grid uc")
         if kuz.shape != (ns, n) or kuc.shape != (ns, 1) or (dgrid is not None and dgrid.shape != (ns, n)):
             raise SimulationError(f"interval grids must be kuz ({ns}, {n}), kuc ({ns}, 1) and dgrid ({ns}, {n}); "
                                   f"got {kuz.shape}, {kuc.shape}, {None if dgrid is None else dgrid.shape}")
 
-    def run(self, kuz: np.ndarray, kuc: np.ndarray, dgrid: np.ndarray | None, t0: float,
-            disturbance: Disturbance | None, tangential: TangentialReaction | None, record: bool) -> np.ndarray:
-        """As :meth:`HybridIntervalIntegrator.run`, with ``disturbance`` and ``tangential`` None.
+    def run(self, grid: Grid) -> np.ndarray:
+        """As :meth:`GeneralHybridStep.run`.
 
-        ``kuz`` is used as scratch (its rows become the joint torques passed to Pinocchio),
-        and the rows' q̈ block is filled only when ``record`` is set (``x`` always ends with
-        the last step's q̈).
+        ``grid.u`` is used as scratch (its rows become the joint torques passed to Pinocchio),
+        and the rows' q̈ block is filled only when ``grid.record`` is set (``x`` always ends
+        with the last step's q̈).
         """
-        self.check_run(kuz, kuc, dgrid, disturbance, tangential)
+        self.check_run(grid)
+        kuz, kuc, dgrid, record = grid.u, grid.uc, grid.d, grid.record
         ns, n, dt = kuz.shape[0], self.n, self.dt
         X = self.buffer(ns)
         sl, x = self.slices, self.x

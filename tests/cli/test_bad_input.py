@@ -3,11 +3,9 @@ or a CyclicArmError subclass (API)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-from conftest import scenario_text
+from problems import SCENARIOS, scenario_text
 
 import cyclic_arm as ca
 from cyclic_arm.cli.app import main
@@ -68,7 +66,7 @@ SCENARIO_CASES = [
 ]
 
 
-WALL = (Path(__file__).resolve().parents[1] / "examples" / "scenarios" / "wall_two_link.toml").read_text()
+WALL = (SCENARIOS / "wall_two_link.toml").read_text()
 
 # constrained cases on the wall scenario: (id, old, new, expected substring)
 WALL_CASES = [

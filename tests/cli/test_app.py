@@ -7,11 +7,11 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import scenario_text
+from problems import SCENARIOS, scenario_text
 
 from cyclic_arm.cli.app import main
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "scenarios"
+EXAMPLES = SCENARIOS
 
 
 def write(tmp_path, text, name="s.toml"):

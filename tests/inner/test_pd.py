@@ -6,10 +6,10 @@ from scipy.integrate import solve_ivp
 
 import cyclic_arm as ca
 from cyclic_arm.errors import ConfigError
-from cyclic_arm.studies.paper import J1, J2, KD, KP, RESOLUTION, SAMPLE_TIME
 from cyclic_arm.inner import PDLoop
 from cyclic_arm.sensors import Differentiator, Encoder
 from cyclic_arm.slow import Poly3Basis, pd_loop_model
+from cyclic_arm.studies.paper import J1, J2, KD, KP, RESOLUTION, SAMPLE_TIME
 
 J = np.array([J1 + J2, J2])
 KD_, KP_ = np.array(KD), np.array(KP)

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from conftest import PANDA_POINTS, UR5_POINTS
+from problems import PANDA_POINTS, UR5_POINTS
 
 import cyclic_arm as ca
 

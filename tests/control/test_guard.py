@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from conftest import UR5_POINTS
+from problems import UR5_POINTS
 
 import cyclic_arm as ca
 from cyclic_arm.control.guard import LimitGuard

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from conftest import scenario_text
+from problems import scenario_text
 
 import cyclic_arm as ca
 from cyclic_arm.scenario.core import build, load_scenario, parse_scenario

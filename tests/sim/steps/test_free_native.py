@@ -2,14 +2,14 @@
 
 import numpy as np
 import pytest
-from conftest import PANDA_POINTS, UR5_POINTS, scenario_text
+from problems import PANDA_POINTS, UR5_POINTS, scenario_text
 
 from cyclic_arm import ConfigError, Cycle, CyclicController, PDLoop, PeriodicTorque, native, simulate
 from cyclic_arm.disturbance import CallableDisturbance
 from cyclic_arm.errors import NativeBuildError
 from cyclic_arm.inner import HighGainLoop
-from cyclic_arm.sim.steps.free_native import NativeIntervalIntegrator
 from cyclic_arm.scenario.core import build, load_scenario, parse_scenario
+from cyclic_arm.sim.steps import FreeProblem, Grid, NativeFreeStep, make_step
 
 pytestmark = pytest.mark.native
 
@@ -19,7 +19,7 @@ def both(robot, controller_factory, **kwargs):
 
 
 def test_the_default_scenario_agrees_to_1e9():
-    """Issue 6's Must-show: the built-in default (40 cycles) before and after, to 1e-9."""
+    """The built-in default (40 cycles): the compiled and the Python loop agree to 1e-9."""
     sc = load_scenario("two_link_paper")
     out = {}
     for step in ("native", "python"):
@@ -62,8 +62,11 @@ def test_auto_takes_native_where_it_applies(two_link, monkeypatch):
 
 def test_a_pd_loop_stays_in_python(two_link):
     pd = PDLoop([40.0, 10.0], [400.0, 100.0], dt=1e-3)
-    with pytest.raises(ConfigError, match="scalar damping"):
-        NativeIntervalIntegrator(two_link.simulation_model(1e-3 * pd.damping), pd, 1e-3, 2)
+    problem = FreeProblem(two_link.simulation_model(1e-3 * pd.damping), pd, 1e-3)
+    assert "scalar damping" in NativeFreeStep.refusal(problem)
+    with pytest.raises(ConfigError, match="step: the native step needs a scalar damping"):
+        make_step("native", problem)
+    assert make_step("auto", problem).name == "python"
     with pytest.raises(ConfigError, match="unknown step 'fast'; valid: auto, native, python"):
         simulate(two_link, CyclicController(Cycle([[0.0, 0.0]], [1.0])), cycles=1, step="fast")
 
@@ -84,7 +87,7 @@ def test_a_failed_build_falls_back_with_one_warning(two_link, monkeypatch):
 
 def test_the_kernel_checks_its_buffers(two_link):
     loop = HighGainLoop(1e-3, 2)
-    stepper = NativeIntervalIntegrator(two_link.simulation_model(1e-3 * loop.damping), loop, 1e-3, 2)
+    stepper = make_step("native", FreeProblem(two_link.simulation_model(1e-3 * loop.damping), loop, 1e-3))
     x = np.zeros(4)
     with pytest.raises(ValueError, match="rows: expected 24 contiguous float64 values"):
         stepper._kernel.run(np.zeros((5, 2)), x, stepper.buffer(4))
@@ -92,8 +95,8 @@ def test_the_kernel_checks_its_buffers(two_link):
         stepper._kernel.run(np.zeros((5, 3)), x, stepper.buffer(5))
     with pytest.raises(ValueError, match="x: expected"):
         stepper._kernel.run(np.zeros((5, 2)), np.zeros(3), stepper.buffer(5))
-    X, fb, a = stepper.run(x, np.zeros((5, 2)), t0=0.0, step0=0, disturbance=None)
-    assert X.shape == (6, 4) and not fb.any() and a.shape == (2,)
+    rows = stepper.run(Grid(0.0, 0, np.zeros((5, 2))))
+    assert rows.shape == (5, 4) and not stepper.held.any() and stepper.acceleration.shape == (2,)
 
 
 def test_step_is_read_from_the_simulation_table(tmp_path):

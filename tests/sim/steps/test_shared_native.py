@@ -9,7 +9,7 @@ import pytest
 from cyclic_arm import ConfigError, HybridCycleController, PeriodicTorque, native, simulate_hybrid
 from cyclic_arm.constraint import FramePlane, project
 from cyclic_arm.errors import NativeBuildError
-from cyclic_arm.sim.steps.shared_native import NativeSharedSurfaceIntegrator
+from cyclic_arm.sim.steps import Grid, HybridProblem, make_step
 
 POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
 FORCES = [5.0, 10.0, 5.0]
@@ -27,7 +27,7 @@ def test_native_equals_the_python_step_over_a_long_run(two_link, wall):
     out = {step: run(two_link, wall, step, cycles=20, disturbance=dist, record=True, record_every=11)
            for step in ("native", "shared-surface")}
     fast, ref = out["native"], out["shared-surface"]
-    assert fast.meta["hybrid_step"] == "native" and ref.meta["hybrid_step"] == "shared-surface"
+    assert fast.meta["step"] == "native" and ref.meta["step"] == "shared-surface"
     np.testing.assert_allclose(fast.states, ref.states, rtol=0, atol=1e-10)
     np.testing.assert_allclose(fast.torques, ref.torques, rtol=0, atol=1e-9)
     for name in ("q", "v", "a", "tau", "chi", "d"):
@@ -42,9 +42,9 @@ def test_native_equals_the_python_step_over_a_long_run(two_link, wall):
 
 
 def test_auto_takes_native_unless_disabled(two_link, wall, monkeypatch):
-    assert run(two_link, wall, "auto", cycles=1).meta["hybrid_step"] == "native"
+    assert run(two_link, wall, "auto", cycles=1).meta["step"] == "native"
     monkeypatch.setenv("CYCLIC_ARM_NATIVE", "0")
-    assert run(two_link, wall, "auto", cycles=1).meta["hybrid_step"] == "shared-surface"
+    assert run(two_link, wall, "auto", cycles=1).meta["step"] == "shared-surface"
 
 
 def test_a_failed_build_falls_back_with_one_warning(two_link, wall, monkeypatch):
@@ -54,7 +54,7 @@ def test_a_failed_build_falls_back_with_one_warning(two_link, wall, monkeypatch)
         first = run(two_link, wall, "auto", cycles=1)
         second = run(two_link, wall, "auto", cycles=1)
     assert len(record) == 1
-    assert first.meta["hybrid_step"] == second.meta["hybrid_step"] == "shared-surface"
+    assert first.meta["step"] == second.meta["step"] == "shared-surface"
     with pytest.raises(NativeBuildError, match="no compiler here"):
         run(two_link, wall, "native", cycles=1)
 
@@ -68,8 +68,8 @@ def test_native_and_python_shared_steps_refuse_where_they_do_not_apply(two_link,
 
 
 def stepper(robot, wall):
-    s = NativeSharedSurfaceIntegrator(robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
-                                      chart_limit=1e2, side=1.0, projection_tol=1e-12)
+    s = make_step("native", HybridProblem(robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
+                                          chart_limit=1e2, side=1.0, projection_tol=1e-12))
     s.x[s.slices["q"]] = project(wall, np.array(POINTS[2]))
     return s
 
@@ -89,7 +89,7 @@ def test_the_kernel_checks_its_buffers(two_link, wall):
     with pytest.raises(TypeError):
         kernel.run(np.zeros((3, 2)), np.zeros(3), None, False, s.x.copy().tolist(), X)
     kuz = np.full((3, 2), 2.0)
-    s.run(kuz, np.zeros((3, 1)), None, 0.0, None, None, False)  # the right sizes run
+    s.run(Grid(0.0, 0, kuz, np.zeros((3, 1))))  # the right sizes run
     assert np.all(kuz == 2.0)  # only read
 
 
@@ -97,7 +97,7 @@ def test_one_step_object_runs_in_one_thread_at_a_time(two_link, wall):
     s = stepper(two_link, wall)
     ns = 300_000
     kuz, kuc = np.zeros((ns, 2)), np.full((ns, 1), 5.0e3)
-    thread = threading.Thread(target=s.run, args=(kuz, kuc, None, 0.0, None, None, False))
+    thread = threading.Thread(target=s.run, args=(Grid(0.0, 0, kuz, kuc),))
     thread.start()
     time.sleep(0.05)  # let it enter the kernel first
     refused = False
@@ -120,7 +120,7 @@ def test_the_loop_releases_the_gil(two_link, wall):
 
     def work():
         t0 = time.perf_counter()
-        s.run(kuz, kuc, None, 0.0, None, None, False)
+        s.run(Grid(0.0, 0, kuz, kuc))
         took.append(time.perf_counter() - t0)
         done.set()
 

@@ -12,9 +12,8 @@ from cyclic_arm import (
     simulate_hybrid,
 )
 from cyclic_arm.constraint import CallableConstraint, FrameLine, FramePlane, FrameSphere, ViscousFriction, project
-from cyclic_arm.sim.steps.hybrid import LeftChartError
-from cyclic_arm.sim.steps.shared_native import NativeSharedSurfaceIntegrator
-from cyclic_arm.sim.steps.shared import SharedSurfaceIntegrator
+from cyclic_arm.errors import LeftChartError
+from cyclic_arm.sim.steps import Grid, HybridProblem, SharedSurfaceStep, make_step
 
 POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
 FORCES = [5.0, 10.0, 5.0]
@@ -22,8 +21,10 @@ PANDA_POINTS = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0
                 [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785]]
 
 
-#: The shared-surface steps and their integrators: the Python reference and the compiled loop.
-FAST = {"shared-surface": SharedSurfaceIntegrator, "native": NativeSharedSurfaceIntegrator}
+
+def problem(robot, surface, *, eps=1e-3, chart_limit=1e2, side=1.0, **terms):
+    return HybridProblem(robot, surface, surface, np.array([0]), eps=eps, dt=1e-3, alpha=250.0,
+                         chart_limit=chart_limit, side=side, projection_tol=1e-12, **terms)
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,7 @@ def both(robot, surface, points, fast_step, **kwargs):
 def test_equals_the_general_step_under_a_periodic_disturbance(robot, wall, fast_step):
     dist = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
     fast, general = both(robot, wall, POINTS, fast_step, cycles=6, disturbance=dist, initial_offset=[0.05, -0.05])
-    assert fast.meta["hybrid_step"] == fast_step and general.meta["hybrid_step"] == "general"
+    assert fast.meta["step"] == fast_step and general.meta["step"] == "general"
     assert fast.cycles == general.cycles == 6
     np.testing.assert_allclose(fast.states, general.states, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast.torques, general.torques, rtol=0, atol=1e-8)
@@ -77,7 +78,7 @@ def test_recorded_trajectories_agree(robot, wall, fast_step):
 def test_panda_on_a_table_equals_the_general_step(panda, fast_step):
     table = FramePlane(panda, "panda_hand_tcp", [0.0, 0.0, 1.0], 0.45)
     fast, general = both(panda, table, PANDA_POINTS, fast_step, cycles=2, initial_offset=np.r_[0.02, np.zeros(6)])
-    assert fast.meta["hybrid_step"] == fast_step
+    assert fast.meta["step"] == fast_step
     np.testing.assert_allclose(fast.states, general.states, rtol=0, atol=1e-9)
     assert fast.errors["force"][-1].max() < fast.errors["force"][0].max()
 
@@ -86,15 +87,15 @@ def test_general_step_is_used_where_the_shared_one_does_not_apply(robot, wall):
     tilted = FramePlane(robot, "tip", [-np.cos(0.03), np.sin(0.03), 0.0], -0.6)
     ctrl = HybridCycleController(tilted, POINTS, FORCES, [1.0, 1.0, 1.0])
     res = simulate_hybrid(robot, ctrl, wall, cycles=1)
-    assert res.meta["hybrid_step"] == "general"  # the controller's surface is not the true one
+    assert res.meta["step"] == "general"  # the controller's surface is not the true one
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
     res = simulate_hybrid(robot, ctrl, cycles=1, tangential=ViscousFriction(wall, 0.5))
-    assert res.meta["hybrid_step"] == "general"  # a tangential reaction
+    assert res.meta["step"] == "general"  # a tangential reaction
 
 
 def applies(robot, surface, *, eps=1e-3, state_disturbance=False):
-    return SharedSurfaceIntegrator.applies(robot, surface, surface, eps=eps, state_disturbance=state_disturbance,
-                                           tangential=False)
+    dist = PeriodicTorque.build(robot.nv, amplitude=[0.1] * robot.nv) if state_disturbance else None
+    return SharedSurfaceStep.refusal(problem(robot, surface, eps=eps, disturbance=dist)) is None
 
 
 def test_applies_only_to_one_affine_frame_constraint_of_the_same_model(robot, wall):
@@ -109,9 +110,8 @@ def test_applies_only_to_one_affine_frame_constraint_of_the_same_model(robot, wa
     heavy = load_robot("two_link_paper")
     heavy.model.inertias[1].mass *= 2.0
     assert not applies(heavy, wall)  # the plane was built on another model
-    with pytest.raises(ConfigError, match="general step"):
-        SharedSurfaceIntegrator(heavy, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
-                                chart_limit=1e2, side=1.0, projection_tol=1e-12)
+    with pytest.raises(ConfigError, match="use step 'auto' or 'general'"):
+        make_step("shared-surface", problem(heavy, wall))
 
 
 def test_both_steps_stop_at_the_chart_fold_alike(robot, wall, fast_step):
@@ -122,7 +122,7 @@ def test_both_steps_stop_at_the_chart_fold_alike(robot, wall, fast_step):
                                      law_options={"q_int": 1.0})
         out.append(simulate_hybrid(robot, ctrl, cycles=3, initial_offset=[0.05, -0.05], step=step))
     fast, general = out
-    assert fast.meta["hybrid_step"] == fast_step
+    assert fast.meta["step"] == fast_step
     assert fast.diverged and general.diverged and "left the chart's domain" in fast.stop_reason
     assert fast.stop_reason == general.stop_reason  # the same q, to the printed 4 decimals
     np.testing.assert_allclose(fast.states, general.states, rtol=0, atol=1e-9)
@@ -134,15 +134,14 @@ def test_state_after_an_interval_stopped_at_the_chart_limit(robot, wall, fast_st
     jac = wall.jacobian(q0)[0]
     side = float(np.sign(jac[1]))
     ratio = np.linalg.norm(jac) / (side * jac[1])  # σ_max(J)/|J_D| at the start
-    stepper = FAST[fast_step](robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
-                              chart_limit=1.02 * ratio, side=side, projection_tol=1e-12)
+    stepper = make_step(fast_step, problem(robot, wall, chart_limit=1.02 * ratio, side=side))
     stepper.x[stepper.slices["q"]] = q0
     ns = 200
     kuz = np.zeros((ns, 2))
     kuz[:, 0] = 1e3 * 0.5  # (1/ε) u_ζ: ζ̇ → 0.5 rad/s, towards a worse-conditioned chart
     kuc = np.full((ns, 1), 5.0e3)  # (1/ε) u_χ for 5 N
     with pytest.raises(LeftChartError) as info:
-        stepper.run(kuz, kuc, None, 0.0, None, None, False)
+        stepper.run(Grid(0.0, 0, kuz, kuc))
     x = stepper.x
     assert np.abs(info.value.q - q0).max() > 1e-3  # it stopped after some steps, not at once
     assert abs(x[stepper.slices["chi"]][0] - 5.0) < 0.1  # χ in newtons, not λ = −(1/ε − 1) χ
@@ -156,10 +155,9 @@ def test_unknown_step_is_refused(robot, wall):
         simulate_hybrid(robot, ctrl, cycles=1, step="fast")
 
 
-def test_shared_step_refuses_per_step_terms(robot, wall, fast_step):
-    stepper = FAST[fast_step](robot, wall, wall, np.array([0]), eps=1e-3, dt=1e-3, alpha=250.0,
-                              chart_limit=1e2, side=1.0, projection_tol=1e-12)
-    with pytest.raises(SimulationError, match="general step"):
-        stepper.run(np.zeros((3, 2)), np.zeros((3, 1)), None, 0.0, None, ViscousFriction(wall, 0.5), False)
+def test_shared_steps_refuse_per_step_terms_and_wrong_grids(robot, wall, fast_step):
+    with pytest.raises(ConfigError, match="no state-dependent disturbance or tangential reaction"):
+        make_step(fast_step, problem(robot, wall, tangential=ViscousFriction(wall, 0.5)))
+    stepper = make_step(fast_step, problem(robot, wall))
     with pytest.raises(SimulationError, match="interval grids"):
-        stepper.run(np.zeros((3, 2)), np.zeros((4, 1)), None, 0.0, None, None, False)
+        stepper.run(Grid(0.0, 0, np.zeros((3, 2)), np.zeros((4, 1))))

@@ -1,17 +1,17 @@
 """Scenario files with a [constraint] table, and `cyclic-arm run` on them."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from problems import SCENARIOS
 
 from cyclic_arm import ConfigError
 from cyclic_arm.cli.app import main
-from cyclic_arm.scenario.hybrid import build_hybrid
 from cyclic_arm.scenario.core import load_scenario, parse_scenario
+from cyclic_arm.scenario.hybrid import build_hybrid
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples" / "scenarios"
+EXAMPLES = SCENARIOS
 
 BASE = """
 [robot]
@@ -119,7 +119,7 @@ def test_step_is_chosen_in_the_simulation_table(tmp_path, step):
     path = tmp_path / "s.toml"
     path.write_text(text)
     assert main(["run", str(path), "--out", str(out)]) == 0
-    assert json.loads((out / "summary.json").read_text())["hybrid_step"] == step
+    assert json.loads((out / "summary.json").read_text())["step"] == step
 
 
 @pytest.mark.parametrize(("step", "match"), [

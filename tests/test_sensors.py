@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import scenario_text
+from problems import scenario_text
 
 from cyclic_arm.scenario.core import parse_scenario, run_scenario
 

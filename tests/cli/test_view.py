@@ -2,8 +2,8 @@ import argparse
 
 import pytest
 
-from cyclic_arm.errors import ConfigError
 from cyclic_arm.cli.view import ViewOptions, _ranges, add_view_arguments
+from cyclic_arm.errors import ConfigError
 
 
 def _parse(*argv):

@@ -6,9 +6,9 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from cyclic_arm.studies.bases import compare_bases, format_bases
 from cyclic_arm.cli.app import main
 from cyclic_arm.scenario.core import load_scenario
+from cyclic_arm.studies.bases import compare_bases, format_bases
 
 
 def short_default(cycles=6):

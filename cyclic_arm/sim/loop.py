@@ -1,0 +1,344 @@
+r"""The run loop shared by every simulation: controller + inner loop + plant, interval by interval.
+
+At the start of interval k of cycle h the loop asks the controller for w (and lets an
+optional guard change it); a :class:`ClosedLoop` (the inner loop closed around a plant)
+runs the interval and reports the measured slow state z at its end; the loop records it,
+feeds it back (``observe``), keeps the limit bookkeeping, applies the one divergence rule
+(:class:`DivergenceRule`) after each cycle, and assembles the :class:`~cyclic_arm.results.Results`.
+The loop decides nothing about the law, and a closed loop never knows which law drives it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError, SimulationError
+from ..results import Results, Trajectory
+
+__all__ = ["ClosedLoop", "DivergenceRule", "IntervalReport", "RunStopped", "interval_steps", "run_cycles",
+           "run_meta"]
+
+
+def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
+    """Steps per interval; refuses dt ≤ 0, dt > min δ, or dt not dividing every δ."""
+    if not (np.isfinite(dt) and dt > 0):
+        raise ConfigError(f"dt must be finite and > 0 s, got {dt}", field="simulation.dt")
+    if dt > float(np.min(durations)):
+        raise ConfigError(
+            f"dt = {dt:g} s is larger than the shortest interval δ = {np.min(durations):g} s",
+            field="simulation.dt",
+        )
+    steps = []
+    for d in durations:
+        ns = round(d / dt)
+        if abs(ns * dt - d) > 1e-9 * max(1.0, d):
+            raise ConfigError(f"dt = {dt:g} s must divide every duration (δ = {d:g} s)", field="simulation.dt")
+        steps.append(ns)
+    return steps
+
+
+def check_cycles(cycles: float) -> int:
+    """``cycles`` as a positive integer (ConfigError otherwise)."""
+    if int(cycles) != cycles or cycles < 1:
+        raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
+    return int(cycles)
+
+
+def start_configuration(q0: np.ndarray | None, offset: np.ndarray | None, last_point: np.ndarray) -> np.ndarray:
+    """q0, or the last point plus ``offset`` [rad] (both checked: n finite values)."""
+    n = last_point.size
+    if q0 is None:
+        off = np.zeros(n) if offset is None else np.asarray(offset, float)
+        if off.shape != (n,) or not np.all(np.isfinite(off)):
+            raise ConfigError(f"must be {n} finite values [rad]", field="simulation.initial_offset")
+        q0 = last_point + off
+    q = np.array(q0, dtype=float)
+    if q.shape != (n,) or not np.all(np.isfinite(q)):
+        raise ConfigError(f"q0 must be {n} finite values [rad]", field="simulation.q0")
+    return q
+
+
+def run_meta(controller, *, eps: float, dt: float, inner_loop: str) -> dict[str, object]:
+    """The controller and integration facts every run records in ``Results.meta``."""
+    gain = controller.gain
+    return {
+        "eps": eps,
+        "gain": gain if np.ndim(gain) == 0 else np.asarray(gain).tolist(),
+        "law": controller.law_name,
+        "basis": controller.basis.name,
+        "dt": dt,
+        "inner_loop": inner_loop,
+    }
+
+
+@dataclass(frozen=True)
+class DivergenceRule:
+    r"""When a run stops as diverged; one rule for the free and the constrained arm.
+
+    After each cycle, with e_h the cycle's largest position error (q for a free arm, ζ on a
+    surface) [rad] and e* the smallest e so far, the run stops when e_h is not finite, when
+    e_h > ``bound``, or when e_h > ``growth``·e* and e_h > ``floor`` for ``patience`` cycles
+    in a row (the errors keep growing; a single transient overshoot is tolerated). A
+    non-finite state inside an interval stops the run at once.
+
+    Attributes:
+        bound: largest admissible position error [rad].
+        growth: factor over the best cycle that counts as growing [1].
+        patience: growing cycles in a row that stop the run.
+        floor: errors below this never count as growing [rad].
+    """
+
+    bound: float = 50.0
+    growth: float = 10.0
+    patience: int = 3
+    floor: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("bound", "growth", "floor"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
+                raise ConfigError(f"must be a finite number > 0, got {val!r}", field=f"simulation.divergence_{name}")
+        if isinstance(self.patience, bool) or not isinstance(self.patience, int) or self.patience < 1:
+            raise ConfigError(f"must be a positive integer, got {self.patience!r}", field="simulation.divergence_patience")
+
+
+@dataclass
+class _Watch:
+    """The state of a :class:`DivergenceRule` during one run."""
+
+    rule: DivergenceRule
+    best: float = np.inf
+    growing: int = 0
+
+    def after_cycle(self, err: float) -> bool:
+        rule = self.rule
+        self.best = min(self.best, err)
+        self.growing = self.growing + 1 if (err > rule.growth * self.best and err > rule.floor) else 0
+        return err > rule.bound or self.growing >= rule.patience or not np.isfinite(err)
+
+
+@dataclass
+class IntervalReport:
+    """What a closed loop reports at the end of an interval.
+
+    Attributes:
+        z: the measured slow state at the interval end.
+        torque: the motor torque f at the interval end [N m], (n,).
+        q_lo, q_hi: smallest and largest joint positions over the interval, its start included [rad].
+        v_abs: largest |q̇| per joint [rad/s]; f_abs: largest |f| per joint [N m].
+        true_error: max |q − q_k^d| of the true joint positions [rad] (free arm), or None.
+        samples: the recorded trajectory part, or None.
+        stop: why the run must stop now (checked after the interval is recorded), or None.
+    """
+
+    z: np.ndarray
+    torque: np.ndarray
+    q_lo: np.ndarray
+    q_hi: np.ndarray
+    v_abs: np.ndarray
+    f_abs: np.ndarray
+    true_error: float | None = None
+    samples: tuple[np.ndarray, ...] | None = None
+    stop: str | None = None
+
+
+class RunStopped(SimulationError):
+    """Raised by a closed loop inside an interval when the run cannot go on (it counts as diverged)."""
+
+
+class ClosedLoop(ABC):
+    """An inner loop closed around a plant, advanced one interval at a time by :func:`run_cycles`.
+
+    Attributes:
+        n: joints. blocks: names of the error blocks. block_columns: block -> columns of z.
+        position_columns: the columns of z the divergence rule reads (q, or ζ on a surface).
+        position_label: their name in the stop reason ("position", "ζ").
+        true_position: whether the reports carry the error of the true joint positions.
+        step_name: the step loop that integrates the plant (``meta["step"]``).
+    """
+
+    n: int
+    blocks: tuple[str, ...]
+    block_columns: dict[str, slice]
+    position_columns: slice
+    position_label: str = "position"
+    true_position: bool = False
+    step_name: str
+
+    @abstractmethod
+    def start(self) -> np.ndarray:
+        """Put the plant in its initial state; return the measured slow state at t = 0."""
+
+    @abstractmethod
+    def interval(self, h: int, k: int, w: np.ndarray, t0: float, step0: int, record: bool) -> IntervalReport:
+        """Run interval k of cycle h (0-based) from time t0 [s] with the control parameters w.
+
+        Raises:
+            RunStopped: the plant cannot go on (e.g. the arm left the chart's domain).
+        """
+
+    @abstractmethod
+    def trajectory(self, parts: list[tuple[np.ndarray, ...]]) -> Trajectory:
+        """The recorded trajectory from the intervals' ``samples``."""
+
+    def meta(self) -> dict[str, Any]:
+        """Facts of the plant for ``Results.meta`` (after the run)."""
+        return {}
+
+
+@dataclass
+class _Store:
+    """Per-cycle storage that grows with the cycles completed."""
+
+    r: int
+    nz: int
+    n: int
+    p: int
+    states: list[np.ndarray] = field(default_factory=list)
+    torques: list[np.ndarray] = field(default_factory=list)
+    controls: list[np.ndarray] = field(default_factory=list)
+    true_pos: list[np.ndarray] = field(default_factory=list)
+
+    def new_cycle(self) -> None:
+        self.states.append(np.zeros((self.r, self.nz)))
+        self.torques.append(np.zeros((self.r, self.n)))
+        self.controls.append(np.zeros((self.r, self.p)))
+        self.true_pos.append(np.zeros(self.r))
+
+    def arrays(self, done: int) -> tuple[np.ndarray, ...]:
+        def stack(parts: list[np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
+            return np.array(parts[:done]) if done else np.zeros((0, *shape))
+
+        return (stack(self.states, (self.r, self.nz)), stack(self.torques, (self.r, self.n)),
+                stack(self.controls, (self.r, self.p)), stack(self.true_pos, (self.r,)))
+
+
+def run_cycles(
+    controller,
+    plant: ClosedLoop,
+    *,
+    cycles: int,
+    steps: list[int],
+    dt: float,
+    robot_name: str,
+    limits: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    divergence: DivergenceRule,
+    record: bool = False,
+    guard: Callable[[Any, int, int, np.ndarray, np.ndarray], np.ndarray] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    meta: dict[str, Any] | None = None,
+    joint_points: np.ndarray | None = None,
+) -> Results:
+    """Run ``cycles`` cycles of ``controller`` on ``plant`` and return the Results.
+
+    Args:
+        controller: a cycle controller (``plan``, ``observe``, ``reset``, ``targets``, ``basis``,
+            ``cycle``).
+        plant: the inner loop closed around the plant.
+        cycles: number of cycles; steps: steps per interval; dt: step [s].
+        robot_name: for the Results.
+        limits: (lower, upper) position [rad], velocity [rad/s] and effort [N m] limits.
+        divergence: the divergence rule.
+        record: keep the plant's trajectory samples.
+        guard: called as ``guard(controller, h, k, z_start, w)`` before each interval; returns
+            the w to send.
+        progress: called as ``progress(done, cycles)`` after each cycle.
+        meta: controller and integration facts for ``Results.meta``.
+        joint_points: the cycle's joint points q_k^d (r, n) [rad] (projected on a surface).
+
+    Returns:
+        Results for the completed cycles (a diverged or interrupted run keeps what it completed).
+    """
+    cycle = controller.cycle
+    r, durations = cycle.r, np.asarray(cycle.durations, float)
+    targets = controller.targets
+    nz = targets.shape[1]
+    lower, upper, vlim, elim = limits
+    store = _Store(r, nz, plant.n, controller.basis.size)
+    viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
+    parts: list[tuple[np.ndarray, ...]] = []
+    watch = _Watch(divergence)
+    diverged, interrupted, reason = False, False, None
+    done, t_now, step_count = 0, 0.0, 0
+    pos = plant.position_columns
+    z = plant.start()
+    controller.reset(z)
+    wall0 = time.perf_counter()
+    try:
+        with np.errstate(all="ignore"):
+            for h in range(cycles):
+                store.new_cycle()
+                for k in range(r):
+                    w = controller.plan(k, z)
+                    if guard is not None:
+                        w = guard(controller, h, k, z, w)
+                    rep = plant.interval(h, k, w, t_now, step_count, record)
+                    if rep.samples is not None:
+                        parts.append(rep.samples)
+                    t_now += float(durations[k])
+                    step_count += steps[k]
+                    z = rep.z
+                    store.states[h][k] = z
+                    store.torques[h][k] = rep.torque
+                    store.controls[h][k] = w
+                    if rep.true_error is not None:
+                        store.true_pos[h][k] = rep.true_error
+                    viol["position"] = max(viol["position"], float(np.max(np.maximum(rep.q_hi - upper,
+                                                                                       lower - rep.q_lo))))
+                    viol["velocity"] = max(viol["velocity"], float(np.max(rep.v_abs - vlim, initial=0.0)))
+                    viol["effort"] = max(viol["effort"], float(np.max(rep.f_abs - elim, initial=0.0)))
+                    viol["position"] = max(viol["position"], 0.0)
+                    if rep.stop is not None:
+                        diverged, reason = True, rep.stop
+                        break
+                    controller.observe(k, z)
+                if diverged:
+                    break
+                err = float(np.max(np.abs(store.states[h][:, pos] - targets[:, pos])))
+                if watch.after_cycle(err):
+                    diverged = True
+                    reason = f"{plant.position_label} error {err:.3g} rad in cycle {h + 1} (best so far {watch.best:.3g})"
+                done = h + 1
+                if progress is not None:
+                    progress(done, cycles)
+                if diverged:
+                    break
+    except KeyboardInterrupt:
+        interrupted, reason = True, "interrupted"
+    except RunStopped as exc:
+        diverged, reason = True, exc.message
+    wall = time.perf_counter() - wall0
+
+    states, torques, controls, true_pos = store.arrays(done)
+    dev = np.abs(states - targets[None]) if done else np.zeros((0, r, nz))
+    errors = {b: dev[:, :, plant.block_columns[b]].max(axis=2) for b in plant.blocks}
+    trajectory = plant.trajectory(parts) if record and parts else None
+    return Results(
+        robot=robot_name,
+        nv=plant.n,
+        r=r,
+        blocks=plant.blocks,
+        errors=errors,
+        states=states,
+        targets=targets,
+        torques=torques,
+        controls=controls,
+        diverged=diverged,
+        interrupted=interrupted,
+        stop_reason=reason,
+        limit_violation=viol,
+        wall_time_s=wall,
+        steps=step_count,
+        meta={**(meta or {}), **plant.meta(), "step": plant.step_name},
+        trajectory=trajectory,
+        true_position=true_pos if plant.true_position else None,
+        durations=durations,
+        joint_points=None if joint_points is None else np.asarray(joint_points, float),
+    )

@@ -1,0 +1,57 @@
+"""Problem factories shared by the tests: cycles of the bundled arms and scenario texts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+#: The repository root, and its bundled scenario files.
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "examples" / "scenarios"
+
+PAPER_POINTS = [[np.pi / 4, -np.pi / 4], [np.pi / 4, 0.0], [0.0, 0.0]]
+UR5_POINTS = [[0.0, -1.2, 1.0, -0.5, 0.3, 0.0], [0.6, -1.0, 0.6, -0.9, 0.0, 0.4], [0.3, -1.5, 1.3, -0.2, -0.3, 0.0]]
+PANDA_POINTS = [
+    [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8],
+    [0.5, 0.0, 0.3, -1.6, 0.2, 1.6, 0.5],
+    [-0.4, -0.5, -0.2, -2.2, -0.3, 2.0, 1.0],
+]
+PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
+
+
+def scenario_text(*, eps: float = 1e-3, gain: float = 0.5, cycles: int = 3, disturbance: bool = False) -> str:
+    """TOML of the paper arm's 3-point cycle (the issue's scenario), for parser and CLI tests."""
+    text = f"""\
+[robot]
+name = "two_link_paper"
+
+[cycle]
+points = [[0.7853981634, -0.7853981634], [0.7853981634, 0.0], [0.0, 0.0]]
+durations = [1.0, 1.0, 1.0]
+
+[controller]
+eps = {eps!r}
+gain = {gain!r}
+basis = "poly3"
+"""
+    if disturbance:
+        text += "\n[disturbance]\namplitude = [0.5, 0.3]\noffset = [0.0, 0.2]\n"
+    return text + f"\n[simulation]\ncycles = {cycles}\ndt = 1e-3\ninitial_offset = [0.05, -0.05]\n"
+
+
+#: Small sweep files (6 cycles of the two-link arm).
+BASE = """
+[robot]
+name = "two_link_paper"
+[cycle]
+points = [[0.7853981633974483, -0.7853981633974483], [0.7853981633974483, 0.0], [0.0, 0.0]]
+durations = [1.0, 1.0, 1.0]
+[controller]
+law = "paper"
+[simulation]
+cycles = 6
+dt = 1e-3
+initial_offset = [0.05, -0.05]
+"""
+TINY = BASE + '[sweep]\neps = [1e-3]\ngain = [0.5, 1.0]\nbasis = ["poly3", "min-energy"]\n'
