@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from problems import scenario_text
 
-from cyclic_arm.scenario.core import parse_scenario, run_scenario
+from cyclic_arm.scenario import parse_scenario, run_scenario
 
 FAULTS = """
 [sensors]
@@ -45,7 +45,7 @@ BAD_SENSORS = [("resolution", "-1.0"), ("dropout", "1.5"), ("degree", "1"), ("wi
 @pytest.mark.parametrize("key, value", BAD_SENSORS)
 def test_bad_sensor_settings(key, value):
     from cyclic_arm.errors import ConfigError
-    from cyclic_arm.scenario.core import build
+    from cyclic_arm.scenario import build
 
     text = scenario_text() + f"\n[sensors]\n{key} = {value}\n"
     with pytest.raises(ConfigError, match="sensors"):

@@ -151,7 +151,7 @@ def run_offset(scenario, offset: tuple[float, ...], cycles: int) -> tuple[bool, 
 
     A top-level function so that process pools and Dask workers can run it.
     """
-    from ..scenario.core import run_scenario
+    from ..scenario import run_scenario
 
     sim = replace(scenario.simulation, initial_offset=tuple(float(x) for x in offset), record=False)
     res = run_scenario(replace(scenario, simulation=sim), cycles=cycles)

@@ -106,7 +106,7 @@ def _report(res: Results, out: Path | None) -> int:
 
 
 def _run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | None = None) -> int:
-    from ..scenario.core import load_scenario, run_scenario, scenario_warnings
+    from ..scenario import load_scenario, run_scenario, scenario_warnings
 
     sc = load_scenario(scenario)
     for warning in scenario_warnings(sc):

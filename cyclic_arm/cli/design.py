@@ -57,7 +57,7 @@ def _plan_csv(rep) -> bytes:
 def cmd_check(args: argparse.Namespace) -> int:
     """``cyclic-arm check SCENARIO``: the slow plan against the limits, before any simulation."""
     from ..analysis.feasibility import check_plan, format_report
-    from ..scenario.core import build, load_scenario
+    from ..scenario import build, load_scenario
 
     robot, ctrl, kw = build(load_scenario(args.scenario))
     rep = check_plan(ctrl, robot, samples=args.samples, disturbance=kw["disturbance"])
@@ -70,7 +70,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_bases(args: argparse.Namespace) -> int:
     """``cyclic-arm bases SCENARIO``: slow-solution indices and measured rate per basis."""
-    from ..scenario.core import load_scenario
+    from ..scenario import load_scenario
     from ..studies.bases import compare_bases, format_bases
     from ..sweep.executors import open_executor
 
@@ -88,7 +88,7 @@ def cmd_bases(args: argparse.Namespace) -> int:
 def cmd_region(args: argparse.Namespace) -> int:
     """``cyclic-arm region SCENARIO``: Lyapunov function and sampled region of convergence."""
     from ..analysis.region import estimate_region, lyapunov
-    from ..scenario.core import build, load_scenario
+    from ..scenario import build, load_scenario
     from ..sweep.executors import open_executor
 
     sc = load_scenario(args.scenario)

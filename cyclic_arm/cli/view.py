@@ -22,7 +22,7 @@ from ..viz.server import loopback_zmq_url
 
 if TYPE_CHECKING:
     from ..results import Results
-    from ..scenario.core import Scenario
+    from ..scenario import Scenario
 
 __all__ = ["ViewOptions", "add_view_arguments"]
 
@@ -144,11 +144,9 @@ class ViewOptions:
             out(f"wrote {len(paths)} plots into {self.plots}")
         if self.html is None and not self.viz:
             return
-        from ..robot import load_robot
+        from ..scenario import load_scenario_robot
 
-        spec = scenario.robot
-        robot = load_robot(spec.source, package_dirs=list(spec.package_dirs) or None,
-                           locked_joints=spec.locked_joints, gravity=spec.gravity)
+        robot = load_scenario_robot(scenario.robot)
         cycles = self.cycles_for(res.cycles)
         if self.html is not None:
             from ..viz.html import export_html

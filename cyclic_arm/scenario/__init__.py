@@ -1,6 +1,23 @@
-"""Scenario files: TOML -> typed spec -> robot, controller and run."""
+"""Scenario files: TOML -> typed spec -> robot, controller and run.
 
-from .core import DEFAULT_SCENARIO, Scenario, build, load_scenario, parse_scenario, run_scenario, scenario_warnings
+fields   the keys of each table and the checks of their values
+spec     the frozen, validated settings (Scenario, RobotSpec, ..., ConstraintSpec)
+parse    TOML text or a file -> Scenario
+build    Scenario -> robot, controller, simulator arguments; run_scenario
+"""
 
-__all__ = ["DEFAULT_SCENARIO", "Scenario", "build", "load_scenario", "parse_scenario", "run_scenario",
-           "scenario_warnings"]
+from .build import build, build_hybrid, load_scenario_robot, run_scenario
+from .parse import (
+    DEFAULT_SCENARIO,
+    load_scenario,
+    parse_constraint,
+    parse_forces,
+    parse_scenario,
+    read_text_file,
+    scenario_warnings,
+)
+from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario, SimulationSpec
+
+__all__ = ["DEFAULT_SCENARIO", "ConstraintSpec", "ControllerSpec", "RobotSpec", "Scenario", "SimulationSpec",
+           "build", "build_hybrid", "load_scenario", "load_scenario_robot", "parse_constraint", "parse_forces",
+           "parse_scenario", "read_text_file", "run_scenario", "scenario_warnings"]

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..analysis.plan import slow_plan
 from ..analysis.rate import convergence_rate
-from ..scenario.core import Scenario, build, run_scenario
+from ..scenario import Scenario, build, run_scenario
 
 __all__ = ["BasisRow", "compare_bases", "format_bases", "simulate_rate"]
 

@@ -20,7 +20,7 @@ from ..analysis.rate import convergence_rate
 from ..control.cyclic import CyclicController
 from ..errors import ConfigError, CyclicArmError
 from ..io import atomic_write_bytes
-from ..scenario.core import Scenario, run_scenario
+from ..scenario import Scenario, run_scenario
 from .spec import SweepPoint, SweepSpec
 
 __all__ = ["COLUMNS", "TOL", "format_csv", "run_point", "run_sweep", "validate"]

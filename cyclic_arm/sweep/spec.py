@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..scenario.core import Scenario, parse_scenario, read_text_file
+from ..scenario import Scenario, parse_scenario, read_text_file
 
 __all__ = ["SWEEP_KEYS", "SweepPoint", "SweepSpec", "load_sweep", "parse_sweep"]
 

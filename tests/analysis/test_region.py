@@ -8,7 +8,7 @@ import pytest
 from cyclic_arm import Cycle, CyclicController
 from cyclic_arm.analysis.region import estimate_region, lyapunov
 from cyclic_arm.errors import ConfigError
-from cyclic_arm.scenario.core import load_scenario
+from cyclic_arm.scenario import load_scenario
 
 CYCLE = Cycle([[np.pi / 4, -np.pi / 4], [np.pi / 4, 0.0], [0.0, 0.0]], [1.0, 1.0, 1.0])
 

@@ -7,7 +7,7 @@ import cyclic_arm as ca
 from cyclic_arm.control import corrected_maps, first_order_end_state
 from cyclic_arm.control.epsilon import _Interval
 from cyclic_arm.errors import ConfigError
-from cyclic_arm.scenario.core import parse_scenario, run_scenario
+from cyclic_arm.scenario import parse_scenario, run_scenario
 
 POINTS = [[np.pi / 4, -np.pi / 4], [np.pi / 4, 0.0], [0.0, 0.0]]  # rad
 

@@ -9,7 +9,7 @@ from PIL import Image
 import cyclic_arm as ca
 from cyclic_arm.errors import ConfigError
 from cyclic_arm.plots.run import write_run_plots
-from cyclic_arm.scenario.core import build, load_scenario
+from cyclic_arm.scenario import build, load_scenario
 
 C0 = np.array([0x1F, 0x77, 0xB4])  # matplotlib's first line colour (point 1 / joint 1)
 C1 = np.array([0xFF, 0x7F, 0x0E])  # the second (point 2 / joint 2)

@@ -8,8 +8,7 @@ from problems import SCENARIOS
 
 from cyclic_arm import ConfigError
 from cyclic_arm.cli.app import main
-from cyclic_arm.scenario.core import load_scenario, parse_scenario
-from cyclic_arm.scenario.hybrid import build_hybrid
+from cyclic_arm.scenario import build_hybrid, load_scenario, parse_scenario
 
 EXAMPLES = SCENARIOS
 

@@ -3,7 +3,7 @@ import pytest
 from problems import scenario_text
 
 import cyclic_arm as ca
-from cyclic_arm.scenario.core import build, load_scenario, parse_scenario
+from cyclic_arm.scenario import build, load_scenario, parse_scenario
 
 BASE = scenario_text()
 

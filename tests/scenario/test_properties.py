@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cyclic_arm.errors import CyclicArmError
-from cyclic_arm.scenario.core import parse_scenario
+from cyclic_arm.scenario import parse_scenario
 
 finite = st.floats(min_value=-3.0, max_value=3.0, allow_nan=False)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cyclic_arm.cli.app import main
-from cyclic_arm.scenario.core import load_scenario
+from cyclic_arm.scenario import load_scenario
 from cyclic_arm.studies.bases import compare_bases, format_bases
 
 

@@ -7,7 +7,7 @@ import warnings
 import pytest
 
 import cyclic_arm as ca
-from cyclic_arm.scenario.core import build, load_scenario
+from cyclic_arm.scenario import build, load_scenario
 
 
 @pytest.fixture(scope="session")

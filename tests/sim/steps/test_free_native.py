@@ -8,7 +8,7 @@ from cyclic_arm import ConfigError, Cycle, CyclicController, PDLoop, PeriodicTor
 from cyclic_arm.disturbance import CallableDisturbance
 from cyclic_arm.errors import NativeBuildError
 from cyclic_arm.inner import HighGainLoop
-from cyclic_arm.scenario.core import build, load_scenario, parse_scenario
+from cyclic_arm.scenario import build, load_scenario, parse_scenario
 from cyclic_arm.sim.steps import FreeProblem, Grid, NativeFreeStep, make_step
 
 pytestmark = pytest.mark.native

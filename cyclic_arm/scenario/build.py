@@ -1,0 +1,152 @@
+"""A validated scenario -> robot, controller and the simulator's arguments, and the run.
+
+One prelude serves the free and the constrained arm: load the robot, check the points
+against it, build the disturbance and the shared simulation arguments. Then
+:func:`build` adds the free arm's controller (and inner loop) and :func:`build_hybrid`
+the surfaces and the hybrid controller of Section 3.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import numpy as np
+
+from ..constraint import FrameConstraint, ViscousFriction, make_constraint
+from ..control.cyclic import CyclicController
+from ..control.epsilon import corrected_maps
+from ..control.hybrid import HybridCycleController
+from ..disturbance import PeriodicTorque
+from ..errors import ConfigError
+from ..inner import EncoderMeasurement, HighGainLoop
+from ..results import Results
+from ..robot import Robot, load_robot
+from ..sensors import Encoder
+from ..sim.free import simulate
+from ..sim.hybrid import simulate_hybrid
+from .fields import number, string
+from .spec import RobotSpec, Scenario
+
+__all__ = ["build", "build_hybrid", "load_scenario_robot", "run_scenario"]
+
+
+def load_scenario_robot(spec: RobotSpec) -> Robot:
+    """The robot a ``[robot]`` table names."""
+    return load_robot(spec.source, package_dirs=list(spec.package_dirs) or None, locked_joints=spec.locked_joints,
+                      gravity=spec.gravity)
+
+
+def _prelude(sc: Scenario) -> tuple[Robot, dict[str, Any]]:
+    """The robot, checked against the cycle, and the arguments both simulators take."""
+    robot = load_scenario_robot(sc.robot)
+    n = robot.nv
+    if sc.cycle.n != n:
+        raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r} has {n} joints), "
+                          f"got {sc.cycle.n}", field="cycle.points")
+    sc.cycle.check_limits(robot.lower, robot.upper)
+    off = sc.simulation.initial_offset
+    if off is not None and len(off) != n:
+        raise ConfigError(f"must have {n} entries, got {len(off)}", field="simulation.initial_offset")
+    kwargs = {
+        "cycles": sc.simulation.cycles,
+        "eps": sc.controller.eps,
+        "dt": sc.simulation.dt,
+        "disturbance": PeriodicTorque.build(n, **sc.disturbance) if sc.disturbance is not None else None,
+        "initial_offset": None if off is None else np.array(off),
+        "record": sc.simulation.record,
+        "record_every": sc.simulation.record_every,
+        "divergence_bound": sc.simulation.divergence_bound,
+        "step": sc.simulation.step,
+    }
+    return robot, kwargs
+
+
+def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
+    """Robot, controller and :func:`~cyclic_arm.sim.free.simulate` keyword arguments of a free-arm scenario."""
+    robot, kwargs = _prelude(sc)
+    opts = dict(sc.controller.options)
+    if sc.controller.law == "eps-corrected" and not {"L", "P"} <= set(opts):
+        # a model-based law: its corrected maps come from the robot, which only the scenario knows
+        extra: dict[str, Any] = {k: number(opts.pop(k), f"controller.options.{k}") for k in ("scale", "accel_lag")
+                                 if k in opts}
+        if "form" in opts:
+            extra["form"] = string(opts.pop("form"), "controller.options.form")
+        opts.update(corrected_maps(robot, sc.cycle, sc.controller.eps, basis=sc.controller.basis, **extra))
+    ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
+                            law_options=opts)
+    inner = None
+    if sc.sensors is not None:
+        # with sensor faults, z is estimated from an encoder read at every step
+        enc_keys = ("resolution", "noise_std", "dropout", "seed")
+        encoder = Encoder(**{k: v for k, v in sc.sensors.items() if k in enc_keys})
+        fit = {k: v for k, v in sc.sensors.items() if k in ("window", "degree")}
+        inner = EncoderMeasurement(HighGainLoop(sc.controller.eps, robot.nv), encoder, dt=sc.simulation.dt, **fit)
+    return robot, ctrl, {**kwargs, "inner": inner}
+
+
+def _surface(robot: Robot, kind: str, frame: str, geo: dict[str, Any]) -> FrameConstraint:
+    kwargs = {k: (np.array(v) if isinstance(v, tuple) else v) for k, v in geo.items()}
+    return make_constraint(robot, kind, frame, **kwargs)
+
+
+def build_hybrid(sc: Scenario) -> tuple[Robot, HybridCycleController, dict[str, Any]]:
+    """Robot, hybrid controller and :func:`~cyclic_arm.sim.hybrid.simulate_hybrid` arguments (``[constraint]``)."""
+    spec = sc.constraint
+    if spec is None:
+        raise ConfigError("the scenario has no [constraint] table", field="constraint")
+    robot, kwargs = _prelude(sc)
+    true = _surface(robot, spec.kind, spec.frame, spec.geometry)
+    model = true if spec.model_kind is None else _surface(robot, spec.model_kind, spec.frame, spec.model_geometry)
+    forces = np.array(sc.forces, dtype=float)
+    if forces.shape[1] != true.m:
+        raise ConfigError(f"a {spec.kind} has m = {true.m} normal force components per point, got "
+                          f"{forces.shape[1]}", field="cycle.forces")
+    if model.m != true.m:
+        raise ConfigError(f"the model surface must have m = {true.m} rows like the true one, got {model.m}",
+                          field="constraint.model.kind")
+    ctrl = HybridCycleController(model, sc.cycle.points, forces, sc.cycle.durations, gain=sc.controller.gain,
+                                 basis=sc.controller.basis, law=sc.controller.law,
+                                 law_options=sc.controller.options, independent=spec.independent)
+    tangential = ViscousFriction(true, spec.friction) if spec.friction > 0 else None
+    return robot, ctrl, {"constraint": true, **kwargs, "tangential": tangential}
+
+
+def overrides(kwargs: dict[str, Any], *, cycles: int | None, record: bool | None) -> dict[str, Any]:
+    """Simulation keyword arguments with the CLI's ``--cycles`` and recording applied."""
+    out = dict(kwargs)
+    if cycles is not None:
+        out["cycles"] = cycles
+    if record is not None:
+        out["record"] = record
+    return out
+
+
+@contextmanager
+def step_field() -> Iterator[None]:
+    """Re-raise a ``ConfigError`` on the simulator's ``step`` argument as ``simulation.step``."""
+    try:
+        yield
+    except ConfigError as err:
+        if err.field != "step":
+            raise
+        raise ConfigError(err.message, field="simulation.step") from err
+
+
+def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[[int, int], None] | None = None,
+                 record: bool | None = None) -> Results:
+    """Build and simulate a scenario; ``cycles``/``record`` override the file.
+
+    A scenario with a ``[constraint]`` table runs the hybrid scheme of Section 3.
+    """
+    hybrid = sc.constraint is not None
+    robot, ctrl, kwargs = build_hybrid(sc) if hybrid else build(sc)
+    run = simulate_hybrid if hybrid else simulate
+    with step_field():
+        res = run(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
+    res.meta["scenario"] = sc.name
+    res.meta["slow_radius"] = ctrl.slow_radius()
+    if hybrid:
+        res.meta["friction"] = sc.constraint.friction
+    return res

@@ -1,0 +1,80 @@
+"""The keys a scenario file may hold, and the checks of its values (each error names ``table.key``)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from ..errors import ConfigError
+
+__all__ = ["GEOMETRY", "MODEL_KEYS", "TABLES", "number", "string", "strings", "table", "vector"]
+
+#: Valid keys of each top-level table.
+TABLES = {
+    "robot": {"name", "urdf", "package_dirs", "locked_joints", "gravity"},
+    "cycle": {"points", "durations", "forces"},
+    "controller": {"eps", "gain", "basis", "law", "options"},
+    "disturbance": {"amplitude", "offset", "phase", "period"},
+    "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound", "step"},
+    "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
+    "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
+                   "independent"},
+}
+
+#: Valid keys of ``[constraint.model]``, the controller's approximate surface.
+MODEL_KEYS = {"kind", "normal", "center", "radius", "direction", "offset"}
+
+#: Surface kind -> (required geometry keys, optional ones).
+GEOMETRY = {"plane": ({"normal"}, {"offset"}), "sphere": ({"center", "radius"}, set()),
+            "line": ({"center", "direction"}, set())}
+
+
+def number(val: Any, fld: str, *, positive: bool = False, integer: bool = False) -> float:
+    """A finite number (an int when ``integer``); booleans and strings are refused."""
+    if isinstance(val, bool) or not isinstance(val, (int, float)):
+        raise ConfigError(f"must be a number, got {type(val).__name__} {val!r}", field=fld)
+    if not math.isfinite(val):
+        raise ConfigError(f"must be finite, got {val!r}", field=fld)
+    if integer and int(val) != val:
+        raise ConfigError(f"must be an integer, got {val!r}", field=fld)
+    if positive and val <= 0:
+        raise ConfigError(f"must be > 0, got {val!r}", field=fld)
+    return int(val) if integer else float(val)
+
+
+def vector(val: Any, fld: str) -> tuple[float, ...]:
+    """A list of finite numbers."""
+    if not isinstance(val, list):
+        raise ConfigError(f"must be a list of numbers, got {type(val).__name__}", field=fld)
+    return tuple(number(x, f"{fld}[{i}]") for i, x in enumerate(val))
+
+
+def string(val: Any, fld: str) -> str:
+    """A non-empty string."""
+    if not isinstance(val, str) or not val:
+        raise ConfigError(f"must be a non-empty string, got {val!r}", field=fld)
+    return val
+
+
+def strings(val: Any, fld: str) -> tuple[str, ...]:
+    """A list of non-empty strings."""
+    if not isinstance(val, list):
+        raise ConfigError(f"must be a list of strings, got {type(val).__name__}", field=fld)
+    return tuple(string(x, f"{fld}[{i}]") for i, x in enumerate(val))
+
+
+def table(doc: dict[str, Any], name: str, required: bool) -> dict[str, Any]:
+    """Top-level table ``name`` ({} when absent and not required); unknown keys are refused."""
+    tab = doc.get(name)
+    if tab is None:
+        if required:
+            raise ConfigError("missing table", field=name)
+        return {}
+    if not isinstance(tab, dict):
+        raise ConfigError(f"must be a table, got {type(tab).__name__}", field=name)
+    unknown = sorted(set(tab) - TABLES[name])
+    if unknown:
+        raise ConfigError(
+            f"unknown key {unknown[0]!r}; valid keys: {', '.join(sorted(TABLES[name]))}", field=f"{name}.{unknown[0]}"
+        )
+    return tab

@@ -1,0 +1,252 @@
+"""Scenario files: TOML -> a validated :class:`~.spec.Scenario`.
+
+A scenario has the tables ``[robot]``, ``[cycle]``, ``[controller]``, optional
+``[disturbance]``, ``[simulation]``, ``[sensors]`` (sensor faults: an encoder with
+quantisation, noise and dropped samples) and ``[constraint]`` (a constrained arm,
+Section 3; then ``[cycle] forces`` is required). Every value is checked here, and every
+problem raises :class:`~cyclic_arm.errors.ConfigError` naming the field (``table.key``).
+Unknown keys are refused, so a typo never passes silently. Nothing is ``eval``-ed.
+The keys are listed in docs/scenario.md.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..cycle import Cycle
+from ..errors import ConfigError
+from ..sim.steps import step_names
+from .fields import GEOMETRY, MODEL_KEYS, TABLES, number, string, strings, table, vector
+from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario, SimulationSpec
+
+__all__ = ["DEFAULT_SCENARIO", "load_scenario", "parse_constraint", "parse_forces", "parse_scenario",
+           "read_text_file", "scenario_warnings"]
+
+#: Name of the embedded default scenario (the paper's two-link arm on its cycle).
+DEFAULT_SCENARIO = "two_link_paper"
+
+
+def parse_scenario(
+    text: str, *, name: str = "scenario", base_dir: str | Path = ".", ignore_tables: tuple[str, ...] = ()
+) -> Scenario:
+    """Parse and validate scenario TOML ``text``; relative paths resolve against ``base_dir``.
+
+    ``ignore_tables`` names extra top-level tables that a caller reads itself (e.g. a
+    sweep file's ``[sweep]``); they are skipped instead of refused.
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"malformed TOML: {exc}", field="scenario") from exc
+    doc = {k: v for k, v in doc.items() if k not in ignore_tables}
+    unknown = sorted(set(doc) - set(TABLES))
+    if unknown:
+        raise ConfigError(f"unknown table; valid tables: {', '.join(sorted(TABLES))}", field=unknown[0])
+
+    rob = table(doc, "robot", True)
+    if ("name" in rob) == ("urdf" in rob):
+        raise ConfigError("give exactly one of 'name' or 'urdf'", field="robot")
+    source = string(rob["name"], "robot.name") if "name" in rob else string(rob["urdf"], "robot.urdf")
+    base = Path(base_dir)
+    if "urdf" in rob and not Path(source).is_absolute():
+        source = str((base / source).resolve())
+    gravity = rob.get("gravity", True)
+    if not isinstance(gravity, bool):
+        raise ConfigError(f"must be true or false, got {gravity!r}", field="robot.gravity")
+    pkg = tuple(str((base / p).resolve()) for p in strings(rob.get("package_dirs", []), "robot.package_dirs"))
+    robot = RobotSpec(source, pkg, strings(rob.get("locked_joints", []), "robot.locked_joints"), gravity)
+
+    cyc = table(doc, "cycle", True)
+    for key in ("points", "durations"):
+        if key not in cyc:
+            raise ConfigError("missing key", field=f"cycle.{key}")
+    pts_raw = cyc["points"]
+    if not isinstance(pts_raw, list) or not pts_raw:
+        raise ConfigError("must be a non-empty list of joint vectors", field="cycle.points")
+    pts = [vector(p, f"cycle.points[{i}]") for i, p in enumerate(pts_raw)]
+    if len({len(p) for p in pts}) != 1:
+        raise ConfigError(f"all points must have the same length, got {[len(p) for p in pts]}", field="cycle.points")
+    durs = vector(cyc["durations"], "cycle.durations")
+    if len(durs) != len(pts):
+        raise ConfigError(f"must have one entry per point ({len(pts)}), got {len(durs)}", field="cycle.durations")
+    for i, d in enumerate(durs):
+        if d <= 0:
+            raise ConfigError(f"must be > 0 s, got {d}", field=f"cycle.durations[{i}]")
+    cycle = Cycle(np.array(pts), np.array(durs))
+
+    ctl = table(doc, "controller", False)
+    opts = ctl.get("options", {})
+    if not isinstance(opts, dict):
+        raise ConfigError("must be a table of law options", field="controller.options")
+    controller = ControllerSpec(
+        eps=number(ctl.get("eps", 1e-3), "controller.eps", positive=True),
+        gain=number(ctl.get("gain", 0.5), "controller.gain"),
+        basis=string(ctl.get("basis", "poly3"), "controller.basis"),
+        law=string(ctl.get("law", "paper"), "controller.law"),
+        options=dict(opts),
+    )
+
+    dis = table(doc, "disturbance", False)
+    disturbance = None
+    if "disturbance" in doc:
+        disturbance = {
+            k: (vector(v, f"disturbance.{k}") if k != "period" else number(v, "disturbance.period", positive=True))
+            for k, v in dis.items()
+        }
+
+    sim = table(doc, "simulation", False)
+    off = sim.get("initial_offset")
+    record = sim.get("record", False)
+    if not isinstance(record, bool):
+        raise ConfigError(f"must be true or false, got {record!r}", field="simulation.record")
+    simulation = SimulationSpec(
+        cycles=number(sim.get("cycles", 40), "simulation.cycles", positive=True, integer=True),
+        dt=number(sim.get("dt", 1e-3), "simulation.dt", positive=True),
+        initial_offset=None if off is None else vector(off, "simulation.initial_offset"),
+        record=record,
+        record_every=number(sim.get("record_every", 10), "simulation.record_every", positive=True, integer=True),
+        divergence_bound=number(sim.get("divergence_bound", 50.0), "simulation.divergence_bound", positive=True),
+        step=string(sim.get("step", "auto"), "simulation.step"),
+    )
+    sensors = None
+    if "sensors" in doc:
+        sen = table(doc, "sensors", False)
+        sensors = {k: number(v, f"sensors.{k}", integer=k in ("seed", "degree")) for k, v in sen.items()}
+    constraint, forces = None, None
+    if "constraint" in doc:
+        constraint = parse_constraint(doc["constraint"])
+        if "forces" not in cyc:
+            raise ConfigError("missing key (a [constraint] scenario needs the normal forces χ_k^d [N])",
+                              field="cycle.forces")
+        forces = parse_forces(cyc["forces"], cycle.r)
+    elif "forces" in cyc:
+        raise ConfigError("forces are only used with a [constraint] table", field="cycle.forces")
+    valid = step_names("hybrid" if constraint is not None else "free")
+    if simulation.step not in valid:
+        raise ConfigError(f"unknown step {simulation.step!r}; valid{' with a [constraint] table' * bool(constraint)}: "
+                          f"{', '.join(valid)}", field="simulation.step")
+    return Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces)
+
+
+def scenario_warnings(sc: Scenario) -> list[str]:
+    """Legal settings that defeat the method, e.g. a disturbance that is not T-periodic."""
+    out = []
+    period = (sc.disturbance or {}).get("period")
+    if period is not None:
+        ratio = sc.cycle.period / period
+        if abs(ratio - round(ratio)) > 1e-9:
+            out.append(
+                f"disturbance.period = {period:g} s does not divide the cycle period T = {sc.cycle.period:g} s: "
+                "the disturbance is not T-periodic and is not rejected exactly"
+            )
+    return out
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file (or the embedded default by name)."""
+    if str(path) == DEFAULT_SCENARIO:
+        text = resources.files("cyclic_arm").joinpath(f"scenarios/{DEFAULT_SCENARIO}.toml").read_text()
+        return parse_scenario(text, name=DEFAULT_SCENARIO)
+    p = Path(path)
+    return parse_scenario(read_text_file(p, "scenario"), name=p.stem, base_dir=p.parent)
+
+
+def read_text_file(path: Path, kind: str) -> str:
+    """Text of a scenario or sweep file; ConfigError (field ``kind``) if it cannot be read."""
+    if path.is_dir():
+        raise ConfigError(f"{str(path)!r} is a directory; give a {kind} .toml file", field=kind)
+    if not path.is_file():
+        raise ConfigError(f"{kind} file {str(path)!r} does not exist", field=kind)
+    try:
+        return path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read {str(path)!r}: {exc}", field=kind) from exc
+
+
+def _geometry(tab: dict[str, Any], kind: str, prefix: str, base: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The geometry keys of a surface ``kind``; missing ones taken from ``base`` (the true surface)."""
+    if kind not in GEOMETRY:
+        raise ConfigError(f"unknown kind {kind!r}; valid: {', '.join(GEOMETRY)}", field=f"{prefix}.kind")
+    required, optional = GEOMETRY[kind]
+    allowed = required | optional
+    geo: dict[str, Any] = {}
+    for key in ("normal", "center", "radius", "direction", "offset"):
+        if key not in tab:
+            continue
+        if key not in allowed:
+            raise ConfigError(f"not used by a {kind} (it takes {', '.join(sorted(allowed))})", field=f"{prefix}.{key}")
+        if key in ("radius", "offset"):
+            geo[key] = number(tab[key], f"{prefix}.{key}", positive=key == "radius")
+        else:
+            vec = vector(tab[key], f"{prefix}.{key}")
+            if len(vec) != 3:
+                raise ConfigError(f"must have 3 entries (x, y, z), got {len(vec)}", field=f"{prefix}.{key}")
+            if key in ("normal", "direction") and not np.any(vec):
+                raise ConfigError("must be a non-zero vector", field=f"{prefix}.{key}")
+            geo[key] = vec
+    if base is not None:
+        for key, val in base.items():
+            if key in allowed:
+                geo.setdefault(key, val)
+    missing = sorted(required - set(geo))
+    if missing:
+        raise ConfigError(f"a {kind} needs {', '.join(sorted(required))}", field=f"{prefix}.{missing[0]}")
+    return geo
+
+
+def parse_constraint(tab: Any) -> ConstraintSpec:
+    """Validate a ``[constraint]`` table (every problem names its field)."""
+    keys = TABLES["constraint"]
+    if not isinstance(tab, dict):
+        raise ConfigError(f"must be a table, got {type(tab).__name__}", field="constraint")
+    unknown = sorted(set(tab) - keys)
+    if unknown:
+        raise ConfigError(f"unknown key {unknown[0]!r}; valid keys: {', '.join(sorted(keys))}",
+                          field=f"constraint.{unknown[0]}")
+    for key in ("kind", "frame"):
+        if key not in tab:
+            raise ConfigError("missing key", field=f"constraint.{key}")
+    kind = string(tab["kind"], "constraint.kind")
+    frame = string(tab["frame"], "constraint.frame")
+    geo = _geometry(tab, kind, "constraint")
+    friction = number(tab.get("friction", 0.0), "constraint.friction")
+    if friction < 0:
+        raise ConfigError(f"must be >= 0 N s/m, got {friction}", field="constraint.friction")
+    model_kind = model_geo = None
+    if "model" in tab:
+        mod = tab["model"]
+        if not isinstance(mod, dict):
+            raise ConfigError("must be a table", field="constraint.model")
+        bad = sorted(set(mod) - MODEL_KEYS)
+        if bad:
+            raise ConfigError(f"unknown key {bad[0]!r}; valid keys: {', '.join(sorted(MODEL_KEYS))}",
+                              field=f"constraint.model.{bad[0]}")
+        model_kind = string(mod.get("kind", kind), "constraint.model.kind")
+        model_geo = _geometry(mod, model_kind, "constraint.model", base=geo if model_kind == kind else None)
+    independent = None
+    if "independent" in tab:
+        raw = tab["independent"]
+        if not isinstance(raw, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in raw):
+            raise ConfigError("must be a list of 0-based joint indices", field="constraint.independent")
+        independent = tuple(raw)
+    return ConstraintSpec(kind, frame, geo, friction, model_kind, model_geo, independent)
+
+
+def parse_forces(raw: Any, r: int) -> tuple[tuple[float, ...], ...]:
+    """Validate ``[cycle] forces``: r numbers, or r lists of m numbers [N]."""
+    if not isinstance(raw, list) or len(raw) != r:
+        raise ConfigError(f"must have one entry per point ({r})", field="cycle.forces")
+    out = []
+    for i, item in enumerate(raw):
+        if isinstance(item, list):
+            out.append(vector(item, f"cycle.forces[{i}]"))
+        else:
+            out.append((number(item, f"cycle.forces[{i}]"),))
+    if len({len(x) for x in out}) != 1:
+        raise ConfigError("all entries must have the same number of force components", field="cycle.forces")
+    return tuple(out)
