@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
-from cyclic_arm.scenario.core import build, load_scenario, run_scenario
+from cyclic_arm.scenario import build, load_scenario, run_scenario
 from cyclic_arm.viz import export_html, screenshot
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -30,7 +30,7 @@ with tempfile.TemporaryDirectory() as tmp:
     sc = load_scenario("two_link_paper")
     robot, _, _ = build(sc)
     res = run_scenario(sc, record=True)
-    html = export_html(robot, res, sc.cycle.durations, Path(tmp) / "two_link.html", repetitions=1)
+    html = export_html(robot, res, Path(tmp) / "two_link.html", repetitions=1)
     print(screenshot(html, out / "two_link_cycle.png", virtual_time_ms=int(1000 * args.at), size=(w, h)))
 
     ur5 = ca.load_robot("ur5")
@@ -39,5 +39,5 @@ with tempfile.TemporaryDirectory() as tmp:
                        [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]])
     cycle = ca.Cycle(points=points, durations=[1.0, 1.0, 1.0])
     res = ca.simulate(ur5, ca.CyclicController(cycle, gain=0.5), cycles=30, record=True)
-    html = export_html(ur5, res, cycle.durations, Path(tmp) / "ur5.html", repetitions=1)
+    html = export_html(ur5, res, Path(tmp) / "ur5.html", repetitions=1)
     print(screenshot(html, out / "ur5_cycle.png", virtual_time_ms=int(1000 * args.at), size=(w, h)))

@@ -13,8 +13,8 @@ import argparse
 import time
 from pathlib import Path
 
-from cyclic_arm.plots.run import write_run_plots
-from cyclic_arm.scenario.core import build, load_scenario, run_scenario
+from cyclic_arm.plots import write_run_plots
+from cyclic_arm.scenario import build, load_scenario, run_scenario
 from cyclic_arm.viz import LiveServer, export_html, play_live
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -32,14 +32,13 @@ print(f"{res.cycles} cycles; final position error {res.final()['position']:.2e} 
 
 out = Path(args.out)
 robot, _, _ = build(sc)
-durations = sc.cycle.durations  # s
 cycles = None if args.show_cycles is None else [int(c) for c in args.show_cycles.split(",")]
-html = export_html(robot, res, durations, out / "two_link.html", cycles=cycles)
+html = export_html(robot, res, out / "two_link.html", cycles=cycles)
 print(f"wrote {html} ({html.stat().st_size / 1e6:.2f} MB); open it in a browser")
-for png in write_run_plots(res, out / "plots", durations):
+for png in write_run_plots(res, out / "plots"):
     print(f"wrote {png}")
 
 if args.viz:
     with LiveServer() as server:
-        play_live(robot, res, durations, cycles=cycles, speed=args.speed, wait=False, server=server)
+        play_live(robot, res, cycles=cycles, speed=args.speed, wait=False, server=server)
         time.sleep(max(0.0, args.duration))

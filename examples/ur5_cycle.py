@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
-from cyclic_arm.plots.run import write_run_plots
+from cyclic_arm.plots import write_run_plots
 from cyclic_arm.viz import LiveServer, export_html, play_live
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -36,12 +36,12 @@ print(f"{res.cycles} cycles; final position error {res.final()['position']:.2e} 
       + (f" (diverged: {res.stop_reason})" if res.diverged else ""))
 
 out = Path(args.out)
-html = export_html(robot, res, cycle.durations, out / "ur5.html")
+html = export_html(robot, res, out / "ur5.html")
 print(f"wrote {html} ({html.stat().st_size / 1e6:.2f} MB); open it in a browser")
-for png in write_run_plots(res, out / "plots", cycle.durations):
+for png in write_run_plots(res, out / "plots"):
     print(f"wrote {png}")
 
 if args.viz:
     with LiveServer() as server:
-        play_live(robot, res, cycle.durations, speed=args.speed, wait=False, server=server)
+        play_live(robot, res, speed=args.speed, wait=False, server=server)
         time.sleep(max(0.0, args.duration))

@@ -22,9 +22,10 @@ from ..control.cyclic import CyclicController
 from ..disturbance import Disturbance, PeriodicTorque
 from ..errors import ConfigError
 from ..robot import Robot
-from ..slow.basis import expm_grid, gauss_nodes
+from ..slow.basis import gauss_nodes
+from ..slow.response import slow_states
 
-__all__ = ["SlowPlan", "slow_plan", "slow_states"]
+__all__ = ["SlowPlan", "slow_plan"]
 
 
 @dataclass(frozen=True)
@@ -60,23 +61,6 @@ class SlowPlan:
         if arr is None:
             raise ConfigError(f"the plan has no {name!r} (built without a robot)", field="plan")
         return np.max(np.abs(arr), axis=0)
-
-
-def slow_states(A: np.ndarray, V: np.ndarray, basis, delta: float, z0: np.ndarray, w: np.ndarray,
-                t: np.ndarray) -> np.ndarray:
-    r"""y(t) = e^{At} z0 + ∫₀ᵗ e^{A(t−s)} V λ(s) ds w at times ``t`` [s]: array (T, N).
-
-    The integral uses composite Gauss–Legendre quadrature on [0, t] (exact for a
-    polynomial λ and a nilpotent A).
-    """
-    t = np.asarray(t, float)
-    x, wq = gauss_nodes(0.0, 1.0, basis.panels)
-    s = (t[:, None] * x[None, :]).ravel()
-    lam_w = basis.evaluate(s, delta) @ w  # (T·Q, m)
-    kern = expm_grid(A, (t[:, None] * (1.0 - x[None, :])).ravel()) @ V  # (T·Q, N, m)
-    forced = np.einsum("pnm,pm->pn", kern, lam_w).reshape(t.size, x.size, -1)
-    forced = np.einsum("tqn,q,t->tn", forced, wq, t)
-    return np.einsum("tij,j->ti", expm_grid(A, t), z0) + forced
 
 
 def slow_plan(

@@ -87,8 +87,9 @@ def cmd_bases(args: argparse.Namespace) -> int:
 
 def cmd_region(args: argparse.Namespace) -> int:
     """``cyclic-arm region SCENARIO``: Lyapunov function and sampled region of convergence."""
-    from ..analysis.region import estimate_region, lyapunov
+    from ..analysis.lyapunov import lyapunov
     from ..scenario import build, load_scenario
+    from ..studies.region import estimate_region
     from ..sweep.executors import open_executor
 
     sc = load_scenario(args.scenario)

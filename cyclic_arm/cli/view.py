@@ -136,11 +136,10 @@ class ViewOptions:
 
         if not self.active or res.cycles == 0:
             return
-        durations = scenario.cycle.durations
         if self.plots is not None:
             from ..plots.run import write_run_plots
 
-            paths = write_run_plots(res, self.plots, durations)
+            paths = write_run_plots(res, self.plots)
             out(f"wrote {len(paths)} plots into {self.plots}")
         if self.html is None and not self.viz:
             return
@@ -151,11 +150,11 @@ class ViewOptions:
         if self.html is not None:
             from ..viz.html import export_html
 
-            path = export_html(robot, res, durations, self.html, cycles=cycles)
+            path = export_html(robot, res, self.html, cycles=cycles)
             out(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, cycles {_ranges(cycles)})")
         if self.viz:
             from ..viz.live import play_live
             from ..viz.server import LiveServer
 
             server = None if self.viz_server is None else LiveServer.connect(self.viz_server)
-            play_live(robot, res, durations, cycles=cycles, speed=self.speed, wait=self.wait, out=out, server=server)
+            play_live(robot, res, cycles=cycles, speed=self.speed, wait=self.wait, out=out, server=server)

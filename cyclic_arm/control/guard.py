@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..analysis.plan import slow_states
 from ..errors import ConfigError
 from ..robot import Robot
+from ..slow.response import slow_states
 from .cyclic import CyclicController
 
 __all__ = ["GuardEvent", "LimitGuard"]

@@ -1,4 +1,7 @@
-"""Figures of a run (matplotlib, Agg backend): convergence curves and one cycle's signals.
+"""Figures of a run: convergence curves and one cycle's signals.
+
+They are drawn on :class:`matplotlib.figure.Figure` objects, never through pyplot, so that
+importing this module leaves the user's backend alone.
 
 Reads :class:`~cyclic_arm.results.Results` only. Used by ``cyclic-arm run --plots`` and
 ``cyclic-arm paper``.
@@ -8,12 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from ..errors import ConfigError
 from ..results import Results
@@ -22,8 +22,6 @@ __all__ = ["POINT_MARKERS", "plot_convergence", "plot_cycle_signal"]
 
 #: Markers of points 1, 2, 3 as in the paper's Figures 6–8 (then cycling).
 POINT_MARKERS = ("*", "x", "o", "s", "^", "v", "d", "+")
-
-_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "torque": "N m"}
 
 
 def plot_convergence(
@@ -45,7 +43,8 @@ def plot_convergence(
     values = np.asarray(values, float)
     if values.ndim != 2 or values.shape[0] == 0:
         raise ConfigError(f"need a non-empty (cycles, r) array, got shape {values.shape}", field="plots")
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     cyc = np.arange(1, values.shape[0] + 1)
     for k in range(values.shape[1]):
         ax.semilogy(cyc, np.maximum(values[:, k], np.finfo(float).tiny), linestyle="-", linewidth=0.6,
@@ -62,7 +61,6 @@ def plot_cycle_signal(
     signal: str,
     path: str | Path,
     *,
-    durations: np.ndarray,
     title: str = "",
 ) -> Path:
     """Joint positions, velocities or torques during one cycle, interval ends marked.
@@ -72,13 +70,15 @@ def plot_cycle_signal(
         cycle: 1-based cycle number.
         signal: ``"q"`` [rad], ``"v"`` [rad/s] or ``"tau"`` [N m].
         path: PNG file to write.
-        durations: the cycle's δ_k [s], to mark the interval ends.
         title: figure title.
     """
     if res.trajectory is None:
         raise ConfigError("the run has no recorded trajectory (record=True)", field="plots")
     if signal not in ("q", "v", "tau"):
         raise ConfigError(f"signal must be q, v or tau, got {signal!r}", field="plots")
+    if res.durations is None:
+        raise ConfigError("the results carry no interval durations", field="plots")
+    durations = res.durations
     period = float(np.sum(durations))
     tr = res.trajectory
     t0 = (cycle - 1) * period
@@ -87,7 +87,8 @@ def plot_cycle_signal(
         raise ConfigError(f"cycle {cycle} is not in the recorded trajectory", field="plots")
     data = getattr(tr, signal)[sel]
     label = {"q": "position [rad]", "v": "velocity [rad/s]", "tau": "torque [N m]"}[signal]
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     for j in range(data.shape[1]):
         ax.plot(tr.t[sel] - t0, data[:, j], label=f"joint {j + 1}")
     for t_end in np.cumsum(durations):
@@ -98,7 +99,7 @@ def plot_cycle_signal(
     return _finish(fig, ax, path, label, title)
 
 
-def _finish(fig: plt.Figure, ax: plt.Axes, path: str | Path, ylabel: str, title: str) -> Path:
+def _finish(fig: Figure, ax: Axes, path: str | Path, ylabel: str, title: str) -> Path:
     """Label, legend, save as PNG [110 dpi] and close a figure; returns the path."""
     ax.set_ylabel(ylabel)
     if title:
@@ -108,5 +109,4 @@ def _finish(fig: plt.Figure, ax: plt.Axes, path: str | Path, ylabel: str, title:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

@@ -8,10 +8,7 @@ interval ends marked. Reads Results only.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
-
-import numpy as np
 
 from ..errors import ConfigError
 from ..results import Results
@@ -19,10 +16,7 @@ from .figures import plot_convergence, plot_cycle_signal
 
 __all__ = ["write_run_plots"]
 
-_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s²", "force": "N", "torque": "N m"}
-
-
-def write_run_plots(res: Results, out_dir: str | Path, durations: Sequence[float] | np.ndarray) -> list[Path]:
+def write_run_plots(res: Results, out_dir: str | Path) -> list[Path]:
     """Write the run's PNGs into ``out_dir`` and return their paths.
 
     Files: ``convergence_<block>.png`` for each block of ``res.blocks``, and
@@ -32,7 +26,6 @@ def write_run_plots(res: Results, out_dir: str | Path, durations: Sequence[float
     Args:
         res: the run.
         out_dir: directory to write into (created if missing).
-        durations: the cycle's δ_k [s], to mark the interval ends.
 
     Raises:
         ConfigError: the run completed no cycle.
@@ -42,7 +35,7 @@ def write_run_plots(res: Results, out_dir: str | Path, durations: Sequence[float
     out = Path(out_dir)
     paths = []
     for block in res.blocks:
-        unit = _UNITS.get(block, "")
+        unit = res.unit(block)
         paths.append(plot_convergence(
             res.errors[block], out / f"convergence_{block}.png",
             ylabel=f"max |{block} error| [{unit}]", title=f"{res.robot}: {block} error per point",
@@ -51,7 +44,7 @@ def write_run_plots(res: Results, out_dir: str | Path, durations: Sequence[float
         h = res.cycles
         for sig in ("q", "v", "tau"):
             paths.append(plot_cycle_signal(
-                res, h, sig, out / f"last_cycle_{sig}.png", durations=np.asarray(durations, float),
+                res, h, sig, out / f"last_cycle_{sig}.png",
                 title=f"{res.robot}: cycle {h}",
             ))
     return paths

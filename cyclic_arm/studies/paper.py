@@ -317,16 +317,15 @@ def run_paper(
 
 def write_paper(report: PaperReport, out: str | Path) -> list[Path]:
     """Write fig3–fig8.png and summary.json into ``out``; returns the paths."""
-    from ..plots.figures import plot_convergence, plot_cycle_signal
+    from ..plots import plot_convergence, plot_cycle_signal
 
     out = Path(out)
     res, c = report.pd.results, report.figure_cycle
-    durations = paper_cycle().durations
     mode = "ideal sensors" if report.ideal else "quantised encoder"  # short, for the titles
     paths = []
     signals = (("fig3", "q", "Link positions"), ("fig4", "v", "Link velocities"), ("fig5", "tau", "Motor torques"))
     for name, sig, what in signals:
-        paths.append(plot_cycle_signal(res, c, sig, out / f"{name}.png", durations=durations,
+        paths.append(plot_cycle_signal(res, c, sig, out / f"{name}.png",
                                        title=f"{what} during cycle {c} ({mode})"))
     sq = report.pd.errors.sq()
     errors = (("fig6", "position", "rad²"), ("fig7", "velocity", "(rad/s)²"), ("fig8", "torque", "(N m)²"))

@@ -66,7 +66,6 @@ def default_cycles(completed: int) -> tuple[int, ...]:
 
 def cycle_clips(
     res: Results,
-    durations: Sequence[float] | np.ndarray,
     cycles: Sequence[int] | None = None,
     *,
     fps: float = 30.0,
@@ -75,8 +74,7 @@ def cycle_clips(
     """Cut the recorded trajectory of ``res`` into one clip per shown cycle.
 
     Args:
-        res: a run recorded with ``record=True``.
-        durations: the cycle's δ_k [s] (their sum is the period T).
+        res: a run recorded with ``record=True`` (its ``durations`` give the period T).
         cycles: 1-based cycles to show; default the first and the last completed.
         fps: frames per second of the clips [1/s]; frames are linear interpolations of
             the recorded samples, which also decimates a finely recorded run.
@@ -91,7 +89,9 @@ def cycle_clips(
         raise ConfigError("the run has no recorded trajectory; simulate with record=True", field="results.trajectory")
     if not (np.isfinite(fps) and fps > 0):
         raise ConfigError(f"must be finite and > 0 frames/s, got {fps}", field="fps")
-    durations = np.asarray(durations, float)
+    if res.durations is None:
+        raise ConfigError("the results carry no interval durations", field="results.durations")
+    durations = np.asarray(res.durations, float)
     if durations.ndim != 1 or durations.size != res.r or np.any(durations <= 0):
         raise ConfigError(f"need {res.r} positive durations [s], got {durations.tolist()}", field="durations")
     if force is not None:

@@ -49,10 +49,14 @@ class AnimatedScene:
         return self.recorder.get_scene(title=f"cyclic_arm: {self.scene.robot.name}")
 
 
+def _markers(res: Results) -> np.ndarray:
+    """The joint points the equilibrium markers are drawn at (the projected ones on a surface) [rad]."""
+    return res.joint_points if res.joint_points is not None else res.targets[:, : res.nv]
+
+
 def animated_scene(
     robot: Robot,
     res: Results,
-    durations: Sequence[float] | np.ndarray,
     *,
     cycles: Sequence[int] | None = None,
     fps: float = 30.0,
@@ -66,7 +70,6 @@ def animated_scene(
     Args:
         robot: the arm that was simulated.
         res: its results, recorded with a trajectory.
-        durations: the cycle's δ_k [s].
         cycles: 1-based cycles to show; default the first and the last.
         fps: frames per second of the animation [1/s] (the trajectory is resampled,
             which bounds the file size).
@@ -76,10 +79,10 @@ def animated_scene(
         repetitions: how many times the animation loops when the page plays it.
     """
     force = None if overlay is None else overlay.force
-    clips: list[CycleClip] = cycle_clips(res, durations, cycles, fps=fps, force=force)
+    clips: list[CycleClip] = cycle_clips(res, cycles, fps=fps, force=force)
     recorder = SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
-    scene = CycleScene(vis, robot, clips, res.targets[:, : res.nv], ee_frame=ee_frame, overlay=overlay, ghosts=ghosts)
+    scene = CycleScene(vis, robot, clips, _markers(res), ee_frame=ee_frame, overlay=overlay, ghosts=ghosts)
     scene.show(clips[0].q[0], force=None if clips[0].force is None else clips[0].force[0])
     anim = manim.Animation(default_framerate=fps)
     i = 0
@@ -100,7 +103,6 @@ def animated_scene(
 def export_html(
     robot: Robot,
     res: Results,
-    durations: Sequence[float] | np.ndarray,
     path: str | Path,
     **options,
 ) -> Path:
@@ -109,5 +111,5 @@ def export_html(
     Returns:
         The path written (atomically).
     """
-    scene = animated_scene(robot, res, durations, **options)
+    scene = animated_scene(robot, res, **options)
     return atomic_write_bytes(path, scene.html().encode("utf-8"))

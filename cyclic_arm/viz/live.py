@@ -56,7 +56,6 @@ def play_clips(
 def play_live(
     robot: Robot,
     res: Results,
-    durations: Sequence[float] | np.ndarray,
     *,
     cycles: Sequence[int] | None = None,
     speed: float = 1.0,
@@ -72,7 +71,6 @@ def play_live(
     Args:
         robot: the arm that was simulated.
         res: its results, recorded with a trajectory.
-        durations: the cycle's δ_k [s].
         cycles: 1-based cycles to play; default the first and the last.
         speed: playback speed (2 plays twice as fast as real time) [1].
         wait: before playing, wait for a browser to connect; after, wait for Ctrl-C.
@@ -89,7 +87,7 @@ def play_live(
     if not (np.isfinite(speed) and speed > 0):
         raise ConfigError(f"must be a finite number > 0, got {speed}", field="--speed")
     force = None if overlay is None else overlay.force
-    clips = cycle_clips(res, durations, cycles, fps=fps, force=force)
+    clips = cycle_clips(res, cycles, fps=fps, force=force)
     own = server is None
     server = LiveServer().start() if own else server
     try:

@@ -31,7 +31,7 @@ def _pixels_near(img, color, tol=40):
 
 def test_run_plots_are_written_and_carry_data(tmp_path, run):
     res, durs = run
-    paths = write_run_plots(res, tmp_path / "plots", durs)
+    paths = write_run_plots(res, tmp_path / "plots")
     names = sorted(p.name for p in paths)
     assert names == ["convergence_acceleration.png", "convergence_position.png", "convergence_velocity.png",
                      "last_cycle_q.png", "last_cycle_tau.png", "last_cycle_v.png"]
@@ -45,13 +45,18 @@ def test_run_plots_are_written_and_carry_data(tmp_path, run):
 
 
 def test_convergence_plot_is_semilog_with_one_line_per_point(tmp_path, run, monkeypatch):
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     res, durs = run
     seen = []
-    close = plt.close
-    monkeypatch.setattr(plt, "close", lambda fig: seen.append(fig))
-    write_run_plots(res, tmp_path, durs)
+    savefig = Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        seen.append(fig)
+        return savefig(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    write_run_plots(res, tmp_path)
     conv = seen[0].axes[0]
     assert conv.get_yscale() == "log"
     lines = [ln for ln in conv.get_lines() if ln.get_label().startswith("point")]
@@ -60,8 +65,6 @@ def test_convergence_plot_is_semilog_with_one_line_per_point(tmp_path, run, monk
     cycle = seen[3].axes[0]  # last_cycle_q: interval ends marked at δ1, δ1+δ2, T
     ends = sorted(ln.get_xdata()[0] for ln in cycle.get_lines() if ln.get_linestyle() == ":")
     np.testing.assert_allclose(ends, np.cumsum(durs))
-    for fig in seen:
-        close(fig)
 
 
 def test_no_cycle_is_refused(tmp_path, run):
@@ -70,7 +73,7 @@ def test_no_cycle_is_refused(tmp_path, run):
     res, durs = run
     empty = replace(res, states=res.states[:0])
     with pytest.raises(ConfigError, match="no cycle"):
-        write_run_plots(empty, tmp_path, durs)
+        write_run_plots(empty, tmp_path)
 
 
 def test_cli_plots(tmp_path):

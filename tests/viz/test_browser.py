@@ -29,7 +29,7 @@ def _changed(a, b, tol=24):
 def shots(tmp_path_factory, two_link_robot, short_run, two_link_scenario):
     """Screenshots at 1.0 s and 2.2 s of page time, and a background one (arm hidden)."""
     d = tmp_path_factory.mktemp("browser")
-    scene = animated_scene(two_link_robot, short_run, two_link_scenario.cycle.durations, repetitions=1)
+    scene = animated_scene(two_link_robot, short_run, repetitions=1)
     (d / "run.html").write_text(scene.html())
     scene.vis["cyclic_arm/arm"].set_property("visible", False)  # same page, arm hidden
     (d / "background.html").write_text(scene.html())

@@ -26,7 +26,7 @@ def test_default_cycles_first_and_last():
 def test_clips_resample_the_recorded_trajectory(short_run, two_link_scenario):
     durs = two_link_scenario.cycle.durations
     period = float(np.sum(durs))
-    clips = cycle_clips(short_run, durs, (1, 3), fps=20.0)
+    clips = cycle_clips(short_run, (1, 3), fps=20.0)
     assert [c.cycle for c in clips] == [1, 3]
     tr = short_run.trajectory
     for c in clips:
@@ -44,15 +44,14 @@ def test_clips_resample_the_recorded_trajectory(short_run, two_link_scenario):
 
 
 def test_clips_refuse_missing_cycle_and_trajectory(short_run, two_link_scenario):
-    durs = two_link_scenario.cycle.durations
     with pytest.raises(ConfigError, match="not among the 4 completed") as err:
-        cycle_clips(short_run, durs, (5,))
+        cycle_clips(short_run, (5,))
     assert err.value.field == "--show-cycles"
     from dataclasses import replace
 
     with pytest.raises(ConfigError, match="record=True"):
-        cycle_clips(replace(short_run, trajectory=None), durs)
+        cycle_clips(replace(short_run, trajectory=None))
     with pytest.raises(ConfigError, match="force must have shape"):
-        cycle_clips(short_run, durs, force=np.zeros(3))
+        cycle_clips(short_run, force=np.zeros(3))
     with pytest.raises(ConfigError, match="positive durations"):
-        cycle_clips(short_run, [1.0, 1.0])
+        cycle_clips(replace(short_run, durations=np.array([1.0, 1.0])))

@@ -15,11 +15,10 @@ def _animation(rec):
 
 def test_default_export_shows_first_and_last_cycle_under_10_mb(tmp_path, two_link_robot, default_run,
                                                                two_link_scenario):
-    durs = two_link_scenario.cycle.durations
-    path = export_html(two_link_robot, default_run, durs, tmp_path / "run.html")
+    path = export_html(two_link_robot, default_run, tmp_path / "run.html")
     size = path.stat().st_size
     assert 800_000 < size < 10_000_000  # viewer bundle inside, well under the 10 MB budget
-    scene = animated_scene(two_link_robot, default_run, durs)
+    scene = animated_scene(two_link_robot, default_run)
     assert [c.cycle for c in scene.scene.clips] == [1, 40]
     assert scene.frames == 2 * (int(3.0 * 30) + 1)  # two 3 s cycles at 30 frames/s
     (anim,) = _animation(scene.recorder)
@@ -39,12 +38,11 @@ def test_default_export_shows_first_and_last_cycle_under_10_mb(tmp_path, two_lin
 
 
 def test_show_cycles_selects_clips_and_all_40_still_fit(tmp_path, two_link_robot, default_run, two_link_scenario):
-    durs = two_link_scenario.cycle.durations
-    scene = animated_scene(two_link_robot, default_run, durs, cycles=(1, 10, 40))
+    scene = animated_scene(two_link_robot, default_run, cycles=(1, 10, 40))
     assert [c.cycle for c in scene.scene.clips] == [1, 10, 40]
     paths = {umsgpack.unpackb(c)["path"] for c in scene.recorder.scene_commands()}
     assert {f"/meshcat/cyclic_arm/traces/cycle{h}" for h in (1, 10, 40)} <= paths
-    every = export_html(two_link_robot, default_run, durs, tmp_path / "all.html", cycles=range(1, 41))
+    every = export_html(two_link_robot, default_run, tmp_path / "all.html", cycles=range(1, 41))
     assert every.stat().st_size < 10_000_000
 
 

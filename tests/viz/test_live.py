@@ -54,7 +54,7 @@ def test_live_server_listens_on_loopback_only_and_serves_the_scene(two_link_robo
         assert len(js) > 500_000
         # draw the run and check a browser's WebSocket receives it
         vis = server.visualizer()
-        clips = cycle_clips(short_run, two_link_scenario.cycle.durations, (1,), fps=10.0)
+        clips = cycle_clips(short_run, (1,), fps=10.0)
         scene = CycleScene(vis, two_link_robot, clips, short_run.targets[:, :2])
         assert play_clips(scene, speed=1e6) == clips[0].q.shape[0]
         assert server.clients() == 0

@@ -15,7 +15,7 @@ from cyclic_arm.viz.scene import CycleScene, camera_offset
 def scene(two_link_robot, short_run, two_link_scenario):
     rec = SceneRecorder()
     vis = meshcat.Visualizer(window=rec)
-    clips = cycle_clips(short_run, two_link_scenario.cycle.durations, (1, 4), fps=10.0)
+    clips = cycle_clips(short_run, (1, 4), fps=10.0)
     return CycleScene(vis, two_link_robot, clips, short_run.targets[:, :2]), rec
 
 
@@ -86,7 +86,7 @@ def test_show_into_an_animation_frame_writes_tracks(scene):
 
 def test_unknown_end_effector_frame_lists_frames(two_link_robot, short_run, two_link_scenario):
     vis = meshcat.Visualizer(window=SceneRecorder())
-    clips = cycle_clips(short_run, two_link_scenario.cycle.durations)
+    clips = cycle_clips(short_run)
     with pytest.raises(RobotNotFound, match=r"valid frames: .*tip"):
         CycleScene(vis, two_link_robot, clips, short_run.targets[:, :2], ee_frame="hand")
 
@@ -97,7 +97,7 @@ def test_constraint_overlay_draws_plane_and_force_arrow(two_link_robot, short_ru
     ov = ConstraintOverlay(point=(0.6, 0.0, 0.0), normal=(1.0, 0.0, 0.0), size=0.8, force=force, force_scale=0.02)
     rec = SceneRecorder()
     vis = meshcat.Visualizer(window=rec)
-    clips = cycle_clips(short_run, two_link_scenario.cycle.durations, (1,), fps=10.0, force=force)
+    clips = cycle_clips(short_run, (1,), fps=10.0, force=force)
     sc = CycleScene(vis, two_link_robot, clips, short_run.targets[:, :2], overlay=ov)
     q = clips[0].q[5]
     pose, length = sc.force_pose(q, clips[0].force[5])
@@ -131,7 +131,7 @@ def test_overlay_accepts_one_constraint_column():
 def test_ghost_arms_stand_at_the_points(two_link_robot, short_run, two_link_scenario):
     rec = SceneRecorder()
     vis = meshcat.Visualizer(window=rec)
-    clips = cycle_clips(short_run, two_link_scenario.cycle.durations, (1,), fps=10.0)
+    clips = cycle_clips(short_run, (1,), fps=10.0)
     CycleScene(vis, two_link_robot, clips, short_run.targets[:, :2], ghosts=True)
     cmds = {c["path"]: c for c in _commands(rec) if c["type"] in ("set_object", "set_transform")}
     for k in (1, 2, 3):

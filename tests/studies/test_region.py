@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from cyclic_arm import Cycle, CyclicController
-from cyclic_arm.analysis.region import estimate_region, lyapunov
+from cyclic_arm.analysis.lyapunov import lyapunov
 from cyclic_arm.errors import ConfigError
 from cyclic_arm.scenario import load_scenario
+from cyclic_arm.studies.region import estimate_region
 
 CYCLE = Cycle([[np.pi / 4, -np.pi / 4], [np.pi / 4, 0.0], [0.0, 0.0]], [1.0, 1.0, 1.0])
 
