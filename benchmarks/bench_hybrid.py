@@ -81,7 +81,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--cycles", type=int, default=CYCLES)
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "generated" / "bench_hybrid.md"))
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs/generated/bench_hybrid.md"))
     args = parser.parse_args()
 
     cases = [("two_link_paper", "wall x = 0.6 m", 0.0), ("two_link_paper", "wall, controller's wall tilted 2°", 2.0),

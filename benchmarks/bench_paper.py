@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from cyclic_arm.studies import run_paper
-from cyclic_arm.studies.paper import BANDWIDTH, KD, KP, RESOLUTION
 from cyclic_arm.inner import PDLoop
 from cyclic_arm.sensors import Encoder
+from cyclic_arm.studies import run_paper
+from cyclic_arm.studies.paper import BANDWIDTH, KD, KP, RESOLUTION
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -35,7 +35,7 @@ from bench_hybrid import hybrid_us
 
 import cyclic_arm as ca
 from cyclic_arm import native
-from cyclic_arm.scenario.core import load_scenario, run_scenario
+from cyclic_arm.scenario import load_scenario, run_scenario
 
 ARMS = {
     "two_link_paper": dict(points=[[np.pi / 4, -np.pi / 4], [np.pi / 4, 0.0], [0.0, 0.0]], locked=()),

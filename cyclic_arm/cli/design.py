@@ -1,8 +1,7 @@
 """The design-analysis subcommands of ``cyclic-arm``: check, bases, region, sweep.
 
 Each ``cmd_*`` takes the parsed arguments and returns an exit code; :func:`add_commands`
-registers them on the CLI's subparsers. Exit codes as in :mod:`cyclic_arm.cli`, plus
-4 for ``check`` when the plan is infeasible.
+adds their parsers to the CLI's subparsers. Exit codes as in :mod:`.codes`.
 """
 
 from __future__ import annotations
@@ -16,12 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_write_bytes
+from .codes import EXIT_INFEASIBLE, EXIT_OK
 
-__all__ = ["EXIT_INFEASIBLE", "add_commands", "cmd_bases", "cmd_check", "cmd_region", "cmd_sweep"]
-
-#: Exit code of ``cyclic-arm check`` when the slow plan violates a limit.
-EXIT_INFEASIBLE = 4
-
+__all__ = ["add_commands", "cmd_bases", "cmd_check", "cmd_region", "cmd_sweep"]
 
 def _positive_int(text: str) -> int:
     try:
@@ -65,7 +61,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     if args.out:
         path = atomic_write_bytes(Path(args.out) / "plan.csv", _plan_csv(rep))
         print(f"wrote {path}")
-    return 0 if rep.feasible else EXIT_INFEASIBLE
+    return EXIT_OK if rep.feasible else EXIT_INFEASIBLE
 
 
 def cmd_bases(args: argparse.Namespace) -> int:
@@ -82,7 +78,7 @@ def cmd_bases(args: argparse.Namespace) -> int:
     print(text, end="")
     if args.out:
         print(f"wrote {atomic_write_bytes(Path(args.out) / 'bases.md', text.encode())}")
-    return 0
+    return EXIT_OK
 
 
 def cmd_region(args: argparse.Namespace) -> int:
@@ -107,7 +103,7 @@ def cmd_region(args: argparse.Namespace) -> int:
     print(text)
     if args.out:
         print(f"wrote {atomic_write_bytes(Path(args.out) / 'region.txt', (text + chr(10)).encode())}")
-    return 0
+    return EXIT_OK
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -134,7 +130,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     atomic_write_bytes(out / "sweep.md", table.encode())
     plot_sweep(rows, out / "sweep.png", title=f"{spec.scenario.name}: measured rate per cycle (× = diverged)")
     print(f"wrote {out / 'sweep.csv'}, {out / 'sweep.md'} and {out / 'sweep.png'}")
-    return 0
+    return EXIT_OK
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -148,14 +144,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     chk.add_argument("scenario", help="scenario TOML file")
     chk.add_argument("--samples", type=_positive_int, default=400, help="samples per interval (default 400)")
     chk.add_argument("--out", help="directory for plan.csv (joint trajectories and torques)")
-    chk.set_defaults(handler=cmd_check)
 
     bas = sub.add_parser("bases", help="compare control bases: slow-solution indices and measured rate")
     bas.add_argument("scenario", help="scenario TOML file")
     bas.add_argument("--bases", default="poly3,min-energy,legendre:3,legendre:5", help="comma-separated names")
     bas.add_argument("--out", help="directory for bases.md")
     executor_opts(bas)
-    bas.set_defaults(handler=cmd_bases)
 
     reg = sub.add_parser("region", help="Lyapunov function of the slow loop and sampled region of convergence")
     reg.add_argument("scenario", help="scenario TOML file")
@@ -166,10 +160,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     reg.add_argument("--seed", type=int, default=0, help="seed of the sampled directions")
     reg.add_argument("--out", help="directory for region.txt")
     executor_opts(reg)
-    reg.set_defaults(handler=cmd_region)
 
     swp = sub.add_parser("sweep", help="sweep a scenario over eps, gain, basis and disturbance amplitude")
     swp.add_argument("sweep", help="sweep TOML file: a scenario plus a [sweep] table of lists")
     swp.add_argument("--out", default=".", help="directory for sweep.csv, sweep.md and sweep.png (default .)")
     executor_opts(swp)
-    swp.set_defaults(handler=cmd_sweep)

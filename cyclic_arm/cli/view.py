@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 from ..errors import ConfigError
 from ..viz.clips import default_cycles, parse_show_cycles
 from ..viz.server import loopback_zmq_url
+from .paths import OUTPUT_FLAGS, check_output_path
 
 if TYPE_CHECKING:
     from ..results import Results
@@ -81,10 +82,9 @@ class ViewOptions:
         shows = getattr(args, "show_cycles", None)
         html = getattr(args, "html", None)
         plots = getattr(args, "plots", None)
-        if html is not None and Path(html).is_dir():
-            raise ConfigError(f"{html!r} is a directory; give a file name such as run.html", field="--html")
-        if plots is not None and Path(plots).exists() and not Path(plots).is_dir():
-            raise ConfigError(f"{plots!r} exists and is not a directory", field="--plots")
+        for flag, path in (("html", html), ("plots", plots)):
+            if path is not None:
+                check_output_path(path, f"--{flag}", directory=OUTPUT_FLAGS[flag])
         viz = bool(getattr(args, "viz", False))
         if shows is not None and not (viz or html):
             raise ConfigError("only applies with --viz or --html", field="--show-cycles")

@@ -245,8 +245,8 @@ def simulate_hybrid(
             uses ∂s̃/∂ζ, which blows up there.
         record: keep a :class:`~cyclic_arm.results.HybridTrajectory`.
         record_every: decimation of the recorded trajectory [steps].
-        divergence_bound, divergence_growth: the :class:`~cyclic_arm.sim.loop.DivergenceRule`
-            on the ζ error, as for :func:`~.free.simulate`.
+        divergence_bound: ``bound`` of the :class:`~cyclic_arm.sim.loop.DivergenceRule` on the ζ error [rad].
+        divergence_growth: its ``growth``, as for :func:`~.free.simulate`.
         step: "auto", "native", "shared-surface" or "general" (:mod:`cyclic_arm.sim.steps`):
             "auto" takes the compiled shared-surface step when the controller's surface is
             the true one, m = 1, an affine frame constraint, and there is no state-dependent

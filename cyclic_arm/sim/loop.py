@@ -104,9 +104,11 @@ class DivergenceRule:
         for name in ("bound", "growth", "floor"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
-                raise ConfigError(f"must be a finite number > 0, got {val!r}", field=f"simulation.divergence_{name}")
+                raise ConfigError(f"must be a finite number > 0, got {val!r}",
+                                  field=f"simulation.divergence_{name}")
         if isinstance(self.patience, bool) or not isinstance(self.patience, int) or self.patience < 1:
-            raise ConfigError(f"must be a positive integer, got {self.patience!r}", field="simulation.divergence_patience")
+            raise ConfigError(f"must be a positive integer, got {self.patience!r}",
+                              field="simulation.divergence_patience")
 
 
 @dataclass
@@ -242,7 +244,9 @@ def run_cycles(
         controller: a cycle controller (``plan``, ``observe``, ``reset``, ``targets``, ``basis``,
             ``cycle``).
         plant: the inner loop closed around the plant.
-        cycles: number of cycles; steps: steps per interval; dt: step [s].
+        cycles: number of cycles.
+        steps: steps per interval.
+        dt: step [s].
         robot_name: for the Results.
         limits: (lower, upper) position [rad], velocity [rad/s] and effort [N m] limits.
         divergence: the divergence rule.
@@ -290,8 +294,8 @@ def run_cycles(
                     store.controls[h][k] = w
                     if rep.true_error is not None:
                         store.true_pos[h][k] = rep.true_error
-                    viol["position"] = max(viol["position"], float(np.max(np.maximum(rep.q_hi - upper,
-                                                                                       lower - rep.q_lo))))
+                    excess = np.maximum(rep.q_hi - upper, lower - rep.q_lo)
+                    viol["position"] = max(viol["position"], float(np.max(excess)))
                     viol["velocity"] = max(viol["velocity"], float(np.max(rep.v_abs - vlim, initial=0.0)))
                     viol["effort"] = max(viol["effort"], float(np.max(rep.f_abs - elim, initial=0.0)))
                     viol["position"] = max(viol["position"], 0.0)

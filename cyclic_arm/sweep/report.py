@@ -21,7 +21,8 @@ def format_markdown(rows: list[dict[str, Any]]) -> str:
     for r in sorted(rows, key=lambda r: r["index"]):
         c = r["cycles_to_1e-6"]
         lines.append(
-            f"| {r['eps']:g} | {r['gain']:g} | {r['basis']} |" + (f" {amplitude_label(r['amplitude'])} |" if amp else "")
+            f"| {r['eps']:g} | {r['gain']:g} | {r['basis']} |"
+            + (f" {amplitude_label(r['amplitude'])} |" if amp else "")
             + f" {r['rate']:.3f} | {'—' if c is None else c} | {r['final_position']:.2e} | "
             f"{r['final_velocity']:.2e} | {'yes' if r['diverged'] else 'no'} |"
         )

@@ -76,9 +76,7 @@ def test_cli_paper_writes_figures_and_summary(tmp_path, capsys):
 
 
 def test_cli_paper_rejects_bad_cycles(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["paper", "--cycles", "0"])
-    assert exc.value.code == 2
+    assert main(["paper", "--cycles", "0"]) == 2
     assert "--cycles" in capsys.readouterr().err
 
 

@@ -119,8 +119,9 @@ class Grid:
 
 
 class Step(ABC):
-    """One step loop. Build it with :func:`cyclic_arm.sim.steps.make_step`, which checks
-    :meth:`refusal` once; a constructor assumes the problem applies.
+    """One step loop; build it with :func:`cyclic_arm.sim.steps.make_step`.
+
+    ``make_step`` checks :meth:`refusal` once; a constructor assumes the problem applies.
 
     Attributes:
         name: the value of ``step=...`` that selects it (``meta["step"]``).

@@ -51,8 +51,9 @@ class SharedSurfaceStep(GeneralHybridStep):
 
     @classmethod
     def refusal(cls, problem: HybridProblem) -> str | None:
-        """It needs ṽ = v, m = 1, an affine frame constraint of the robot's model, ε ≠ 1, and no
-        state-dependent disturbance or tangential reaction.
+        """It needs ṽ = v, m = 1, one affine frame constraint of the robot's model and ε ≠ 1.
+
+        There must be no state-dependent disturbance or tangential reaction either.
 
         At ε = 1 the force loop's block (1/ε − 1) J' vanishes and the general step reports the
         singular system; the per-step terms go through the general step.
