@@ -308,7 +308,8 @@ def run_cycles(
                 err = float(np.max(np.abs(store.states[h][:, pos] - targets[:, pos])))
                 if watch.after_cycle(err):
                     diverged = True
-                    reason = f"{plant.position_label} error {err:.3g} rad in cycle {h + 1} (best so far {watch.best:.3g})"
+                    reason = (f"{plant.position_label} error {err:.3g} rad in cycle {h + 1} "
+                              f"(best so far {watch.best:.3g})")
                 done = h + 1
                 if progress is not None:
                     progress(done, cycles)

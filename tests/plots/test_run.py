@@ -30,7 +30,7 @@ def _pixels_near(img, color, tol=40):
 
 
 def test_run_plots_are_written_and_carry_data(tmp_path, run):
-    res, durs = run
+    res, _ = run
     paths = write_run_plots(res, tmp_path / "plots")
     names = sorted(p.name for p in paths)
     assert names == ["convergence_acceleration.png", "convergence_position.png", "convergence_velocity.png",
@@ -70,7 +70,7 @@ def test_convergence_plot_is_semilog_with_one_line_per_point(tmp_path, run, monk
 def test_no_cycle_is_refused(tmp_path, run):
     from dataclasses import replace
 
-    res, durs = run
+    res, _ = run
     empty = replace(res, states=res.states[:0])
     with pytest.raises(ConfigError, match="no cycle"):
         write_run_plots(empty, tmp_path)
