@@ -129,7 +129,7 @@ def main() -> None:
         "kinematics the drift is read from) and one `forwardDynamics` on those terms, the damping's dependent "
         "rows moved to the right-hand side. The *general* step (any other case, e.g. the tilted model) "
         "assembles an (n+m)×(n+m) system in Python and makes one LAPACK solve. (b) is one `pin.aba` call per "
-        "step, nothing else. Target (issue 6): hybrid/(b) ≤ 8.",
+        "step, nothing else. Target: hybrid/(b) ≤ 8.",
         "",
         "| arm | case | n | steps | default step | default [µs/step] | shared-surface (Python) [µs/step] "
         "| general [µs/step] | (b) [µs/step] | default/(b) | shared-surface/(b) | general/(b) |",

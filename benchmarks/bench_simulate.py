@@ -313,7 +313,7 @@ def main() -> None:
         for cycles, s in results[name]["scaling"].items():
             lines.append(f"| {name} | {cycles} | {s['wall_s']:.2f} | {s['us_per_step']:.2f} | {s['peak_kib']:.0f} |")
     lines.append(f"\nThe 40-cycle two-link default (`cyclic-arm demo`'s simulation): {wall_default:.2f} s wall.\n")
-    lines.append("\n## Targets (issue 6)\n")
+    lines.append("\n## Targets\n")
     lines.append("| target | measured | met |")
     lines.append("|---|---|---|")
 

@@ -129,11 +129,6 @@ class Robot:
         """Effort limits [N m or N]."""
         return np.array(self.model.effortLimit, dtype=float)
 
-    @property
-    def gravity_vector(self) -> np.ndarray:
-        """Gravity acceleration in the base frame [m/s²]."""
-        return np.array(self.model.gravity.linear, dtype=float)
-
     def frame_id(self, frame: str) -> int:
         """Index of ``frame``; raises :class:`RobotNotFound` listing valid frames."""
         if not self.model.existFrame(frame):

@@ -21,7 +21,7 @@ PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
 
 
 def scenario_text(*, eps: float = 1e-3, gain: float = 0.5, cycles: int = 3, disturbance: bool = False) -> str:
-    """TOML of the paper arm's 3-point cycle (the issue's scenario), for parser and CLI tests."""
+    """TOML of the paper arm's 3-point cycle (the default scenario's), for parser and CLI tests."""
     text = f"""\
 [robot]
 name = "two_link_paper"

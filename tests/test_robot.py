@@ -8,7 +8,7 @@ J1, J2, L1, S2, M2 = 0.447, 0.303, 0.3, 0.5369, 1.8
 
 
 def paper_inertia(q2: float) -> np.ndarray:
-    """Closed form of the paper arm's B(q) (NOTES item 9)."""
+    """Closed form of the paper arm's B(q) (J_i about its own joint axis, S2 the static moment of link 2)."""
     b11 = J1 + J2 + M2 * L1**2 + 2 * L1 * S2 * np.cos(q2)
     b12 = J2 + L1 * S2 * np.cos(q2)
     return np.array([[b11, b12], [b12, J2]])

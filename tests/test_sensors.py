@@ -1,4 +1,4 @@
-"""Sensor faults injected in simulation: quantisation, noise and dropped samples (issue 8)."""
+"""Sensor faults injected in simulation: quantisation, noise and dropped samples ."""
 
 import dataclasses
 

@@ -130,13 +130,6 @@ class FrameConstraint(Constraint):
         acc0 = np.array(pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear)
         return self._grad(p) @ acc0 + self._curv(p, pdot)
 
-    def tangent_projector(self, q: np.ndarray) -> np.ndarray:
-        """I − ΦᵀΦ at p(q): the projector onto the surface's tangent space in ℝ³ (orthonormal rows)."""
-        p = self.frame_position(q)
-        g = self._grad(p)
-        return np.eye(3) - g.T @ g
-
-
 class FramePlane(FrameConstraint):
     r"""The frame origin on the plane n'p = offset: v = n'p − offset (m = 1).
 

@@ -103,7 +103,3 @@ class CyclicController:
     def slow_radius(self) -> float:
         """Spectral radius of the slow closed loop (law against recursion (4))."""
         return slow_radius(self.law)
-
-    def slow_response(self, k: int, w: np.ndarray, z_start: np.ndarray) -> np.ndarray:
-        """Slow-model state at the end of interval k: L_k z_start + P_k w (4)."""
-        return self.L[k] @ z_start + self.P[k] @ w

@@ -1,4 +1,4 @@
-r"""The first-order term in ε of the cycle map Λ, from the robot model (route (i) of issue 9).
+r"""The first-order term in ε of the cycle map Λ, from the robot model.
 
 With Section 2's loop f = −(q̇ − η)/ε and (1), B q̈ + c + d = f, the velocity is exactly
 q̇ = η − ε (B q̈ + c + d). On the slow manifold q̇ = η + O(ε) and q̈ = η̇ + O(ε), so to

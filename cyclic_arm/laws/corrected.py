@@ -1,4 +1,4 @@
-r"""The internal-state law on ε-corrected maps L̃_k, P̃_k (route (i) of issue 9; needs the robot model).
+r"""The internal-state law on ε-corrected maps L̃_k, P̃_k (the model-based route: needs the robot).
 
 Same integrator and start state as :class:`~cyclic_arm.laws.internal.InternalStateLaw`,
 

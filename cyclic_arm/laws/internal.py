@@ -22,7 +22,7 @@ on the law's own controls:
 For Section 2's triple integrator, ŷ's velocity and acceleration blocks are exactly the
 high-gain loop's η − ε f(0) and η̇ (both integrate u = λ w the same way from rest), so
 the law plans from the inner loop's true slow state without knowing the robot: it needs
-no robot parameter, only the slow model (route (iv) of issue 9).
+no robot parameter, only the slow model.
 
 The default E = I is deadbeat on the slow model. On the slow model the mismatch
 z − ŷ in the unmeasured blocks is not corrected (it is a marginal mode, shifted by L_k

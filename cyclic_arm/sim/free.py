@@ -71,8 +71,8 @@ class FreeArm(ClosedLoop):
         self.damping = np.asarray(inner.damping, float)
         per_step = disturbance if disturbance is not None and not disturbance.time_only else None
         self.sampled = disturbance is not None and per_step is None
-        self.stepper = make_step(step, FreeProblem(robot.simulation_model(dt * self.damping), inner, dt, per_step))
-        self.step_name = self.stepper.name
+        self.step = make_step(step, FreeProblem(robot.simulation_model(dt * self.damping), inner, dt, per_step))
+        self.step_name = self.step.name
         self.steps, self.record_every = steps, int(record_every)
         self.time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
 
@@ -84,26 +84,26 @@ class FreeArm(ClosedLoop):
         f_hold = robot.nonlinear_effects(q, v) + d0 if self.start_in_equilibrium else np.zeros(n)
         inner.reset(q, v, f_hold)
         a0 = np.zeros(n) if self.start_in_equilibrium else robot.forward_dynamics(q, v, f_hold - d0)
-        self.stepper.x[:] = np.concatenate([q, v])
+        self.step.x[:] = np.concatenate([q, v])
         return inner.measure(q, v, a0)
 
     def interval(self, h: int, k: int, w: np.ndarray, t0: float, step0: int, record: bool) -> IntervalReport:
         """Feed-forward of the interval from w, the steps, and z measured at the end."""
-        n, x, damping = self.n, self.stepper.x, self.damping
+        n, x, damping = self.n, self.step.x, self.damping
         delta = float(self.durations[k])
         tg = self.time_grids[self.steps[k]]
         ff = self.inner.feedforward(self.basis, delta, w, tg)
         b = ff - self.disturbance.sample(t0 + tg) if self.sampled else ff.copy()
         start = x.copy()
-        rows = self.stepper.run(Grid(t0, step0, b))
+        rows = self.step.run(Grid(t0, step0, b))
         Q, V = rows[:, :n], rows[:, n:]
-        ftraj = ff - self.stepper.held - damping * V
+        ftraj = ff - self.step.held - damping * V
         samples = None
         if record:
             sel = slice(self.record_every - 1, tg.size, self.record_every)
             samples = (t0 + tg[sel], Q[sel].copy(), V[sel].copy(), ftraj[sel].copy())
         q, v = x[:n].copy(), x[n:].copy()
-        z = self.inner.measure(q, v, self.stepper.acceleration)
+        z = self.inner.measure(q, v, self.step.acceleration)
         finite = np.all(np.isfinite(z)) and np.all(np.isfinite(rows)) and np.all(np.isfinite(start))
         return IntervalReport(
             z=z,

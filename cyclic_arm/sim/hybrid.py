@@ -93,11 +93,11 @@ class ConstrainedArm(ClosedLoop):
         side = float(np.sign(model_c.jacobian(controller.joint_points[-1])[0, dep0])) if m == 1 else 1.0
         self.inner = HybridHighGainLoop(eps, chart.independent, n, m)
         state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
-        self.stepper = make_step(step, HybridProblem(robot, true, model_c, chart.independent, eps=eps, dt=dt,
+        self.step = make_step(step, HybridProblem(robot, true, model_c, chart.independent, eps=eps, dt=dt,
                                                      alpha=alpha, chart_limit=chart_limit, side=side,
                                                      projection_tol=projection_tol, disturbance=state_dist,
                                                      tangential=tangential))
-        self.step_name = self.stepper.name
+        self.step_name = self.step.name
         self.time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
         self.f = np.zeros(n)
 
@@ -111,7 +111,7 @@ class ConstrainedArm(ClosedLoop):
         d0 = self.disturbance.torque(0.0, q, v) if self.disturbance is not None else np.zeros(n)
         f_hold = np.array(pin.nonLinearEffects(mdl, mdl.createData(), q, v)) + d0 - jac0.T @ chi
         self.inner.reset(f_hold, self.chart.tangent_from_jacobian(jt0), jt0, chi)
-        st = self.stepper
+        st = self.step
         st.max_violation = float(np.max(np.abs(true.value(q))))
         x = st.x
         x[st.slices["q"]], x[st.slices["v"]], x[st.slices["chi"]] = q, v, chi
@@ -120,7 +120,7 @@ class ConstrainedArm(ClosedLoop):
 
     def interval(self, h: int, k: int, w: np.ndarray, t0: float, step0: int, record: bool) -> IntervalReport:
         """Law (10)'s feed-forward from [w; ω], the steps, and the stacked z measured at the end."""
-        st, n, inner = self.stepper, self.n, self.inner
+        st, n, inner = self.step, self.n, self.inner
         x, view, sl = st.x, st.view, st.slices
         xq, xv, xa, xchi = (x[sl[name]] for name in ("q", "v", "a", "chi"))
         ns, delta = self.steps[k], float(self.controller.durations[k])
@@ -187,7 +187,7 @@ class ConstrainedArm(ClosedLoop):
 
     def meta(self) -> dict[str, object]:
         """The surfaces, the chart and how well the constraint held."""
-        st = self.stepper
+        st = self.step
         xq = st.x[st.slices["q"]]
         return {
             "constraint": self.true.name,

@@ -334,8 +334,34 @@ def iterated_integrals(basis: Basis, delta: float, t: np.ndarray, order: int) ->
     return np.einsum("tq,tqij->tij", kern, lam)
 
 
-#: Basis names accepted by :func:`make_basis` (``legendre`` also as ``legendre:DEGREE``).
-BASES = ("legendre", "min-energy", "poly3")
+def _poly3(m: int, option: str, A: np.ndarray | None, V: np.ndarray | None, degree: int | None) -> Basis | None:
+    return None if option else Poly3Basis(m)
+
+
+def _min_energy(m: int, option: str, A: np.ndarray | None, V: np.ndarray | None, degree: int | None) -> Basis | None:
+    if option:
+        return None
+    if A is None or V is None:
+        A, V = _triple_integrator_matrices(m)
+    return MinEnergyBasis(A, V)
+
+
+def _legendre(m: int, option: str, A: np.ndarray | None, V: np.ndarray | None, degree: int | None) -> Basis:
+    if A is None or V is None:
+        A, V = _triple_integrator_matrices(m)
+    if degree is None:
+        try:
+            degree = int(option) if option else 3
+        except ValueError:
+            raise ConfigError(f"bad Legendre degree {option!r} in 'legendre:{option}'; write e.g. 'legendre:5'",
+                              field="controller.basis") from None
+    return LegendreBasis(A, V, degree)
+
+
+#: The named bases: name -> factory ``(m, option, A, V, degree)`` (None: the option is not
+#: accepted); :func:`make_basis` is the one place that builds them from a name such as
+#: ``"legendre:5"``.
+BASES: dict[str, Callable[..., Basis | None]] = {"poly3": _poly3, "min-energy": _min_energy, "legendre": _legendre}
 
 
 def make_basis(
@@ -364,21 +390,9 @@ def make_basis(
     if not isinstance(spec, str):
         raise ConfigError(f"basis must be a name or a Basis, got {type(spec).__name__}", field="controller.basis")
     name, _, opt = spec.partition(":")
-    if name == "poly3" and not opt:
-        return Poly3Basis(m)
-    if name in ("min-energy", "legendre"):
-        if A is None or V is None:
-            A, V = _triple_integrator_matrices(m)
-        if name == "min-energy" and not opt:
-            return MinEnergyBasis(A, V)
-        if name == "legendre":
-            if degree is None:
-                try:
-                    degree = int(opt) if opt else 3
-                except ValueError:
-                    raise ConfigError(f"bad Legendre degree {opt!r} in {spec!r}; write e.g. 'legendre:5'",
-                                      field="controller.basis") from None
-            return LegendreBasis(A, V, degree)
+    made = BASES[name](m, opt, A, V, degree) if name in BASES else None
+    if made is not None:
+        return made
     raise ConfigError(
         f"unknown basis {spec!r}; valid: poly3, min-energy, legendre, legendre:DEGREE (≥ 3), or a Basis instance",
         field="controller.basis",

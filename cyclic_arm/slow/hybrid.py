@@ -2,7 +2,8 @@ r"""The stacked slow model of Section 3 for hybrid force/position cycles.
 
 At the slow level, law (10) gives ζ̇ = u_ζ and χ = u_χ. With ü_ζ = σ_ζ the position
 channel is the triple integrator ρ = [ζ; ζ̇; ζ̈] (ζ ∈ ℝ^{n−m}). The paper's force channel
-is inconsistent (NOTES item 6); we use **one integrator**, u̇_χ = σ_χ = μ_k ω, so the force
+is inconsistent (it sets u̇_χ = σ_χ, one integrator, but then states a recursion on
+[χ; χ̇; χ̈], three); we use **one integrator**, u̇_χ = σ_χ = μ_k ω, so the force
 slow state is χ alone (m values):
 
     A = diag(A₃, 0_m),  V = diag(V₃, I_m),  y = [ζ; ζ̇; ζ̈; χ],

@@ -5,7 +5,8 @@ With φ_h = [z_{h,1}; …; z_{h,r}] and ν_h = [w_{h,1}; …; w_{h,r}],
     Γ φ_{h+1} = Φ φ_h + Ω ν_{h+1},
 
 where Γ has I on the diagonal and −L_k on the sub-diagonal (block row k, column k−1;
-the paper's third row is a typo, see NOTES), Φ has L_1 in its top-right block, and
+the paper prints the third row as ``0 −L_3 0``, a typo: the diagonal block is I, as
+the recursion (4) it restates requires), Φ has L_1 in its top-right block, and
 Ω = diag(P_1, …, P_r). Solving for φ_{h+1} gives φ_{h+1} = F φ_h + G ν_{h+1} with
 F = Γ⁻¹Φ, G = Γ⁻¹Ω.
 """

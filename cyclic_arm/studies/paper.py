@@ -1,6 +1,7 @@
 r"""Section 4's two-link experiment, end to end, and Section 2's scheme on the same task.
 
-The experiment as the paper ran it (errata in ``shared/NOTES.md``):
+The experiment as the paper ran it, with its typos corrected (K_p in N m/rad, not
+N m s/rad; the state z lists θ1 twice and is (θ1, θ̇1, r1, θ2, θ̇2, r2)):
 
 * plant: the coupled two-link arm ``two_link_paper`` (Pinocchio), moving in the
   horizontal plane;
@@ -70,7 +71,7 @@ GAIN = 0.5
 FIGURE_CYCLE = 47
 #: ε of Section 2's high-gain loop in the comparison.
 GENERIC_EPS = 1e-3
-#: Thresholds of the issue's checks: Σ position² [rad²], |velocity| [rad/s], |torque| [N m].
+#: Thresholds of the reproduction checks: Σ position² [rad²], |velocity| [rad/s], |torque| [N m].
 POSITION_TOL, VELOCITY_TOL, TORQUE_TOL = 1e-6, 0.01, 0.05
 
 
@@ -221,7 +222,7 @@ class PaperReport:
         return min(FIGURE_CYCLE, self.pd.results.cycles)
 
     def checks(self) -> dict[str, bool]:
-        """The issue's checks at the figure cycle, on the PD run."""
+        """The reproduction checks at the figure cycle, on the PD run."""
         s = self.pd.summary(self.figure_cycle)["at_figure_cycle"]
         return {
             "position_sq_below_1e-6": max(s["position_sq"]) < POSITION_TOL,

@@ -93,7 +93,7 @@ def test_model_rejects_bad_input():
 
 
 def test_paper_inertias_match_the_bundled_robot():
-    """The controller's diag(J1 + J2, J2) is B(q) without m2 l1² and the cos q2 terms (NOTES 9)."""
+    """The controller's diag(J1 + J2, J2) is B(q) without m2 l1² and the cos q2 terms."""
     robot = ca.load_robot("two_link_paper")
     b = robot.mass_matrix(np.array([0.0, np.pi / 2]))  # cos q2 = 0
     m2, l1 = 1.8, 0.3

@@ -1,4 +1,4 @@
-"""Route (iii) of issue 9: re-conditioning poly3 within its span changes nothing for laws that invert P_k."""
+"""Re-conditioning poly3 within its span changes nothing for laws that invert P_k."""
 
 import numpy as np
 import pytest

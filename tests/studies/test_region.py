@@ -61,7 +61,7 @@ def test_sampling_estimate_counts_and_divergent_case():
     assert est.level == pytest.approx(est.levels[-1].level)
     assert est.levels[-1].radius_max == pytest.approx(0.5)
     assert est.levels[0].level == pytest.approx(est.levels[-1].level / 256)
-    # at ε = 1e-2 the poly3 cycle diverges (NOTES): nothing converges, the estimate is empty
+    # at ε = 1e-2 the poly3 cycle diverges (ε too large for the slow model): nothing converges, the estimate is empty
     bad = replace(sc, controller=replace(sc.controller, eps=1e-2))
     est = estimate_region(bad, ctrl, levels=1, samples=2, max_radius=0.1, cycles=12)
     assert est.levels[0].converged == 0 and est.level == 0.0
