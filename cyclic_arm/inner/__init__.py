@@ -6,4 +6,8 @@ from .hybrid import HybridHighGainLoop
 from .measured import EncoderMeasurement
 from .pd import PDLoop
 
-__all__ = ["EncoderMeasurement", "HighGainLoop", "HybridHighGainLoop", "InnerLoop", "PDLoop"]
+#: The inner loops of the :class:`InnerLoop` contract (law (10), HybridHighGainLoop, has its
+#: own: it also closes the force loop).
+INNER_LOOPS: tuple[type[InnerLoop], ...] = (HighGainLoop, PDLoop, EncoderMeasurement)
+
+__all__ = ["INNER_LOOPS", "EncoderMeasurement", "HighGainLoop", "HybridHighGainLoop", "InnerLoop", "PDLoop"]
