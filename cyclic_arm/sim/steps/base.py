@@ -23,13 +23,14 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
+from ... import native
 from ...constraint.base import Constraint
 from ...constraint.reaction import TangentialReaction
 from ...disturbance import Disturbance
 from ...inner import InnerLoop
 from ...robot import Robot
 
-__all__ = ["FreeProblem", "Grid", "HybridProblem", "Step"]
+__all__ = ["Compiled", "FreeProblem", "Grid", "HybridProblem", "Step"]
 
 
 @dataclass(frozen=True)
@@ -154,3 +155,17 @@ class Step(ABC):
     def view(self, rows: np.ndarray, name: str) -> np.ndarray:
         """The ``name`` part of rows (…, width)."""
         return rows[..., self.slices[name]]
+
+
+class Compiled:
+    """Mixin of the compiled steps: they run where the C++ kernel builds (see :mod:`cyclic_arm.native`)."""
+
+    @classmethod
+    def available(cls) -> bool:
+        """Whether the kernel builds here (``$CYCLIC_ARM_NATIVE`` may disable it; a failure warns once)."""
+        return native.auto_kernel("steps") is not None
+
+    @staticmethod
+    def kernel():
+        """The loaded kernel module, built on first use (raises NativeBuildError when it cannot be)."""
+        return native.kernel("steps")

@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ... import native
 from ...errors import SimulationError
-from .base import FreeProblem, Grid
+from .base import Compiled, FreeProblem, Grid
 from .free import PythonFreeStep
 
 __all__ = ["NativeFreeStep"]
 
 
-class NativeFreeStep(PythonFreeStep):
+class NativeFreeStep(Compiled, PythonFreeStep):
     """:class:`~.free.PythonFreeStep` with its loop in C++; ``grid.u`` is only read.
 
     Raises:
@@ -37,13 +36,8 @@ class NativeFreeStep(PythonFreeStep):
             return "needs a scalar damping, no sampled position loop and no state-dependent disturbance"
         return None
 
-    @classmethod
-    def available(cls) -> bool:
-        """Whether the kernel builds here (``$CYCLIC_ARM_NATIVE`` may disable it)."""
-        return native.auto_kernel("steps") is not None
-
     def __init__(self, problem: FreeProblem) -> None:
-        kernel = native.kernel("steps")  # first, so that a missing toolchain costs no set-up
+        kernel = self.kernel()  # first, so that a missing toolchain costs no set-up
         super().__init__(problem)
         self._kernel = kernel.FreeStep(self.model, self.data, float(self.damping[0]), self.dt)
 

@@ -14,15 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ... import native
 from ...errors import LeftChartError
-from .base import Grid, HybridProblem
+from .base import Compiled, Grid, HybridProblem
 from .shared import SharedSurfaceStep
 
 __all__ = ["NativeSharedSurfaceStep"]
 
 
-class NativeSharedSurfaceStep(SharedSurfaceStep):
+class NativeSharedSurfaceStep(Compiled, SharedSurfaceStep):
     """:class:`~.shared.SharedSurfaceStep` with its step loop in C++.
 
     Raises :class:`~cyclic_arm.errors.NativeBuildError` when the kernel cannot be built here.
@@ -31,13 +30,8 @@ class NativeSharedSurfaceStep(SharedSurfaceStep):
     name = "native"
     reference = "shared-surface"
 
-    @classmethod
-    def available(cls) -> bool:
-        """Whether the kernel builds here (``$CYCLIC_ARM_NATIVE`` may disable it)."""
-        return native.auto_kernel("steps") is not None
-
     def __init__(self, problem: HybridProblem) -> None:
-        kernel = native.kernel("steps")  # first, so that a missing toolchain costs no set-up
+        kernel = self.kernel()  # first, so that a missing toolchain costs no set-up
         super().__init__(problem)
         tk = self.true
         offsets = {name: s.start for name, s in self.slices.items()}
