@@ -1,7 +1,7 @@
 """Record, or compare against a record, the numbers of a fixed set of runs.
 
 The set: the default scenario with its disturbance, three bundled scenarios
-(``wall_two_link``, ``panda_table``, ``ur5_cycle``), ``cyclic-arm paper`` and a small
+(``wall_two_link`` as joint points, kept here, ``panda_table``, ``ur5_cycle``), ``cyclic-arm paper`` and a small
 sweep. Every run goes through the installed ``cyclic-arm`` command, so the record does
 not depend on where the code lives inside the package: it is what a refactor must keep.
 
@@ -31,6 +31,43 @@ SCENARIOS = ROOT / "examples" / "scenarios"
 #: keys of summary.json that are numbers of the run (not wall times or names)
 SUMMARY_KEYS = ("cycles", "errors", "final", "steps", "limit_violation", "slow_radius",
                 "max_constraint_violation", "diverged")
+
+#: The wall scenario as it was recorded (joint points; the bundled file now gives tip heights).
+WALL = """
+# The paper's two-link arm with its tip on a vertical wall, the plane x = 0.6 m (Section 3):
+# hybrid force/position cycle through three tip heights (about 0.3, 0.6 and 0.45 m)
+# pressing with 5, 10 and 5 N, under a T-periodic disturbance torque.
+
+[robot]
+name = "two_link_paper"
+
+[constraint]
+kind = "plane"
+frame = "tip"
+normal = [-1.0, 0.0, 0.0]   # points from the wall towards the arm: chi > 0 is a push on the wall
+offset = -0.6               # m: normal . p = offset, i.e. x = 0.6 m
+# friction = 0.5            # N s/m, viscous friction along the wall (optional)
+
+[cycle]
+points = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]   # rad, projected onto the wall
+durations = [1.0, 1.0, 1.0]                                    # s
+forces = [5.0, 10.0, 5.0]                                      # N, normal force at each point
+
+[controller]
+eps = 1e-3
+gain = 0.5
+basis = "poly3"     # lambda = poly3 on zeta, mu = 6 t (delta - t) / delta^3 on chi
+law = "paper"
+
+[disturbance]       # T-periodic joint torque [N m]
+amplitude = [0.5, 0.3]
+offset = [0.0, 0.2]
+
+[simulation]
+cycles = 40
+dt = 1e-3
+initial_offset = [0.05, -0.05]   # rad from the last point, then projected onto the wall
+"""
 
 SWEEP = """
 [robot]
@@ -78,9 +115,9 @@ def record_all() -> dict:
     out: dict[str, object] = {}
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
-        runs = {"demo": ("demo",),
-                **{name: ("run", str(SCENARIOS / f"{name}.toml")) for name in ("wall_two_link", "panda_table",
-                                                                               "ur5_cycle")}}
+        (t / "wall_two_link.toml").write_text(WALL)
+        runs = {"demo": ("demo",), "wall_two_link": ("run", str(t / "wall_two_link.toml")),
+                **{name: ("run", str(SCENARIOS / f"{name}.toml")) for name in ("panda_table", "ur5_cycle")}}
         for name, args in runs.items():
             t0 = time.perf_counter()
             _cli(*args, "--out", str(t / name))

@@ -40,6 +40,16 @@ from .slow import (
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    # the viewers pull in meshcat: import them on first use (``cyclic_arm.viz.show``)
+    if name == "viz":
+        import importlib
+
+        return importlib.import_module(".viz", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
     "LAWS",
     "Basis",

@@ -8,12 +8,15 @@ viewer, analysis, sweeps) reads Results and never reaches into the simulator.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from html import escape
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .io import atomic_write_json, atomic_write_npz
+
+_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
 __all__ = ["UNITS", "HybridTrajectory", "Results", "Trajectory"]
 
@@ -133,6 +136,10 @@ class Results:
         """(cycles, len(blocks)) max error over points, per cycle and block."""
         return np.stack([self.errors[b].max(axis=1) for b in self.blocks], axis=1)
 
+    def _repr_html_(self) -> str:
+        """A notebook's view: the outcome, a semilog plot of the errors and a table per cycle."""
+        return _html(self)
+
     def converged(self, tol: dict[str, float]) -> bool:
         """True when the run did not diverge and the final errors are below ``tol`` per block."""
         fin = self.final()
@@ -185,6 +192,7 @@ class Results:
                 "limit_violation": lv,
                 "wall_time_s": self.wall_time_s,
                 "steps": self.steps,
+                **({} if self.joint_points is None else {"joint_points": self.joint_points}),
             }
         )
 
@@ -226,7 +234,7 @@ class Results:
                 traj = Trajectory(z["traj_t"], z["traj_q"], z["traj_v"], z["traj_tau"])
             known = {"robot", "nv", "r", "cycles", "errors", "final", "diverged", "interrupted", "stop_reason",
                      "max_limit_violation", "limit_violation", "wall_time_s", "steps", "true_position",
-                     "final_true_position", "units"}
+                     "final_true_position", "units", "joint_points"}
             return cls(
                 robot=summ["robot"],
                 nv=summ["nv"],
@@ -249,3 +257,46 @@ class Results:
                 durations=z["durations"] if "durations" in z else None,
                 joint_points=z["joint_points"] if "joint_points" in z else None,
             )
+
+
+def _svg(res: Results, width: int = 520, height: int = 200) -> str:
+    """A semilog SVG of each block's max error per cycle (plain SVG: no plotting library)."""
+    if res.cycles == 0:
+        return ""
+    err = res.max_errors()
+    pos = err[np.isfinite(err) & (err > 0)]
+    lo, hi = (np.log10(pos.min()), np.log10(pos.max())) if pos.size else (0.0, 1.0)
+    hi = hi if hi > lo else lo + 1.0
+    pad, right = 40, 120  # [px]; the legend sits in the right margin
+
+    def xy(h: int, e: float) -> str:
+        x = pad + (width - pad - right) * (h / max(res.cycles - 1, 1))
+        y = height - pad + (height - 2 * pad) * (lo - np.log10(max(e, 10.0**lo))) / (hi - lo)
+        return f"{x:.1f},{y:.1f}"
+
+    lines = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+             f'style="font: 11px sans-serif">',
+             f'<rect x="{pad}" y="{pad}" width="{width - pad - right}" height="{height - 2 * pad}" fill="none" '
+             'stroke="#999"/>',
+             f'<text x="{pad}" y="{pad - 6}">max error per cycle (log scale, 1e{lo:.0f} to 1e{hi:.0f})</text>',
+             f'<text x="{width - right}" y="{height - pad + 14}" text-anchor="end">cycle {res.cycles}</text>',
+             f'<text x="{pad}" y="{height - pad + 14}">1</text>']
+    for i, block in enumerate(res.blocks):
+        colour = _COLOURS[i % len(_COLOURS)]
+        points = " ".join(xy(h, e) for h, e in enumerate(err[:, i]) if np.isfinite(e))
+        lines.append(f'<polyline fill="none" stroke="{colour}" stroke-width="1.5" points="{points}"/>')
+        lines.append(f'<text x="{width - right + 6}" y="{pad + 14 * (i + 1)}" fill="{colour}">{escape(block)}</text>')
+    lines.append("</svg>")
+    return "".join(lines)
+
+
+def _html(res: Results) -> str:
+    """The HTML of :meth:`Results._repr_html_`: every value escaped."""
+    status = ("interrupted" if res.interrupted else "diverged" if res.diverged else "finished")
+    head = "".join(f"<th>{escape(b)} [{escape(res.unit(b))}]</th>" for b in res.blocks)
+    rows = "".join(f"<tr><td>{h + 1}</td>" + "".join(f"<td>{x:.3e}</td>" for x in row) + "</tr>"
+                   for h, row in enumerate(res.max_errors()))
+    reason = f" ({escape(str(res.stop_reason))})" if res.stop_reason else ""
+    return (f"<div><p><b>{escape(res.robot)}</b>: {res.cycles} cycles of {res.r} points, {status}{reason}; "
+            f"step {escape(str(res.meta.get('step', '?')))}, {res.steps} steps in {res.wall_time_s:.2f} s</p>"
+            f"{_svg(res)}<table><thead><tr><th>cycle</th>{head}</tr></thead><tbody>{rows}</tbody></table></div>")

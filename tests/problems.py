@@ -55,3 +55,41 @@ dt = 1e-3
 initial_offset = [0.05, -0.05]
 """
 TINY = BASE + '[sweep]\neps = [1e-3]\ngain = [0.5, 1.0]\nbasis = ["poly3", "min-energy"]\n'
+
+
+#: The wall scenario with its cycle as joint points (the bundled file gives tip heights).
+WALL_JOINT_POINTS = """
+# The paper's two-link arm with its tip on a vertical wall, the plane x = 0.6 m (Section 3):
+# hybrid force/position cycle through three tip heights (about 0.3, 0.6 and 0.45 m)
+# pressing with 5, 10 and 5 N, under a T-periodic disturbance torque.
+
+[robot]
+name = "two_link_paper"
+
+[constraint]
+kind = "plane"
+frame = "tip"
+normal = [-1.0, 0.0, 0.0]   # points from the wall towards the arm: chi > 0 is a push on the wall
+offset = -0.6               # m: normal . p = offset, i.e. x = 0.6 m
+# friction = 0.5            # N s/m, viscous friction along the wall (optional)
+
+[cycle]
+points = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]   # rad, projected onto the wall
+durations = [1.0, 1.0, 1.0]                                    # s
+forces = [5.0, 10.0, 5.0]                                      # N, normal force at each point
+
+[controller]
+eps = 1e-3
+gain = 0.5
+basis = "poly3"     # lambda = poly3 on zeta, mu = 6 t (delta - t) / delta^3 on chi
+law = "paper"
+
+[disturbance]       # T-periodic joint torque [N m]
+amplitude = [0.5, 0.3]
+offset = [0.0, 0.2]
+
+[simulation]
+cycles = 40
+dt = 1e-3
+initial_offset = [0.05, -0.05]   # rad from the last point, then projected onto the wall
+"""

@@ -50,18 +50,63 @@ def _plan_csv(rep) -> bytes:
     return buf.getvalue().encode()
 
 
+def _task_table(sc, robot) -> str:
+    """The requested positions next to the joint points found and where they put the frame."""
+    task = sc.task
+    lines = [f"task-space cycle of {task.frame!r}: joint points from inverse kinematics",
+             f"{'point':>5}  {'requested [m]':<28} {'reached [m]':<28} {'residual [m]':>12}  joint point [rad]"]
+    for k, (target, q) in enumerate(zip(task.targets, task.joint_points, strict=True)):
+        reached = robot.frame_position(np.array(q), task.frame)
+        fmt = ", ".join
+        lines.append(f"{k + 1:>5}  {'(' + fmt(f'{x:.4f}' for x in target) + ')':<28} "
+                     f"{'(' + fmt(f'{x:.4f}' for x in reached) + ')':<28} "
+                     f"{np.linalg.norm(reached - np.array(target)):>12.3g}  [{fmt(f'{x:.4f}' for x in q)}]")
+    return "\n".join(lines)
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     """``cyclic-arm check SCENARIO``: the slow plan against the limits, before any simulation."""
     from ..analysis.feasibility import check_plan, format_report
+    from ..analysis.singularity import NEAR_SINGULAR, manipulability
     from ..scenario import build, load_scenario
 
-    robot, ctrl, kw = build(load_scenario(args.scenario))
+    sc = load_scenario(args.scenario)
+    robot, ctrl, kw = build(sc)
+    if sc.task is not None:
+        print(_task_table(sc, robot))
     rep = check_plan(ctrl, robot, samples=args.samples, disturbance=kw["disturbance"])
     print(format_report(rep))
+    frame = sc.task.frame if sc.task is not None else (sc.constraint.frame if sc.constraint else robot.frame_names[-1])
+    man = manipulability(rep.plan, robot, frame)
+    i = man.worst
+    print(f"manipulability of {frame!r} ({man.rows} rows of its Jacobian) along the slow solution: smallest "
+          f"{man.w.min():.4g}, smallest σ_min/σ_max {man.inverse_condition[i]:.4g} at t = {man.t[i]:.4g} s")
+    if man.near_singular:
+        q = np.round(rep.plan.q[i], 4).tolist()
+        print(f"warning: the cycle passes near a singularity of {frame!r} at t = {man.t[i]:.4g} s, q = {q} rad "
+              f"(σ_min/σ_max = {man.inverse_condition[i]:.3g} < {NEAR_SINGULAR:g}): small errors there need "
+              "large joint motions", file=sys.stderr)
+    if sc.constraint is not None:
+        _chart_warning(sc)
     if args.out:
         path = atomic_write_bytes(Path(args.out) / "plan.csv", _plan_csv(rep))
         print(f"wrote {path}")
     return EXIT_OK if rep.feasible else EXIT_INFEASIBLE
+
+
+def _chart_warning(sc) -> None:
+    """On a surface: warn when a projected point is near the fold of the controller's chart."""
+    from ..scenario import build_hybrid
+
+    _, hctrl, _ = build_hybrid(sc)
+    chart = hctrl.chart
+    conds = [chart.condition(q) for q in hctrl.joint_points]
+    k = int(np.argmax(conds))
+    print(f"chart ζ = q{(chart.independent + 1).tolist()}: largest σ_max(J)/σ_min(J_D) at the points "
+          f"{conds[k]:.4g} (point {k + 1}; the run stops beyond 100)")
+    if conds[k] > 20.0:
+        print(f"warning: point {k + 1} is near the fold of the chart (σ_max(J)/σ_min(J_D) = {conds[k]:.3g}): "
+              "choose other independent joints or move the point", file=sys.stderr)
 
 
 def cmd_bases(args: argparse.Namespace) -> int:

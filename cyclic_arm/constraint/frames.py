@@ -130,6 +130,7 @@ class FrameConstraint(Constraint):
         acc0 = np.array(pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear)
         return self._grad(p) @ acc0 + self._curv(p, pdot)
 
+
 class FramePlane(FrameConstraint):
     r"""The frame origin on the plane n'p = offset: v = n'p − offset (m = 1).
 

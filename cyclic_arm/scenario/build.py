@@ -29,7 +29,7 @@ from ..sim.hybrid import simulate_hybrid
 from .fields import number, string
 from .spec import RobotSpec, Scenario
 
-__all__ = ["build", "build_hybrid", "load_scenario_robot", "run_scenario"]
+__all__ = ["build", "build_hybrid", "load_scenario_robot", "make_surface", "run_scenario"]
 
 
 def load_scenario_robot(spec: RobotSpec) -> Robot:
@@ -86,7 +86,8 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
     return robot, ctrl, {**kwargs, "inner": inner}
 
 
-def _surface(robot: Robot, kind: str, frame: str, geo: dict[str, Any]) -> FrameConstraint:
+def make_surface(robot: Robot, kind: str, frame: str, geo: dict[str, Any]) -> FrameConstraint:
+    """The surface of a ``[constraint]`` (or its ``model``) on ``robot``."""
     kwargs = {k: (np.array(v) if isinstance(v, tuple) else v) for k, v in geo.items()}
     return make_constraint(robot, kind, frame, **kwargs)
 
@@ -97,8 +98,8 @@ def build_hybrid(sc: Scenario) -> tuple[Robot, HybridCycleController, dict[str, 
     if spec is None:
         raise ConfigError("the scenario has no [constraint] table", field="constraint")
     robot, kwargs = _prelude(sc)
-    true = _surface(robot, spec.kind, spec.frame, spec.geometry)
-    model = true if spec.model_kind is None else _surface(robot, spec.model_kind, spec.frame, spec.model_geometry)
+    true = make_surface(robot, spec.kind, spec.frame, spec.geometry)
+    model = true if spec.model_kind is None else make_surface(robot, spec.model_kind, spec.frame, spec.model_geometry)
     forces = np.array(sc.forces, dtype=float)
     if forces.shape[1] != true.m:
         raise ConfigError(f"a {spec.kind} has m = {true.m} normal force components per point, got "
@@ -149,4 +150,6 @@ def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[
     res.meta["slow_radius"] = ctrl.slow_radius()
     if hybrid:
         res.meta["friction"] = sc.constraint.friction
+    if sc.task is not None:
+        res.meta["task_space"] = sc.task.summary()
     return res

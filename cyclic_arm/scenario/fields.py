@@ -12,7 +12,7 @@ __all__ = ["GEOMETRY", "MODEL_KEYS", "TABLES", "number", "string", "strings", "t
 #: Valid keys of each top-level table.
 TABLES = {
     "robot": {"name", "urdf", "package_dirs", "locked_joints", "gravity"},
-    "cycle": {"points", "durations", "forces"},
+    "cycle": {"points", "durations", "forces", "frame", "positions", "orientations", "seed"},
     "controller": {"eps", "gain", "basis", "law", "options"},
     "disturbance": {"amplitude", "offset", "phase", "period"},
     "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound", "step"},

@@ -23,6 +23,7 @@ from ..errors import ConfigError
 from ..sim.steps import step_names
 from .fields import GEOMETRY, MODEL_KEYS, TABLES, number, string, strings, table, vector
 from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario, SimulationSpec
+from .task import parse_task, resolve_task
 
 __all__ = ["DEFAULT_SCENARIO", "load_scenario", "parse_constraint", "parse_forces", "parse_scenario",
            "read_text_file", "scenario_warnings"]
@@ -62,22 +63,32 @@ def parse_scenario(
     robot = RobotSpec(source, pkg, strings(rob.get("locked_joints", []), "robot.locked_joints"), gravity)
 
     cyc = table(doc, "cycle", True)
-    for key in ("points", "durations"):
-        if key not in cyc:
-            raise ConfigError("missing key", field=f"cycle.{key}")
-    pts_raw = cyc["points"]
-    if not isinstance(pts_raw, list) or not pts_raw:
-        raise ConfigError("must be a non-empty list of joint vectors", field="cycle.points")
-    pts = [vector(p, f"cycle.points[{i}]") for i, p in enumerate(pts_raw)]
-    if len({len(p) for p in pts}) != 1:
-        raise ConfigError(f"all points must have the same length, got {[len(p) for p in pts]}", field="cycle.points")
+    if ("points" in cyc) == ("positions" in cyc):
+        raise ConfigError("give exactly one of 'points' (joint values [rad]) or 'positions' (a frame's [m])",
+                          field="cycle")
+    if "durations" not in cyc:
+        raise ConfigError("missing key", field="cycle.durations")
+    for key in ("frame", "orientations", "seed"):
+        if key in cyc and "positions" not in cyc:
+            raise ConfigError("only used with 'positions'", field=f"cycle.{key}")
+    if "points" in cyc:
+        pts_raw = cyc["points"]
+        if not isinstance(pts_raw, list) or not pts_raw:
+            raise ConfigError("must be a non-empty list of joint vectors", field="cycle.points")
+        pts = [vector(p, f"cycle.points[{i}]") for i, p in enumerate(pts_raw)]
+        if len({len(p) for p in pts}) != 1:
+            raise ConfigError(f"all points must have the same length, got {[len(p) for p in pts]}",
+                              field="cycle.points")
+        r = len(pts)
+    else:
+        request = parse_task(cyc)
+        r = len(request.positions)
     durs = vector(cyc["durations"], "cycle.durations")
-    if len(durs) != len(pts):
-        raise ConfigError(f"must have one entry per point ({len(pts)}), got {len(durs)}", field="cycle.durations")
+    if len(durs) != r:
+        raise ConfigError(f"must have one entry per point ({r}), got {len(durs)}", field="cycle.durations")
     for i, d in enumerate(durs):
         if d <= 0:
             raise ConfigError(f"must be > 0 s, got {d}", field=f"cycle.durations[{i}]")
-    cycle = Cycle(np.array(pts), np.array(durs))
 
     ctl = table(doc, "controller", False)
     opts = ctl.get("options", {})
@@ -123,14 +134,18 @@ def parse_scenario(
         if "forces" not in cyc:
             raise ConfigError("missing key (a [constraint] scenario needs the normal forces χ_k^d [N])",
                               field="cycle.forces")
-        forces = parse_forces(cyc["forces"], cycle.r)
+        forces = parse_forces(cyc["forces"], r)
     elif "forces" in cyc:
         raise ConfigError("forces are only used with a [constraint] table", field="cycle.forces")
+    task = None
+    if "positions" in cyc:
+        pts, task = resolve_task(request, robot, constraint)
+    cycle = Cycle(np.array(pts), np.array(durs))
     valid = step_names("hybrid" if constraint is not None else "free")
     if simulation.step not in valid:
         raise ConfigError(f"unknown step {simulation.step!r}; valid{' with a [constraint] table' * bool(constraint)}: "
                           f"{', '.join(valid)}", field="simulation.step")
-    return Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces)
+    return Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces, task)
 
 
 def scenario_warnings(sc: Scenario) -> list[str]:

@@ -8,7 +8,7 @@ from typing import Any
 
 from ..cycle import Cycle
 
-__all__ = ["ConstraintSpec", "ControllerSpec", "RobotSpec", "Scenario", "SimulationSpec"]
+__all__ = ["ConstraintSpec", "ControllerSpec", "RobotSpec", "Scenario", "SimulationSpec", "TaskSpaceCycle"]
 
 
 @dataclass(frozen=True)
@@ -22,6 +22,37 @@ class ConstraintSpec:
     model_kind: str | None = None
     model_geometry: dict[str, Any] | None = None
     independent: tuple[int, ...] | None = None
+
+
+@dataclass(frozen=True)
+class TaskSpaceCycle:
+    """A cycle given in task space (``[cycle] positions``) and the joint points found for it.
+
+    Attributes:
+        frame: the frame placed at the positions.
+        positions: as given: 3-D points [m] in the base frame, or plane coordinates (u, w) [m].
+        targets: (r, 3) the 3-D points [m] in the base frame.
+        orientations: r (roll, pitch, yaw) [rad], or None (position only).
+        seed: the configuration the first point started from [rad], or None.
+        joint_points: (r, nv) the joint points found [rad].
+        residuals: (r,) |p(q_k) − p_k| [m] at the joint points.
+    """
+
+    frame: str
+    positions: tuple[tuple[float, ...], ...]
+    targets: tuple[tuple[float, ...], ...]
+    orientations: tuple[tuple[float, ...], ...] | None
+    seed: tuple[float, ...] | None
+    joint_points: tuple[tuple[float, ...], ...]
+    residuals: tuple[float, ...]
+
+    def summary(self) -> dict[str, Any]:
+        """Plain data for summary.json."""
+        return {"frame": self.frame, "positions": [list(p) for p in self.positions],
+                "targets": [list(p) for p in self.targets],
+                "orientations": None if self.orientations is None else [list(o) for o in self.orientations],
+                "seed": None if self.seed is None else list(self.seed),
+                "joint_points": [list(q) for q in self.joint_points], "residuals": list(self.residuals)}
 
 
 @dataclass(frozen=True)
@@ -66,7 +97,8 @@ class SimulationSpec:
 class Scenario:
     """A validated scenario; ``disturbance`` and ``constraint`` are None when their table is absent.
 
-    ``forces`` holds ``[cycle] forces`` (χ_k^d [N], r tuples of m) for a constrained arm.
+    ``forces`` holds ``[cycle] forces`` (χ_k^d [N], r tuples of m) for a constrained arm; ``task``
+    the requested positions when the cycle was given in task space.
     """
 
     name: str
@@ -79,3 +111,4 @@ class Scenario:
     sensors: dict[str, Any] | None = None
     constraint: ConstraintSpec | None = None
     forces: tuple[tuple[float, ...], ...] | None = None
+    task: TaskSpaceCycle | None = None

@@ -4,7 +4,7 @@
     overlay    optional constraint surface and normal-force arrow (plain data)
     scene      CycleScene: arm meshes, equilibrium points, traces, camera
     recorder   SceneRecorder: an in-process meshcat window that writes static HTML
-    html       export_html: the animated, self-contained HTML file
+    html       export_html: the animated, self-contained HTML file; show: the same inline in a notebook
     server     LiveServer: meshcat's bridge bound to 127.0.0.1, as a child process
     live       play_live: real-time playback in the browser
     browser    headless-Chromium screenshots (tests, README images)
@@ -30,6 +30,7 @@ _EXPORTS = {
     "SceneRecorder": "recorder",
     "animated_scene": "html",
     "camera_offset": "scene",
+    "InlineScene": "html",
     "find_chromium": "browser",
     "screenshot": "browser",
     "cycle_clips": "clips",
@@ -38,6 +39,7 @@ _EXPORTS = {
     "parse_show_cycles": "clips",
     "play_clips": "live",
     "play_live": "live",
+    "show": "html",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from html import escape
 from pathlib import Path
 
 import meshcat
@@ -23,7 +24,7 @@ from .overlay import ConstraintOverlay
 from .recorder import SceneRecorder
 from .scene import ROOT, CycleScene
 
-__all__ = ["AnimatedScene", "animated_scene", "export_html"]
+__all__ = ["AnimatedScene", "InlineScene", "animated_scene", "export_html", "show"]
 
 
 @dataclass
@@ -113,3 +114,35 @@ def export_html(
     """
     scene = animated_scene(robot, res, **options)
     return atomic_write_bytes(path, scene.html().encode("utf-8"))
+
+
+class InlineScene:
+    """The animated scene of a run, shown inline in a notebook (an iframe around the standalone HTML).
+
+    Jupyter displays it when it is the value of a cell; ``html`` is the iframe's markup.
+    """
+
+    def __init__(self, page: str, height: int = 480) -> None:
+        self.page = page
+        self.height = int(height)
+
+    @property
+    def html(self) -> str:
+        """An iframe whose ``srcdoc`` is the whole page (no server and no file needed)."""
+        return (f'<iframe srcdoc="{escape(self.page, quote=True)}" width="100%" height="{self.height}" '
+                'style="border: 0" sandbox="allow-scripts"></iframe>')
+
+    def _repr_html_(self) -> str:
+        return self.html
+
+
+def show(robot: Robot, res: Results, *, height: int = 480, **options) -> InlineScene:
+    """The scene of ``res`` for a notebook: the same self-contained HTML as ``--html``, in an iframe.
+
+    Args:
+        robot: the arm that was simulated.
+        res: its results, recorded with a trajectory.
+        height: height of the iframe [px].
+        options: as for :func:`animated_scene` (``cycles``, ``fps``, ``overlay``, ...).
+    """
+    return InlineScene(animated_scene(robot, res, **options).html(), height=height)

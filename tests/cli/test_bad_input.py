@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from problems import SCENARIOS, scenario_text
+from problems import WALL_JOINT_POINTS, scenario_text
 
 import cyclic_arm as ca
 from cyclic_arm.cli.app import main
@@ -66,7 +66,7 @@ SCENARIO_CASES = [
 ]
 
 
-WALL = (SCENARIOS / "wall_two_link.toml").read_text()
+WALL = WALL_JOINT_POINTS
 
 # constrained cases on the wall scenario: (id, old, new, expected substring)
 WALL_CASES = [

@@ -71,3 +71,18 @@ def test_cli_refuses_bad_view_flags_with_exit_2(tmp_path, monkeypatch, capsys, a
     err = capsys.readouterr().err
     assert msg in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.html").exists()
+
+
+def test_show_inlines_the_same_page_in_an_iframe(two_link_robot, default_run):
+    import html as html_lib
+
+    from cyclic_arm.viz import animated_scene, show
+
+    inline = show(two_link_robot, default_run, cycles=(1,), height=300)
+    markup = inline._repr_html_()
+    assert markup.startswith('<iframe srcdoc="') and 'height="300"' in markup
+    page = html_lib.unescape(markup.split('srcdoc="', 1)[1].split('" width=', 1)[0])
+    exported = animated_scene(two_link_robot, default_run, cycles=(1,)).html()
+    assert page.startswith("<!DOCTYPE html>") and page.endswith("</html>\n")
+    assert abs(len(page) - len(exported)) < 1e-3 * len(exported)  # the same page, up to meshcat's object ids
+    assert '"' not in markup.split('srcdoc="', 1)[1].split('" width=', 1)[0]  # quoted: the attribute cannot end early
