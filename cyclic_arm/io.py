@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_write_npz"]
+__all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_write_npz", "locked_directory", "npz_bytes",
+           "remove_stale_temporaries"]
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
@@ -38,10 +42,50 @@ def atomic_write_json(path: str | Path, obj: Any) -> Path:
     return atomic_write_bytes(path, (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode())
 
 
-def atomic_write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
-    """Write a compressed ``.npz`` atomically (no pickled objects)."""
+def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """The bytes of a compressed ``.npz`` holding ``arrays`` (no pickled objects)."""
     import io
 
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def atomic_write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
+    """Write a compressed ``.npz`` atomically (no pickled objects)."""
+    return atomic_write_bytes(path, npz_bytes(arrays))
+
+
+@contextlib.contextmanager
+def locked_directory(path: str | Path) -> Iterator[Path]:
+    """Hold an exclusive lock on the directory ``path`` (created if needed) for the block.
+
+    The lock is taken on the directory itself (``flock`` on its descriptor), so no lock file
+    is left beside the results; writers that hold it see each other's files only complete.
+    """
+    path = Path(path)
+    path.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield path
+    finally:
+        os.close(fd)  # closing releases the lock
+
+
+def remove_stale_temporaries(directory: str | Path, names: tuple[str, ...]) -> list[Path]:
+    """Delete the temporary files :func:`atomic_write_bytes` leaves when killed, for the files ``names``.
+
+    Call it only while holding :func:`locked_directory` on ``directory``, where every writer of
+    ``names`` holds that lock: then a temporary found is one whose writer died.
+
+    Returns:
+        The paths removed.
+    """
+    removed = []
+    for name in names:
+        for tmp in Path(directory).glob(f".{name}.*.tmp"):
+            if tmp.is_file() and not tmp.is_symlink():
+                tmp.unlink(missing_ok=True)
+                removed.append(tmp)
+    return removed

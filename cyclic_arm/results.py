@@ -1,8 +1,10 @@
 """Results of a cyclic run: errors per cycle and point, states, torques, trajectories.
 
 Results are plain data with check methods; they are written as ``result.npz`` (arrays)
-and ``summary.json`` (strict JSON), each atomically. Everything downstream (plots,
-viewer, analysis, sweeps) reads Results and never reaches into the simulator.
+and ``summary.json`` (strict JSON), each atomically, and as one unit: both carry the same
+run id and the summary holds the npz's SHA-256, so a pair from two runs is refused on load.
+Everything downstream (plots, viewer, analysis, sweeps) reads Results and never reaches
+into the simulator.
 """
 
 from __future__ import annotations
@@ -14,11 +16,15 @@ from typing import Any
 
 import numpy as np
 
-from .io import atomic_write_json, atomic_write_npz
+from .errors import ConfigError
+from .io import atomic_write_bytes, atomic_write_json, locked_directory, npz_bytes, remove_stale_temporaries
 
 _COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
-__all__ = ["UNITS", "HybridTrajectory", "Results", "Trajectory"]
+__all__ = ["NPZ", "SUMMARY", "UNITS", "HybridTrajectory", "Results", "Trajectory"]
+
+#: The two files of a saved run, in the order they are written.
+NPZ, SUMMARY = "result.npz", "summary.json"
 
 #: Unit of each error block [SI]: the position blocks of a free arm, and the tangent and
 #: force blocks of an arm on a surface (the tangent block stacks ζ, ζ̇ and ζ̈ of joint
@@ -216,47 +222,102 @@ class Results:
         if self.trajectory is not None:
             for key in ("t", "q", "v", "tau"):
                 arrays[f"traj_{key}"] = getattr(self.trajectory, key)
-        atomic_write_npz(out / "result.npz", arrays)
-        atomic_write_json(out / "summary.json", self.summary())
+        import hashlib
+        import uuid
+
+        run_id = uuid.uuid4().hex
+        arrays["run_id"] = np.array(run_id)
+        data = npz_bytes(arrays)
+        summary = {**self.summary(), "run_id": run_id, "npz_sha256": hashlib.sha256(data).hexdigest()}
+        with locked_directory(out):
+            remove_stale_temporaries(out, (NPZ, SUMMARY))
+            # the old summary goes first and the new one comes last: a summary present always
+            # describes the npz beside it, whatever moment the writer is killed at
+            (out / SUMMARY).unlink(missing_ok=True)
+            atomic_write_bytes(out / NPZ, data)
+            atomic_write_json(out / SUMMARY, summary)
         return out
 
     @classmethod
     def load(cls, out_dir: str | Path) -> Results:
-        """Read Results written by :meth:`save` (arrays only; no pickles)."""
+        """Read Results written by :meth:`save` (arrays only; no pickles).
+
+        Raises:
+            ConfigError: the directory or one of its two files is missing or unreadable, the
+                npz is corrupt, or the two files come from different runs (run id or the npz's
+                SHA-256 differ); the message names the path.
+        """
+        import hashlib
+        import io
         import json
+        import zipfile
 
         out = Path(out_dir)
-        summ = json.loads((out / "summary.json").read_text())
-        with np.load(out / "result.npz", allow_pickle=False) as z:
-            blocks = tuple(str(b) for b in z["blocks"])
-            traj = None
-            if "traj_t" in z:
-                traj = Trajectory(z["traj_t"], z["traj_q"], z["traj_v"], z["traj_tau"])
-            known = {"robot", "nv", "r", "cycles", "errors", "final", "diverged", "interrupted", "stop_reason",
-                     "max_limit_violation", "limit_violation", "wall_time_s", "steps", "true_position",
-                     "final_true_position", "units", "joint_points"}
-            return cls(
-                robot=summ["robot"],
-                nv=summ["nv"],
-                r=summ["r"],
-                blocks=blocks,
-                errors={b: z[f"errors_{b}"] for b in blocks},
-                states=z["states"],
-                targets=z["targets"],
-                torques=z["torques"],
-                controls=z["controls"],
-                diverged=summ["diverged"],
-                interrupted=summ["interrupted"],
-                stop_reason=summ["stop_reason"],
-                limit_violation=summ["limit_violation"],
-                wall_time_s=summ["wall_time_s"],
-                steps=summ["steps"],
-                meta={k: v for k, v in summ.items() if k not in known},
-                trajectory=traj,
-                true_position=z["true_position"] if "true_position" in z else None,
-                durations=z["durations"] if "durations" in z else None,
-                joint_points=z["joint_points"] if "joint_points" in z else None,
-            )
+
+        def refuse(why: str) -> ConfigError:
+            return ConfigError(f"cannot load results from {str(out)!r}: {why}", field="results")
+
+        if not out.is_dir():
+            raise refuse("no such directory")
+        try:
+            summ = json.loads((out / SUMMARY).read_text())
+            data = (out / NPZ).read_bytes()
+        except FileNotFoundError as err:
+            raise refuse(f"{Path(err.filename).name} is missing (an interrupted save?)") from err
+        except (OSError, UnicodeDecodeError) as err:
+            raise refuse(f"cannot read it: {err}") from err
+        except json.JSONDecodeError as err:
+            raise refuse(f"{SUMMARY} is not valid JSON: {err}") from err
+        if not isinstance(summ, dict):
+            raise refuse(f"{SUMMARY} does not hold an object")
+        if "run_id" not in summ or "npz_sha256" not in summ:
+            raise refuse(f"{SUMMARY} has no run id and npz hash (written by another program or an older "
+                         "cyclic_arm); save the run again")
+        if hashlib.sha256(data).hexdigest() != summ["npz_sha256"]:
+            raise refuse(f"{NPZ} does not match {SUMMARY} (its SHA-256 differs: from another run, "
+                         "or truncated or corrupt)")
+        try:
+            with np.load(io.BytesIO(data), allow_pickle=False) as z:
+                if "run_id" not in z or str(z["run_id"]) != summ["run_id"]:
+                    raise refuse(f"{NPZ} and {SUMMARY} come from different runs (run ids differ)")
+                return cls._from_files(summ, z)
+        except ConfigError:
+            raise
+        except (zipfile.BadZipFile, KeyError, ValueError, TypeError, OSError, EOFError) as err:
+            raise refuse(f"the pair is incomplete or corrupt: {type(err).__name__}: {err}") from err
+
+    @classmethod
+    def _from_files(cls, summ: dict[str, Any], z: Any) -> Results:
+        """Results from a checked pair: the summary's dict and the open npz."""
+        blocks = tuple(str(b) for b in z["blocks"])
+        traj = None
+        if "traj_t" in z:
+            traj = Trajectory(z["traj_t"], z["traj_q"], z["traj_v"], z["traj_tau"])
+        known = {"robot", "nv", "r", "cycles", "errors", "final", "diverged", "interrupted", "stop_reason",
+                 "max_limit_violation", "limit_violation", "wall_time_s", "steps", "true_position",
+                 "final_true_position", "units", "joint_points", "run_id", "npz_sha256"}
+        return cls(
+            robot=summ["robot"],
+            nv=summ["nv"],
+            r=summ["r"],
+            blocks=blocks,
+            errors={b: z[f"errors_{b}"] for b in blocks},
+            states=z["states"],
+            targets=z["targets"],
+            torques=z["torques"],
+            controls=z["controls"],
+            diverged=summ["diverged"],
+            interrupted=summ["interrupted"],
+            stop_reason=summ["stop_reason"],
+            limit_violation=summ["limit_violation"],
+            wall_time_s=summ["wall_time_s"],
+            steps=summ["steps"],
+            meta={k: v for k, v in summ.items() if k not in known},
+            trajectory=traj,
+            true_position=z["true_position"] if "true_position" in z else None,
+            durations=z["durations"] if "durations" in z else None,
+            joint_points=z["joint_points"] if "joint_points" in z else None,
+        )
 
 
 def _svg(res: Results, width: int = 520, height: int = 200) -> str:

@@ -87,14 +87,25 @@ def report(res: Results, out: Path | None) -> int:
     return EXIT_OK
 
 
-def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | None = None) -> int:
-    from ..scenario import load_scenario, run_scenario, scenario_warnings
+def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | None = None, *,
+        plant: str | None = None) -> int:
+    """Run a scenario file (or the embedded default by name), report it and write ``out``."""
+    from ..scenario import load_scenario, run_scenario, scenario_warnings, with_plant
 
     sc = load_scenario(scenario)
+    if plant is not None:
+        sc = with_plant(sc, plant)
     for warning in scenario_warnings(sc):
         print(f"warning: {warning}", file=sys.stderr)
     view = view if view is not None else ViewOptions()
     view.check_cycles(cycles if cycles is not None else sc.simulation.cycles)
+    if view.html is not None or view.viz:  # refuse a mesh outside the allowed folders before the run, not after
+        from ..robot import check_mesh_paths
+        from ..scenario import load_scenario_robot
+
+        robot = load_scenario_robot(sc.robot)
+        if robot.urdf_path is not None:
+            check_mesh_paths(robot.urdf_path, robot.package_dirs, roots=robot.mesh_roots or None)
     prog = _Progress(sc.name)
     try:
         res = run_scenario(sc, cycles=cycles, progress=prog, record=True if view.needs_trajectory else None)
@@ -132,10 +143,15 @@ def paper(cycles: int, out: str, ideal: bool) -> int:
 
 
 def robots() -> int:
+    """``cyclic-arm robots``: the fixed-base arms that load, then the names that are refused and why."""
     from ..robot import available_robots
 
-    for group, names in available_robots().items():
-        print(f"{group}: {', '.join(names)}")
+    groups = available_robots()
+    refused = groups.pop("refused", [])
+    for group, names in groups.items():
+        print(f"{group} (fixed-base arms that load): {', '.join(names)}")
+    if refused:
+        print(f"refused (not a fixed-base arm with revolute/prismatic joints only): {', '.join(refused)}")
     print("or any URDF file: [robot] urdf = \"path/to/arm.urdf\"")
     return EXIT_OK
 
@@ -164,12 +180,12 @@ def native_kernels() -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``cyclic-arm run SCENARIO``."""
-    return run(args.scenario, args.cycles, args.out, ViewOptions.from_args(args))
+    return run(args.scenario, args.cycles, args.out, ViewOptions.from_args(args), plant=args.plant)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """``cyclic-arm demo``: the embedded default scenario."""
-    return run("two_link_paper", args.cycles, args.out, ViewOptions.from_args(args))
+    return run("two_link_paper", args.cycles, args.out, ViewOptions.from_args(args), plant=args.plant)
 
 
 def cmd_paper(args: argparse.Namespace) -> int:

@@ -86,12 +86,33 @@ def cmd_check(args: argparse.Namespace) -> int:
         print(f"warning: the cycle passes near a singularity of {frame!r} at t = {man.t[i]:.4g} s, q = {q} rad "
               f"(σ_min/σ_max = {man.inverse_condition[i]:.3g} < {NEAR_SINGULAR:g}): small errors there need "
               "large joint motions", file=sys.stderr)
+    eps_ok = True
     if sc.constraint is not None:
         _chart_warning(sc)
+    else:
+        eps_ok = _eps_check(sc, robot, ctrl, kw["eps"])
     if args.out:
         path = atomic_write_bytes(Path(args.out) / "plan.csv", _plan_csv(rep))
         print(f"wrote {path}")
-    return EXIT_OK if rep.feasible else EXIT_INFEASIBLE
+    return EXIT_OK if rep.feasible and eps_ok else EXIT_INFEASIBLE
+
+
+def _eps_check(sc, robot, ctrl, eps: float) -> bool:
+    """Print ρ of the cycle on the first-order plant at the scenario's ε and the predicted largest ε.
+
+    Returns False when ε is beyond the prediction (ρ(ε) ≥ 1, or ε above the first crossing).
+    """
+    from ..control.epsilon_limit import epsilon_limit, format_limit
+
+    if sc.controller.eps == "auto":
+        print(f'eps = "auto": {eps:.4g} (a fraction of the predicted largest eps)')
+    rep = epsilon_limit(ctrl, robot, eps, dt=sc.simulation.dt)
+    print(format_limit(rep))
+    beyond = not rep.within or (rep.bounded and eps > rep.limit)
+    if beyond:
+        print(f"INFEASIBLE: eps = {eps:.4g} is beyond the predicted largest eps {rep.limit:.4g} for law "
+              f"{rep.law!r}: the cycle is predicted to diverge")
+    return not beyond
 
 
 def _chart_warning(sc) -> None:

@@ -10,6 +10,14 @@ change in any of them builds a new module, and an unchanged one is loaded withou
 Builds write to a temporary file and rename it into place under a file lock, so concurrent
 processes (e.g. the workers of a sweep) build once and never load a half-written module.
 
+Trust: a module is imported, and so runs as the user, only from a directory chain (the cache
+root down to the module's folder) that the user owns and that group and others cannot write;
+the cache directories are created 0700. Each build records the module's SHA-256 in
+``manifest.json`` beside it (written atomically), checked right before the import. A cache that
+fails a check is not used: a one-line ``RuntimeWarning`` says why, and the module is rebuilt in
+place (the chain is private but the module or its manifest is not as built) or into a fresh
+private temporary directory (the chain itself is not private).
+
 ABI: Pinocchio's ``Model`` and ``Data`` must have the same layout on both sides. The kernel is
 compiled with the definitions of Pinocchio's CMake export, Eigen 3.4 (the ``pin`` wheels'),
 and Eigen's static alignment pinned to 16 bytes (the wheels' x86-64/aarch64 baseline), so
@@ -23,16 +31,19 @@ import fcntl
 import functools
 import hashlib
 import importlib.util
+import json
 import logging
 import os
 import re
 import shlex
 import shutil
 import site
+import stat
 import subprocess
 import sys
 import sysconfig
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -54,6 +65,8 @@ _OWN_DEFINES = ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "EIGEN_MAX_STATIC_ALI
 EIGEN_VERSION = (3, 4)
 #: Longest compile allowed [s] (the lock is held meanwhile).
 COMPILE_TIMEOUT = 1800.0
+#: The file beside a module that records its SHA-256.
+MANIFEST = "manifest.json"
 
 
 @dataclass(frozen=True)
@@ -185,8 +198,99 @@ def cache_root() -> Path:
     return Path(base) / "cyclic_arm"
 
 
+def _untrusted_dir(path: Path, *, follow: bool = False) -> str | None:
+    """Why the directory ``path`` may not hold code we import, or None when it may.
+
+    It must be a directory (not a symbolic link, unless ``follow``: the cache root may be one),
+    owned by the current user and not writable by group or others.
+    """
+    st = os.stat(path) if follow else os.lstat(path)
+    if stat.S_ISLNK(st.st_mode):
+        return f"{path} is a symbolic link"
+    if not stat.S_ISDIR(st.st_mode):
+        return f"{path} is not a directory"
+    if st.st_uid != os.getuid():
+        return f"{path} is owned by uid {st.st_uid}, not by you (uid {os.getuid()})"
+    if st.st_mode & 0o022:
+        return f"{path} is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o})"
+    return None
+
+
+def _untrusted_file(path: Path) -> str | None:
+    """Why the file ``path`` may not be read as ours, or None: a regular file we own that only we may write."""
+    st = os.lstat(path)
+    if not stat.S_ISREG(st.st_mode):
+        return f"{path} is not a regular file"
+    if st.st_uid != os.getuid():
+        return f"{path} is owned by uid {st.st_uid}, not by you (uid {os.getuid()})"
+    if st.st_mode & 0o022:
+        return f"{path} is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o})"
+    return None
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _untrusted_module(module: Path) -> str | None:
+    """Why ``module`` may not be imported, or None: its folder, itself and its manifest are checked.
+
+    The folder and both files must be the user's and not writable by group or others, and the
+    manifest must name the module and hold the SHA-256 of its bytes.
+    """
+    try:
+        why = _untrusted_dir(module.parent) or _untrusted_file(module)
+        if why:
+            return why
+        manifest = module.parent / MANIFEST
+        if not os.path.lexists(manifest):
+            return f"{module} has no {MANIFEST} recording its SHA-256"
+        why = _untrusted_file(manifest)
+        if why:
+            return why
+        record = json.loads(manifest.read_text())
+        if not isinstance(record, dict) or record.get("module") != module.name:
+            return f"{manifest} does not describe {module.name}"
+        if record.get("sha256") != _sha256(module):
+            return f"the SHA-256 of {module} differs from the one recorded when it was built"
+    except (OSError, ValueError) as err:
+        return f"cannot check {module}: {err}"
+    return None
+
+
+def _private_chain(root: Path, folder: Path) -> str | None:
+    """Create the missing directories from ``root`` down to ``folder`` (0700) and check each of them.
+
+    Returns:
+        why the chain may not hold code we import, or None.
+    """
+    root.parent.mkdir(parents=True, exist_ok=True)
+    chain = [root, *reversed(folder.relative_to(root).parents[:-1]), folder.relative_to(root)]
+    for i, part in enumerate(chain):
+        path = part if i == 0 else root / part
+        try:
+            path.mkdir(mode=0o700)
+            os.chmod(path, 0o700)  # the umask may have kept bits from mkdir's mode; set exactly
+        except FileExistsError:
+            if i == 0 and not path.is_dir():  # an unusable root: a build error, not a trust question
+                raise NotADirectoryError(20, "not a directory", str(path)) from None
+        why = _untrusted_dir(path, follow=i == 0)
+        if why:
+            return why
+    return None
+
+
 def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = None) -> Path:
     """The extension module built from ``source`` (``name.cpp`` defining module ``_name``), compiling it if needed.
+
+    A cached module is returned only when its directory chain is private to the user and its
+    SHA-256 matches its manifest; otherwise a one-line ``RuntimeWarning`` gives the reason and
+    the module is rebuilt (in place, or in a fresh private temporary directory when the chain
+    itself is not private).
 
     Args:
         source: the kernel's C++ file.
@@ -194,7 +298,8 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
         tools: the toolchain (default :func:`toolchain`).
 
     Returns:
-        the path of the module, ``root/native/<name>-<hash>/_<name><EXT_SUFFIX>``.
+        the path of the module, ``root/native/<name>-<hash>/_<name><EXT_SUFFIX>`` (or the same
+        file name in a fresh private directory).
 
     Raises:
         NativeBuildError: no toolchain, the compiler failed or timed out (the message ends with
@@ -206,16 +311,41 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
     probe = tools.command(source, Path(f"_{name}{suffix}"))
     key = hashlib.sha256("\0".join([source.read_text(), *probe, tools.pinocchio_version, tools.fingerprint,
                                     sys.version]).encode())
-    folder = (root or cache_root()) / "native" / f"{name}-{key.hexdigest()[:16]}"
+    base = root or cache_root()
+    folder = base / "native" / f"{name}-{key.hexdigest()[:16]}"
     module = folder / f"_{name}{suffix}"
-    if module.is_file():
-        return module
     try:
+        why = _private_chain(base, folder)
+        if why is None and os.path.lexists(module):
+            bad = _untrusted_module(module)
+            if bad is None:
+                return module
+            warnings.warn(f"not loading the cached native module: {bad}; rebuilding it", RuntimeWarning,
+                          stacklevel=2)
+        elif why is not None:
+            fresh = Path(tempfile.mkdtemp(prefix=f"cyclic_arm-{name}-"))  # 0700, a new name: ours alone
+            warnings.warn(f"not using the native cache: {why}; building into the private directory {fresh}",
+                          RuntimeWarning, stacklevel=2)
+            folder, module = fresh, fresh / module.name
         _compile(tools, source, folder, module)
     except OSError as err:
         raise NativeBuildError(f"cannot build into {folder}: {err} (set CYCLIC_ARM_CACHE to a writable directory)",
                                field="native") from err
     return module
+
+
+def _write_manifest(module: Path, digest: str) -> None:
+    """Record ``module``'s SHA-256 beside it, atomically (a temporary file renamed into place)."""
+    fd, tmp = tempfile.mkstemp(dir=module.parent, prefix=".manifest-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump({"module": module.name, "sha256": digest}, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, module.parent / MANIFEST)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None:
@@ -224,7 +354,7 @@ def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if module.is_file():  # another process built it while we waited
+        if os.path.lexists(module) and _untrusted_module(module) is None:  # another process built it meanwhile
             return
         _log.warning("compiling the native kernel %s against Pinocchio %s (once; about a minute) into %s",
                      source.name, tools.pinocchio_version, folder)
@@ -241,15 +371,24 @@ def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None
                 tail = "\n".join(done.stderr.strip().splitlines()[-15:])
                 raise NativeBuildError(f"compiling {source.name} failed (exit {done.returncode}):\n{tail}",
                                        field="native")
-            os.chmod(tmp, 0o755)  # mkstemp's 0600 would keep it from other users of a shared cache
+            os.chmod(tmp, 0o755)  # readable and executable; writable by the owner only
+            digest = _sha256(Path(tmp))
             os.replace(tmp, module)
+            _write_manifest(module, digest)
         finally:
             if os.path.exists(tmp):
                 os.unlink(tmp)
 
 
 def load_module(path: Path, name: str) -> ModuleType:
-    """Import the extension module at ``path`` as ``cyclic_arm.native.<name>``."""
+    """Import the extension module at ``path`` as ``cyclic_arm.native.<name>``.
+
+    Its folder must be private to the user and its bytes must match the SHA-256 of its
+    manifest (checked right before the import): importing runs the module's code as the user.
+    """
+    why = _untrusted_module(Path(path))
+    if why:
+        raise NativeBuildError(f"refusing to load {path}: {why}; delete it to rebuild", field="native")
     spec = importlib.util.spec_from_file_location(f"cyclic_arm.native.{name}", path)
     if spec is None or spec.loader is None:
         raise NativeBuildError(f"{path} is not an extension module", field="native")

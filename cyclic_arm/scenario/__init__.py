@@ -15,9 +15,10 @@ from .parse import (
     parse_scenario,
     read_text_file,
     scenario_warnings,
+    with_plant,
 )
 from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario, SimulationSpec
 
 __all__ = ["DEFAULT_SCENARIO", "ConstraintSpec", "ControllerSpec", "RobotSpec", "Scenario", "SimulationSpec",
            "build", "build_hybrid", "load_scenario", "load_scenario_robot", "parse_constraint", "parse_forces",
-           "parse_scenario", "read_text_file", "run_scenario", "scenario_warnings"]
+           "parse_scenario", "read_text_file", "run_scenario", "scenario_warnings", "with_plant"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ import numpy as np
 from ..constraint import FrameConstraint, ViscousFriction, make_constraint
 from ..control.cyclic import CyclicController
 from ..control.epsilon import corrected_maps
+from ..control.epsilon_limit import predicted_limit
 from ..control.hybrid import HybridCycleController
 from ..disturbance import PeriodicTorque
 from ..errors import ConfigError
@@ -26,10 +28,45 @@ from ..robot import Robot, load_robot
 from ..sensors import Encoder
 from ..sim.free import simulate
 from ..sim.hybrid import simulate_hybrid
+from ..sim.ticks import simulate_on
 from .fields import number, string
 from .spec import RobotSpec, Scenario
 
-__all__ = ["build", "build_hybrid", "load_scenario_robot", "make_surface", "run_scenario"]
+__all__ = ["AUTO_EPS_FRACTION", "build", "build_hybrid", "load_scenario_robot", "make_surface",
+           "resolve_eps", "run_scenario"]
+
+#: ``[controller] eps = "auto"`` takes this fraction of the predicted largest ε: the prediction
+#: is first order and linear, and near the limit the cycle converges too slowly to be useful
+#: (ρ → 1), so half of it keeps both a margin and a rate.
+AUTO_EPS_FRACTION = 0.5
+
+def resolve_eps(sc: Scenario, robot: Robot) -> tuple[Scenario, dict[str, Any] | None]:
+    """``sc`` with ``eps = "auto"`` replaced by :data:`AUTO_EPS_FRACTION` × the predicted limit.
+
+    Returns the scenario (unchanged when ε is a number) and, for "auto", the record
+    ``{"fraction", "predicted_limit", "eps"}`` (:func:`run_scenario` puts the same in the
+    results' meta as ``eps_auto``, hence in summary.json).
+
+    Raises:
+        ConfigError: "auto" with the ``eps-corrected`` law (its maps depend on ε), with a
+            ``[constraint]`` table, or when no ε is predicted
+            to converge.
+    """
+    if sc.controller.eps != "auto":
+        return sc, None
+    fld = "controller.eps"
+    if sc.controller.law == "eps-corrected":
+        raise ConfigError('"auto" is not available for law "eps-corrected" (its maps depend on ε)', field=fld)
+    if sc.constraint is not None:
+        raise ConfigError('"auto" is derived for the free arm only, not with a [constraint] table', field=fld)
+    ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
+                            law_options=dict(sc.controller.options))
+    limit = float(predicted_limit(ctrl, robot, sc.simulation.dt))
+    if not limit > 0:
+        raise ConfigError("no ε is predicted to converge for this cycle and law; give eps as a number", field=fld)
+    eps = AUTO_EPS_FRACTION * limit
+    out = replace(sc, controller=replace(sc.controller, eps=eps))
+    return out, {"fraction": AUTO_EPS_FRACTION, "predicted_limit": limit, "eps": eps}
 
 
 def load_scenario_robot(spec: RobotSpec) -> Robot:
@@ -38,14 +75,15 @@ def load_scenario_robot(spec: RobotSpec) -> Robot:
                       gravity=spec.gravity)
 
 
-def _prelude(sc: Scenario) -> tuple[Robot, dict[str, Any]]:
-    """The robot, checked against the cycle, and the arguments both simulators take."""
+def _prelude(sc: Scenario) -> tuple[Robot, dict[str, Any], Scenario]:
+    """The robot, checked against the cycle, the arguments both simulators take, and ``sc`` with ε resolved."""
     robot = load_scenario_robot(sc.robot)
     n = robot.nv
     if sc.cycle.n != n:
         raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r} has {n} joints), "
                           f"got {sc.cycle.n}", field="cycle.points")
     sc.cycle.check_limits(robot.lower, robot.upper)
+    sc, _ = resolve_eps(sc, robot)
     off = sc.simulation.initial_offset
     if off is not None and len(off) != n:
         raise ConfigError(f"must have {n} entries, got {len(off)}", field="simulation.initial_offset")
@@ -60,12 +98,12 @@ def _prelude(sc: Scenario) -> tuple[Robot, dict[str, Any]]:
         "divergence_bound": sc.simulation.divergence_bound,
         "step": sc.simulation.step,
     }
-    return robot, kwargs
+    return robot, kwargs, sc
 
 
 def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
     """Robot, controller and :func:`~cyclic_arm.sim.free.simulate` keyword arguments of a free-arm scenario."""
-    robot, kwargs = _prelude(sc)
+    robot, kwargs, sc = _prelude(sc)
     opts = dict(sc.controller.options)
     if sc.controller.law == "eps-corrected" and not {"L", "P"} <= set(opts):
         # a model-based law: its corrected maps come from the robot, which only the scenario knows
@@ -97,7 +135,7 @@ def build_hybrid(sc: Scenario) -> tuple[Robot, HybridCycleController, dict[str, 
     spec = sc.constraint
     if spec is None:
         raise ConfigError("the scenario has no [constraint] table", field="constraint")
-    robot, kwargs = _prelude(sc)
+    robot, kwargs, sc = _prelude(sc)
     true = make_surface(robot, spec.kind, spec.frame, spec.geometry)
     model = true if spec.model_kind is None else make_surface(robot, spec.model_kind, spec.frame, spec.model_geometry)
     forces = np.array(sc.forces, dtype=float)
@@ -139,14 +177,25 @@ def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[
                  record: bool | None = None) -> Results:
     """Build and simulate a scenario; ``cycles``/``record`` override the file.
 
-    A scenario with a ``[constraint]`` table runs the hybrid scheme of Section 3.
+    A scenario with a ``[constraint]`` table runs the hybrid scheme of Section 3; a plant
+    other than ours (``[plant] engine``) runs through the servo API
+    (:func:`cyclic_arm.sim.ticks.simulate_on`).
     """
     hybrid = sc.constraint is not None
     robot, ctrl, kwargs = build_hybrid(sc) if hybrid else build(sc)
-    run = simulate_hybrid if hybrid else simulate
-    with step_field():
-        res = run(robot, ctrl, progress=progress, **overrides(kwargs, cycles=cycles, record=record))
+    kwargs = overrides(kwargs, cycles=cycles, record=record)
+    if sc.plant != "pinocchio":
+        kwargs = {k: v for k, v in kwargs.items() if k not in ("inner", "step")}
+        res = simulate_on(sc.plant, robot, ctrl, progress=progress, **kwargs)
+    else:
+        run = simulate_hybrid if hybrid else simulate
+        with step_field():
+            res = run(robot, ctrl, progress=progress, **kwargs)
+        res.meta["plant"] = "pinocchio"
     res.meta["scenario"] = sc.name
+    if sc.controller.eps == "auto":  # the ε the run used, and the prediction it is a fraction of
+        res.meta["eps_auto"] = {"fraction": AUTO_EPS_FRACTION, "predicted_limit": kwargs["eps"] / AUTO_EPS_FRACTION,
+                                "eps": kwargs["eps"]}
     res.meta["slow_radius"] = ctrl.slow_radius()
     if hybrid:
         res.meta["friction"] = sc.constraint.friction

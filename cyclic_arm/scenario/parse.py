@@ -12,6 +12,7 @@ The keys are listed in docs/scenario.md.
 from __future__ import annotations
 
 import tomllib
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -20,13 +21,14 @@ import numpy as np
 
 from ..cycle import Cycle
 from ..errors import ConfigError
+from ..sim.plants import ENGINES
 from ..sim.steps import step_names
 from .fields import GEOMETRY, MODEL_KEYS, TABLES, number, string, strings, table, vector
 from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario, SimulationSpec
 from .task import parse_task, resolve_task
 
 __all__ = ["DEFAULT_SCENARIO", "load_scenario", "parse_constraint", "parse_forces", "parse_scenario",
-           "read_text_file", "scenario_warnings"]
+           "read_text_file", "scenario_warnings", "with_plant"]
 
 #: Name of the embedded default scenario (the paper's two-link arm on its cycle).
 DEFAULT_SCENARIO = "two_link_paper"
@@ -90,12 +92,21 @@ def parse_scenario(
         if d <= 0:
             raise ConfigError(f"must be > 0 s, got {d}", field=f"cycle.durations[{i}]")
 
+    def _eps(val: Any) -> float | str:
+        """ε [s/(kg m²)], or "auto": a fraction of the predicted largest ε, resolved with the robot by build."""
+        if isinstance(val, str):
+            if val != "auto":
+                raise ConfigError(f'must be a number > 0 or "auto", got {val!r}', field="controller.eps")
+            return val
+        return number(val, "controller.eps", positive=True)
+
     ctl = table(doc, "controller", False)
     opts = ctl.get("options", {})
     if not isinstance(opts, dict):
         raise ConfigError("must be a table of law options", field="controller.options")
     controller = ControllerSpec(
-        eps=number(ctl.get("eps", 1e-3), "controller.eps", positive=True),
+        # "auto": a fraction of the predicted largest ε, resolved with the robot by scenario.build
+        eps=_eps(ctl.get("eps", 1e-3)),
         gain=number(ctl.get("gain", 0.5), "controller.gain"),
         basis=string(ctl.get("basis", "poly3"), "controller.basis"),
         law=string(ctl.get("law", "paper"), "controller.law"),
@@ -145,7 +156,25 @@ def parse_scenario(
     if simulation.step not in valid:
         raise ConfigError(f"unknown step {simulation.step!r}; valid{' with a [constraint] table' * bool(constraint)}: "
                           f"{', '.join(valid)}", field="simulation.step")
-    return Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces, task)
+    plant = string(table(doc, "plant", False).get("engine", "pinocchio"), "plant.engine")
+    sc = Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces, task)
+    return with_plant(sc, plant, field="plant.engine")
+
+
+def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario:
+    """``sc`` run on the plant ``engine``; refuses what that plant cannot run (naming ``field``)."""
+    if engine not in ENGINES:
+        raise ConfigError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}", field=field)
+    if engine != "pinocchio":
+        if sc.constraint is not None:
+            raise ConfigError(f"the {engine} plant has no model of a [constraint] surface yet; use the pinocchio "
+                              "plant", field=field)
+        if sc.sensors is not None:
+            raise ConfigError(f"[sensors] are simulated on the pinocchio plant only, not on {engine}", field=field)
+        if sc.simulation.step != "auto":
+            raise ConfigError(f"[simulation] step chooses our own step loops; the {engine} plant steps itself",
+                              field=field)
+    return replace(sc, plant=engine)
 
 
 def scenario_warnings(sc: Scenario) -> list[str]:

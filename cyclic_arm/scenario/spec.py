@@ -112,3 +112,4 @@ class Scenario:
     constraint: ConstraintSpec | None = None
     forces: tuple[tuple[float, ...], ...] | None = None
     task: TaskSpaceCycle | None = None
+    plant: str = "pinocchio"

@@ -22,8 +22,8 @@ import numpy as np
 from ..errors import ConfigError, SimulationError
 from ..results import Results, Trajectory
 
-__all__ = ["ClosedLoop", "DivergenceRule", "IntervalReport", "RunStopped", "interval_steps", "run_cycles",
-           "run_meta"]
+__all__ = ["ClosedLoop", "CycleLog", "DivergenceRule", "IntervalReport", "RunStopped", "interval_steps",
+           "run_cycles", "run_meta"]
 
 
 def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
@@ -112,7 +112,7 @@ class DivergenceRule:
 
 
 @dataclass
-class _Watch:
+class Watch:
     """The state of a :class:`DivergenceRule` during one run."""
 
     rule: DivergenceRule
@@ -196,8 +196,8 @@ class ClosedLoop(ABC):
 
 
 @dataclass
-class _Store:
-    """Per-cycle storage that grows with the cycles completed."""
+class CycleLog:
+    """Per-cycle storage of a run that grows with the cycles completed, and its Results."""
 
     r: int
     nz: int
@@ -209,17 +209,29 @@ class _Store:
     true_pos: list[np.ndarray] = field(default_factory=list)
 
     def new_cycle(self) -> None:
+        """Room for one more cycle."""
         self.states.append(np.zeros((self.r, self.nz)))
         self.torques.append(np.zeros((self.r, self.n)))
         self.controls.append(np.zeros((self.r, self.p)))
         self.true_pos.append(np.zeros(self.r))
 
     def arrays(self, done: int) -> tuple[np.ndarray, ...]:
+        """States, torques, controls and true position errors of the first ``done`` cycles."""
         def stack(parts: list[np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
             return np.array(parts[:done]) if done else np.zeros((0, *shape))
 
         return (stack(self.states, (self.r, self.nz)), stack(self.torques, (self.r, self.n)),
                 stack(self.controls, (self.r, self.p)), stack(self.true_pos, (self.r,)))
+
+    def results(self, done: int, *, targets: np.ndarray, blocks: tuple[str, ...], block_columns: dict[str, slice],
+                true_position: bool, **fields: Any) -> Results:
+        """The Results of the first ``done`` cycles; ``fields`` are the other fields of Results."""
+        states, torques, controls, true_pos = self.arrays(done)
+        dev = np.abs(states - targets[None]) if done else np.zeros((0, self.r, self.nz))
+        errors = {b: dev[:, :, block_columns[b]].max(axis=2) for b in blocks}
+        return Results(nv=self.n, r=self.r, blocks=blocks, errors=errors, states=states, targets=targets,
+                       torques=torques, controls=controls, true_position=true_pos if true_position else None,
+                       **fields)
 
 
 def run_cycles(
@@ -265,10 +277,10 @@ def run_cycles(
     targets = controller.targets
     nz = targets.shape[1]
     lower, upper, vlim, elim = limits
-    store = _Store(r, nz, plant.n, controller.basis.size)
+    store = CycleLog(r, nz, plant.n, controller.basis.size)
     viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
     parts: list[tuple[np.ndarray, ...]] = []
-    watch = _Watch(divergence)
+    watch = Watch(divergence)
     diverged, interrupted, reason = False, False, None
     done, t_now, step_count = 0, 0.0, 0
     pos = plant.position_columns
@@ -321,20 +333,13 @@ def run_cycles(
         diverged, reason = True, exc.message
     wall = time.perf_counter() - wall0
 
-    states, torques, controls, true_pos = store.arrays(done)
-    dev = np.abs(states - targets[None]) if done else np.zeros((0, r, nz))
-    errors = {b: dev[:, :, plant.block_columns[b]].max(axis=2) for b in plant.blocks}
-    trajectory = plant.trajectory(parts) if record and parts else None
-    return Results(
-        robot=robot_name,
-        nv=plant.n,
-        r=r,
-        blocks=plant.blocks,
-        errors=errors,
-        states=states,
+    return store.results(
+        done,
         targets=targets,
-        torques=torques,
-        controls=controls,
+        blocks=plant.blocks,
+        block_columns=plant.block_columns,
+        true_position=plant.true_position,
+        robot=robot_name,
         diverged=diverged,
         interrupted=interrupted,
         stop_reason=reason,
@@ -342,8 +347,7 @@ def run_cycles(
         wall_time_s=wall,
         steps=step_count,
         meta={**(meta or {}), **plant.meta(), "step": plant.step_name},
-        trajectory=trajectory,
-        true_position=true_pos if plant.true_position else None,
+        trajectory=plant.trajectory(parts) if record and parts else None,
         durations=durations,
         joint_points=None if joint_points is None else np.asarray(joint_points, float),
     )

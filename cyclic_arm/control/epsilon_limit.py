@@ -1,0 +1,256 @@
+r"""How large ε may be before a law's cycle diverges on the first-order plant (no simulation).
+
+The slow closed loop of :func:`cyclic_arm.laws.slow_radius` runs the law against the
+exact recursion (4), z_k = L_k z_{k−1} + P_k w_k: it is the ε = 0 limit and says nothing
+about the ε the robot runs at. This module keeps the law as it is (its plan is computed
+with the nominal L_k, P_k, as in the simulator) and closes it on the plant to first order
+in ε instead (:mod:`cyclic_arm.control.epsilon`):
+
+* the *measured* end state of interval k is z_k = L̃_k x_{k−1} + P̃_k w_k, with
+  L̃_k = L_k + εL_k⁽¹⁾ + τ_a L_k^{(a)} and P̃_k likewise, where x is the inner loop's
+  slow state (q, η, η̇) the interval really starts from and τ_a = dt/2 the lag of the
+  simulator's acceleration measurement (q̈ as the last step's Δq̇/dt);
+* the *true* slow state advances as x_k = [q-rows of z_k; η, η̇-rows of L_k x_{k−1} + P_k w_k]:
+  the encoder position is the arm's, while η and η̇ are the high-gain loop's own
+  integrators of u = λ w, exact whatever ε is.
+
+The distinction matters: law (5) plans from the measured q̇ = η − ε(B q̈ + c) and
+q̈ = η̇ − ε ḣ, an O(ε) error that P_k⁻¹ amplifies (‖P_k⁻¹‖ ≈ 2e3 for poly3 at δ = 1 s).
+That is what the spectral radius ρ(ε) of this cycle map shows and ρ(0) does not.
+
+L̃ and P̃ are exactly affine in ε (the first-order end state is), so they are computed
+once per controller from two evaluations and ρ(ε) is then cheap. :func:`epsilon_limit`
+finds the largest ε with ρ(ε) < 1 by a scan on a log grid followed by bisection in
+log ε. The search range is [``lo``, ``hi``] = [1e-6, 1e-1] by default: below 1e-6 the
+first-order correction is far below the rounding of a 40-cycle run, above 1e-1 the
+first-order expansion (ε ‖B⁻¹‖ small against the interval δ) has no meaning on the
+bundled and example arms.
+
+Limits of the prediction: it is linear (it says nothing about the region of attraction
+of large initial errors) and first order (the O(ε²) terms, and the stiff fast transient
+of the inner loop, are left out). It applies to the free arm with Section 2's high-gain
+loop (triple integrator); the disturbance d only shifts the operating point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..laws import UpdateLaw
+from ..robot import Robot
+from .cyclic import CyclicController
+from .epsilon import corrected_maps
+
+__all__ = ["SEARCH_RANGE", "EpsilonLimit", "FirstOrderPlant", "corrected_cycle_matrix", "corrected_radius",
+           "epsilon_limit", "first_order_plant", "format_limit", "predicted_limit"]
+
+#: default search range of :func:`epsilon_limit` for ε [s/(kg m²)] (see the module text)
+SEARCH_RANGE = (1e-6, 1e-1)
+
+
+@dataclass(frozen=True)
+class FirstOrderPlant:
+    """The cycle maps of the plant to first order in ε, as affine functions of ε.
+
+    Attributes:
+        L0, P0: the nominal maps L_k, P_k (ε = 0), as the law knows them.
+        La, Pa: L_k + τ_a L_k^{(a)}, P_k + τ_a P_k^{(a)} (the measurement lag only).
+        L1, P1: the first-order terms L_k⁽¹⁾, P_k⁽¹⁾ [per unit ε].
+        n: joints (the position rows are the first n of each state).
+        accel_lag: τ_a [s].
+    """
+
+    L0: tuple[np.ndarray, ...]
+    P0: tuple[np.ndarray, ...]
+    La: tuple[np.ndarray, ...]
+    Pa: tuple[np.ndarray, ...]
+    L1: tuple[np.ndarray, ...]
+    P1: tuple[np.ndarray, ...]
+    n: int
+    accel_lag: float
+
+    def maps(self, eps: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """(L̃_k, P̃_k) at ``eps``: the measured end state's Jacobians."""
+        return ([a + eps * b for a, b in zip(self.La, self.L1, strict=True)],
+                [a + eps * b for a, b in zip(self.Pa, self.P1, strict=True)])
+
+
+def first_order_plant(ctrl: CyclicController, robot: Robot, *, dt: float = 1e-3) -> FirstOrderPlant:
+    """The first-order plant of ``ctrl``'s cycle on ``robot``, with the measurement lag of step ``dt`` [s].
+
+    Raises:
+        ConfigError: a slow model other than Section 2's triple integrator, or a mismatch
+            between the robot and the cycle (from :func:`~cyclic_arm.control.epsilon.corrected_maps`).
+    """
+    if not (np.isfinite(dt) and dt > 0):
+        raise ConfigError(f"must be finite and > 0 s, got {dt}", field="simulation.dt")
+    lag = dt / 2.0
+    # the end state is affine in ε: two evaluations give the lag-only part and the slope
+    m1 = corrected_maps(robot, ctrl.cycle, 1.0, basis=ctrl.basis, accel_lag=lag)
+    m2 = corrected_maps(robot, ctrl.cycle, 2.0, basis=ctrl.basis, accel_lag=lag)
+    l1 = [b - a for a, b in zip(m1["L"], m2["L"], strict=True)]
+    p1 = [b - a for a, b in zip(m1["P"], m2["P"], strict=True)]
+    la = [a - s for a, s in zip(m1["L"], l1, strict=True)]
+    pa = [a - s for a, s in zip(m1["P"], p1, strict=True)]
+    d = ctrl.design
+    return FirstOrderPlant(tuple(d.L), tuple(d.P), tuple(la), tuple(pa), tuple(l1), tuple(p1), robot.nv, lag)
+
+
+def corrected_cycle_matrix(law: UpdateLaw, plant: FirstOrderPlant, eps: float) -> np.ndarray:
+    """Matrix of one cycle of ``law`` closed on ``plant`` at ``eps``, on (law state, x_r, z_r) deviations.
+
+    The law is driven as the simulator drives it: ``plan(k, z)`` with the measured z at the
+    interval start, ``observe(k, z)`` with the measured end state. A law whose
+    :meth:`~cyclic_arm.laws.UpdateLaw.slow_start` replaces blocks by its own copy of the inner
+    loop's integrators (``internal-state``, ``eps-corrected``) has that copy *as* those blocks
+    of x: on the robot they are the same integrators of u = λ w (up to a constant offset the
+    law's integrators absorb), so their difference is not a mode of the loop. Kept apart, it
+    would show as a spurious Jordan block at eigenvalue 1. The map is affine, so
+    its matrix comes from unit perturbations around an operating point (exact up to rounding).
+    """
+    d = law.design
+    big_l, big_p = plant.maps(eps)
+    n, N = plant.n, d.N
+    saved = law.get_state()
+    law.reset(d.targets[-1])
+    x_law = law.get_state()
+    m = x_law.size
+    base = np.concatenate([x_law, d.targets[-1], d.targets[-1]])
+
+    def cycle(s: np.ndarray) -> np.ndarray:
+        law.set_state(s[:m])
+        x, z = s[m : m + N].copy(), s[m + N :].copy()
+        for k in range(d.r):
+            # a law that keeps its own copy of the inner loop's integrators has them as x's blocks
+            x = law.slow_start(x)
+            w = law.plan(k, z)
+            z = big_l[k] @ x + big_p[k] @ w
+            x_slow = plant.L0[k] @ x + plant.P0[k] @ w
+            x = np.concatenate([z[:n], x_slow[n:]])
+            law.observe(k, z)
+        return np.concatenate([law.get_state(), x, z])
+
+    f0 = cycle(base)
+    cols = []
+    for i in range(base.size):
+        e = np.zeros(base.size)
+        e[i] = 1.0
+        cols.append(cycle(base + e) - f0)
+    law.set_state(saved)
+    return np.array(cols).T
+
+
+def corrected_radius(law: UpdateLaw, plant: FirstOrderPlant, eps: float) -> float:
+    """Spectral radius of :func:`corrected_cycle_matrix` (< 1: the cycle converges near the plan)."""
+    return float(np.max(np.abs(np.linalg.eigvals(corrected_cycle_matrix(law, plant, eps)))))
+
+
+@dataclass(frozen=True)
+class EpsilonLimit:
+    """Outcome of :func:`epsilon_limit`.
+
+    Attributes:
+        law: law name.
+        eps: the ε asked about [s/(kg m²)]; radius: ρ of the first-order cycle map there.
+        radius0: ρ at ε = 0 (the slow closed loop).
+        limit: largest ε in ``search`` with ρ < 1 (``search[1]`` when ρ < 1 on the whole
+            range, 0.0 when ρ ≥ 1 already at ``search[0]``).
+        search: the search range (lo, hi).
+        bounded: False when ρ < 1 up to ``search[1]`` (the limit lies beyond the range).
+    """
+
+    law: str
+    eps: float
+    radius: float
+    radius0: float
+    limit: float
+    search: tuple[float, float]
+    bounded: bool
+
+    @property
+    def within(self) -> bool:
+        """``eps`` is predicted to converge (ρ(eps) < 1)."""
+        return self.radius < 1.0
+
+
+def epsilon_limit(
+    ctrl: CyclicController,
+    robot: Robot,
+    eps: float,
+    *,
+    dt: float = 1e-3,
+    search: tuple[float, float] = SEARCH_RANGE,
+    grid: int = 25,
+    rtol: float = 0.01,
+    plant: FirstOrderPlant | None = None,
+) -> EpsilonLimit:
+    """ρ of ``ctrl``'s law on the first-order plant at ``eps``, and the largest ε with ρ < 1.
+
+    Args:
+        ctrl: the cycle controller (law, basis, cycle).
+        robot: the arm it drives.
+        eps: the ε to report ρ at [s/(kg m²)].
+        dt: the simulation step [s] (sets the acceleration-measurement lag dt/2).
+        search: (lo, hi) range of ε searched for the limit.
+        grid: points of the log-spaced scan that brackets the first crossing of ρ = 1.
+        rtol: relative width at which the bisection (in log ε) stops.
+        plant: a precomputed :func:`first_order_plant` (to reuse across calls).
+
+    Raises:
+        ConfigError: a bad search range or ε, or a slow model without the first-order term.
+    """
+    lo, hi = (float(v) for v in search)
+    if not (0 < lo < hi and np.isfinite(hi)):
+        raise ConfigError(f"search range must satisfy 0 < lo < hi, got {search}", field="search")
+    if not (np.isfinite(eps) and eps > 0):
+        raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
+    plant = plant if plant is not None else first_order_plant(ctrl, robot, dt=dt)
+    law = ctrl.law
+
+    def rho(e: float) -> float:
+        return corrected_radius(law, plant, e)
+
+    grid_eps = np.geomspace(lo, hi, max(int(grid), 2))
+    prev, bounded, limit = None, False, hi
+    for e in grid_eps:
+        if rho(float(e)) >= 1.0:
+            bounded = True
+            if prev is None:
+                limit = 0.0
+            else:
+                a, b = prev, float(e)  # ρ(a) < 1 ≤ ρ(b)
+                while b / a > 1.0 + rtol:
+                    mid = float(np.sqrt(a * b))
+                    a, b = (mid, b) if rho(mid) < 1.0 else (a, mid)
+                limit = a
+            break
+        prev = float(e)
+    return EpsilonLimit(law=ctrl.law_name, eps=float(eps), radius=rho(float(eps)), radius0=ctrl.slow_radius(),
+                        limit=limit, search=(lo, hi), bounded=bounded)
+
+
+def format_limit(rep: EpsilonLimit) -> str:
+    """Two report lines: ρ at the scenario's ε and the predicted largest ε."""
+    verdict = "stable" if rep.within else "NOT stable"
+    lines = [f"spectral radius of the cycle on the first-order plant at eps = {rep.eps:.4g}: "
+             f"{rep.radius:.6g} ({verdict}; law {rep.law!r}, its plan on the nominal L_k, P_k)"]
+    lo, hi = rep.search
+    if not rep.bounded:
+        lines.append(f"predicted largest eps: beyond {hi:.3g} (ρ < 1 on the whole search range [{lo:.3g}, {hi:.3g}])")
+    elif rep.limit == 0.0:
+        lines.append(f"predicted largest eps: below {lo:.3g} (ρ ≥ 1 on the whole search range [{lo:.3g}, {hi:.3g}])")
+    else:
+        lines.append(f"predicted largest eps: {rep.limit:.4g} (first order in ε; searched [{lo:.3g}, {hi:.3g}])")
+    return "\n".join(lines)
+
+
+def predicted_limit(ctrl: CyclicController, robot: Robot, dt: float) -> float:
+    """The largest ε of :func:`epsilon_limit` alone (the search range's top when unbounded) [s/(kg m²)]."""
+    plant = first_order_plant(ctrl, robot, dt=dt)
+    return epsilon_limit(ctrl, robot, SEARCH_RANGE[0], dt=dt, plant=plant).limit
+
+
+# the scenario room resolves ``eps = "auto"`` with this predictor; it may not import it itself

@@ -1,0 +1,186 @@
+r"""MuJoCo as the plant: an engine we do not own, loaded from the robot's own URDF.
+
+The URDF is read as Pinocchio read it (locked joints become fixed, at their neutral value);
+its visual and collision meshes are left out, because the arm's own contacts are off
+(``mjDSBL_CONTACT``: the imported meshes would collide) and so are joint-limit constraints
+(the Pinocchio plant has none either). The velocity loop −D q̇ is MuJoCo's joint damping
+(``dof_damping = D``), integrated implicitly by the ``implicitfast`` integrator, so the
+stiff loop D = I/ε is stable at dt = 1e-3 s; the feed-forward and the disturbance enter
+as an applied joint force (``qfrc_applied``).
+
+At load, B(q) (``mj_fullM``) and g(q) (``qfrc_bias`` at rest) are checked against the
+Pinocchio model at a few configurations within the limits: a mismatch above 1e-6 (relative
+to the largest entry) refuses the plant, naming the worst joint pair.
+
+MuJoCo's ``data.qacc`` after ``mj_step`` is the explicit acceleration, not the implicit step's
+velocity increment; the servo measures q̈ from the velocities of the last ticks instead.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ...errors import ConfigError, RobotModelError
+from ...robot import Robot
+from .base import Plant
+
+__all__ = ["MuJoCoPlant", "mujoco_xml"]
+
+#: Largest admissible relative mismatch of B(q) and g(q) between MuJoCo and Pinocchio.
+MODEL_TOL = 1e-6
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise ConfigError("the MuJoCo plant needs mujoco: pip install 'cyclic_arm[mujoco]'",
+                          field="plant.engine") from exc
+    return mujoco
+
+
+def mujoco_xml(robot: Robot) -> str:
+    """The robot's URDF as MuJoCo should import it (locked joints fixed, no geometry)."""
+    if robot.urdf_path is None:
+        raise ConfigError(f"robot {robot.name!r} has no URDF for MuJoCo to load", field="plant.engine")
+    try:
+        tree = ET.parse(Path(robot.urdf_path))
+    except (OSError, ET.ParseError) as exc:
+        raise ConfigError(f"MuJoCo cannot read {robot.urdf_path}: {exc}", field="plant.engine") from exc
+    root = tree.getroot()
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for el in link.findall(tag):
+                link.remove(el)
+    locked = set(robot.locked_joints)
+    for joint in root.iter("joint"):
+        if joint.get("name") in locked:
+            joint.set("type", "fixed")
+            for tag in ("limit", "dynamics", "mimic", "axis", "calibration", "safety_controller"):
+                for el in joint.findall(tag):
+                    joint.remove(el)
+        elif joint.find("mimic") is not None:
+            raise ConfigError(f"joint {joint.get('name')!r} mimics another: the MuJoCo plant does not model that",
+                              field="plant.engine")
+    for el in root.findall("mujoco"):
+        root.remove(el)
+    ext = ET.SubElement(root, "mujoco")
+    ET.SubElement(ext, "compiler", {"discardvisual": "true", "fusestatic": "false", "balanceinertia": "false",
+                                    "strippath": "false"})
+    return ET.tostring(root, encoding="unicode")
+
+
+class MuJoCoPlant(Plant):
+    """The robot simulated by MuJoCo, with its joint damping D as the inner loop's −D q̇.
+
+    Args:
+        robot: the robot (its URDF is loaded by MuJoCo; its Pinocchio model is the reference
+            the load check compares with).
+        damping: D [N m s/rad], per joint or scalar.
+        dt: the nominal tick [s] (MuJoCo's timestep; a jittered tick sets it for that step).
+
+    Raises:
+        ConfigError: MuJoCo missing, or a URDF MuJoCo cannot load.
+        RobotModelError: MuJoCo's B(q) or g(q) differs from Pinocchio's.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, robot: Robot, *, damping, dt: float) -> None:
+        mujoco = self.mj = _mujoco()
+        self.robot, self.n = robot, robot.nv
+        xml = mujoco_xml(robot)
+        try:
+            model = mujoco.MjModel.from_xml_string(xml)
+        except ValueError as exc:
+            message = re.sub(r"\s+", " ", str(exc)).strip()
+            raise ConfigError(f"MuJoCo cannot load the URDF of {robot.name!r}: {message}",
+                              field="plant.engine") from exc
+        self.model, self.data = model, mujoco.MjData(model)
+        names = robot.joint_names
+        try:
+            jids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in names]
+        except Exception as exc:  # pragma: no cover - the binding raises on bad names
+            raise ConfigError(f"MuJoCo's joints differ from the robot's: {exc}", field="plant.engine") from exc
+        if min(jids) < 0 or model.nv != self.n:
+            raise ConfigError(f"MuJoCo's model has {model.nv} dofs and joints "
+                              f"{[model.joint(i).name for i in range(model.njnt)]}; the robot has {names}",
+                              field="plant.engine")
+        self.vi = np.array([model.jnt_dofadr[j] for j in jids])
+        self.qi = np.array([model.jnt_qposadr[j] for j in jids])
+        model.opt.timestep = float(dt)
+        model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+        model.opt.gravity[:] = np.array(robot.model.gravity.linear)
+        d = np.broadcast_to(np.asarray(damping, float), (self.n,))
+        model.dof_damping[self.vi] = d
+        model.dof_armature[self.vi] = np.array(robot.model.armature)
+        model.dof_frictionloss[:] = 0.0
+        self.dt = float(dt)
+        self.q, self.v = np.zeros(self.n), np.zeros(self.n)
+        self.check_model()
+
+    def _set(self, q: np.ndarray, v: np.ndarray) -> None:
+        self.data.qpos[self.qi], self.data.qvel[self.vi] = q, v
+
+    def check_model(self, samples: int = 3, seed: int = 0) -> float:
+        """Compare B(q) and g(q) with Pinocchio's at ``samples`` configurations; return the worst mismatch."""
+        mj, robot = self.mj, self.robot
+        rng = np.random.default_rng(seed)
+        lo, hi = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
+        worst = 0.0
+        full = np.zeros((self.model.nv, self.model.nv))
+        pdata = robot.model.createData()
+        for _ in range(samples):
+            q = rng.uniform(lo, hi)
+            self._set(q, np.zeros(self.n))
+            mj.mj_forward(self.model, self.data)
+            mj.mj_fullM(self.model, self.data, full)
+            b_mj = full[np.ix_(self.vi, self.vi)]
+            b_pin = pin.crba(robot.model, pdata, q)
+            b_pin = np.triu(b_pin) + np.triu(b_pin, 1).T
+            g_mj = np.array(self.data.qfrc_bias[self.vi])
+            g_pin = np.array(pin.computeGeneralizedGravity(robot.model, pdata, q))
+            scale_b = max(np.abs(b_pin).max(), 1e-12)
+            scale_g = max(np.abs(g_pin).max(), 1.0)
+            err_b = float(np.abs(b_mj - b_pin).max() / scale_b)
+            err_g = float(np.abs(g_mj - g_pin).max() / scale_g)
+            worst = max(worst, err_b, err_g)
+            if err_b > MODEL_TOL or err_g > MODEL_TOL:
+                raise RobotModelError(f"MuJoCo's model of {robot.name!r} differs from Pinocchio's at q = "
+                                      f"{np.round(q, 3).tolist()}: relative |ΔB| = {err_b:.3g}, |Δg| = {err_g:.3g} "
+                                      f"(tolerance {MODEL_TOL:g})", field="plant.engine")
+        self._set(self.q, self.v)
+        return worst
+
+    def reset(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Put the arm at (q, q̇)."""
+        self.q[:], self.v[:] = q, v
+        self.data.qpos[:] = 0.0
+        self.data.qvel[:] = 0.0
+        self._set(self.q, self.v)
+        self.mj.mj_forward(self.model, self.data)
+
+    def step(self, tau: np.ndarray, dt: float) -> None:
+        """One ``mj_step`` of ``dt`` [s] under ``tau`` [N m] and MuJoCo's implicit −D q̇."""
+        if dt != self.model.opt.timestep:
+            self.model.opt.timestep = float(dt)
+        self.data.qfrc_applied[self.vi] = tau
+        self.mj.mj_step(self.model, self.data)
+        self.q[:] = self.data.qpos[self.qi]
+        self.v[:] = self.data.qvel[self.vi]
+
+    def holding_torque(self, q: np.ndarray) -> np.ndarray:
+        """MuJoCo's own c(q, 0): ``qfrc_bias`` at rest [N m]."""
+        saved_q, saved_v = self.data.qpos.copy(), self.data.qvel.copy()
+        self._set(np.asarray(q, float), np.zeros(self.n))
+        self.mj.mj_forward(self.model, self.data)
+        out = np.array(self.data.qfrc_bias[self.vi])
+        self.data.qpos[:], self.data.qvel[:] = saved_q, saved_v
+        self.mj.mj_forward(self.model, self.data)
+        return out

@@ -1,0 +1,295 @@
+r"""The per-tick API: the cycle controller and its inner loop, called by a user's servo loop.
+
+A real arm's loop (ros2_control, libfranka, ur_rtde, a drive's SDK) calls *us* at its rate.
+:class:`Servo` keeps the interval bookkeeping of the cycle itself:
+
+* at the tick that starts interval k it plans w (``controller.plan``) from the slow state
+  z measured at that tick and computes the interval's feed-forward b(t) on the nominal grid
+  t_j = j·dt (``inner.feedforward``);
+* at every tick it returns f = b(t + dt) − D q̇ (or b alone when the plant realises the
+  velocity loop −D q̇ itself, as MuJoCo's implicit joint damping does), with b linearly
+  interpolated for ticks off the grid, saturated to the effort limits;
+* at the tick that ends interval k it measures z = [q; q̇; q̈] with q̈ from the velocities of
+  the last two ticks (or the caller's estimate) and feeds it back (``controller.observe``).
+
+The feed-forward is taken at the end of the tick period, t + dt, as the simulators take the
+time-dependent terms at t_{n+1}; so a plain loop of :meth:`Servo.torque` and semi-implicit
+Euler steps reproduces :func:`cyclic_arm.simulate` (tested).
+
+A watchdog holds (keeps the last feed-forward and the damping, so the arm brakes to rest at
+the current point of the plan) or stops (zero torque) when the state is non-finite, outside
+the position limits, or the errors grow (the :class:`~.loop.DivergenceRule`). Per-tick work
+is allocation-free; planning at an interval boundary allocates.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigError, SimulationError
+from ..inner import InnerLoop
+from ..results import Results
+from .loop import CycleLog, DivergenceRule, Watch, run_meta
+
+__all__ = ["Servo", "ServoEvent", "ServoLog"]
+
+
+@dataclass(frozen=True)
+class ServoEvent:
+    """Something the servo did or met at time ``t`` [s]: ``kind`` and a ``detail`` line."""
+
+    t: float
+    kind: str
+    detail: str = ""
+
+
+@dataclass
+class ServoLog:
+    """What the servo did, available at any time.
+
+    Attributes:
+        events: interval starts and ends, missed ticks, saturations, faults.
+        ticks: ticks served.
+        saturated_ticks: ticks whose torque was clipped to the effort limits.
+        missed_ticks: gaps longer than 1.5 dt between two ticks.
+        max_gap: longest gap between two ticks [s].
+        boundary_s: wall time of each interval boundary's work (measure, plan, feed-forward) [s].
+    """
+
+    events: list[ServoEvent] = field(default_factory=list)
+    ticks: int = 0
+    saturated_ticks: int = 0
+    missed_ticks: int = 0
+    max_gap: float = 0.0
+    boundary_s: list[float] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        """Counts for summary.json (the events themselves are not written)."""
+        return {"ticks": self.ticks, "saturated_ticks": self.saturated_ticks, "missed_ticks": self.missed_ticks,
+                "max_tick_gap_s": self.max_gap,
+                "faults": [e.detail for e in self.events if e.kind == "fault"],
+                "boundary_max_s": max(self.boundary_s, default=0.0)}
+
+
+class Servo:
+    """The cycle controller and its inner loop, one call per tick of the user's loop.
+
+    Args:
+        controller: a :class:`~cyclic_arm.control.CyclicController` whose slow model the
+            inner loop realises.
+        inner: the inner loop (e.g. :class:`~cyclic_arm.inner.HighGainLoop`); no sampled position loop.
+        dt: the nominal tick [s]; it must divide every δ_k.
+        effort_limit: |f| bound per joint [N m] (None: no saturation).
+        position_limits: (lower, upper) [rad]; beyond them the watchdog acts (None: not checked).
+        damping_in_plant: the plant applies −D q̇ itself; the servo returns the feed-forward b.
+        divergence: the divergence rule checked after each cycle.
+        on_fault: ``"hold"`` (last feed-forward and damping) or ``"stop"`` (zero torque).
+        limit_tolerance: how far beyond a position limit counts as outside [rad].
+        accel_window: ticks whose velocities give q̈ at an interval end: the slope of their
+            least-squares line (2: the difference of the last two, exact on a regular grid; more
+            average the noise that jittered ticks put on the difference).
+
+    Attributes:
+        log: the :class:`ServoLog`. cycle, interval: the current ones (0-based).
+        fault: why the watchdog acted, or None.
+    """
+
+    def __init__(self, controller, inner: InnerLoop, *, dt: float, effort_limit: np.ndarray | None = None,
+                 position_limits: tuple[np.ndarray, np.ndarray] | None = None, damping_in_plant: bool = False,
+                 divergence: DivergenceRule | None = None, on_fault: str = "hold",
+                 limit_tolerance: float = 1e-3, accel_window: int = 2) -> None:
+        if inner.position_gain is not None:
+            raise ConfigError("the servo takes inner loops without a sampled position loop", field="inner")
+        if on_fault not in ("hold", "stop"):
+            raise ConfigError(f"must be 'hold' or 'stop', got {on_fault!r}", field="on_fault")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ConfigError(f"must be a finite number > 0 s, got {dt!r}", field="dt")
+        self.controller, self.inner, self.dt = controller, inner, float(dt)
+        cycle = controller.cycle
+        self.n = n = cycle.n
+        self.durations = np.asarray(cycle.durations, float)
+        self.steps = [round(d / self.dt) for d in self.durations]
+        for d, ns in zip(self.durations, self.steps, strict=True):
+            if ns < 1 or abs(ns * self.dt - d) > 1e-9 * max(1.0, d):
+                raise ConfigError(f"dt = {dt:g} s must divide every duration (δ = {d:g} s)", field="dt")
+        self.damping = np.asarray(inner.damping, float)
+        self.elim = None if effort_limit is None else np.asarray(effort_limit, float)
+        self.limits = None if position_limits is None else tuple(np.asarray(x, float) for x in position_limits)
+        self.damping_in_plant, self.on_fault = bool(damping_in_plant), on_fault
+        self.rule = divergence if divergence is not None else DivergenceRule()
+        self.tol = float(limit_tolerance)
+        self.log = ServoLog()
+        self.fault: str | None = None
+        self.cycle = self.interval = 0
+        self.done = 0
+        size = controller.basis.size
+        self._record = CycleLog(cycle.r, controller.targets.shape[1], n, size)
+        self._watch = Watch(self.rule)
+        self._grid = {ns: self.dt * np.arange(1, ns + 1) for ns in set(self.steps)}
+        self._b = {ns: np.zeros((ns + 1, n)) for ns in set(self.steps)}  # b at j·dt, j = 0…ns
+        self._out, self._tmp, self._hold = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._b_start = np.zeros(n)
+        if int(accel_window) != accel_window or accel_window < 2:
+            raise ConfigError(f"must be an integer >= 2, got {accel_window!r}", field="accel_window")
+        self.window = int(accel_window)
+        self._vs, self._ts = np.zeros((self.window, n)), np.full(self.window, np.nan)  # ring of the last ticks
+        self._v_prev, self._t_prev = np.zeros(n), -np.inf
+        self._started = False
+        self._t0 = self._end = 0.0
+        self._w = np.zeros(size)
+        self._z = np.zeros(controller.targets.shape[1])
+
+    # ------------------------------------------------------------------ set-up
+    def start(self, q: np.ndarray, qdot: np.ndarray, f_hold: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """Begin the cycle at time ``t`` [s] from the arm at (q, q̇), delivering ``f_hold`` [N m].
+
+        ``f_hold`` is the torque that holds the arm where it is (c(q, 0) plus the disturbance at
+        rest, from a model or from the drive's current reading). Returns the measured z at t.
+        """
+        q, qdot, f_hold = (np.asarray(x, float) for x in (q, qdot, f_hold))
+        for name, x in (("q", q), ("qdot", qdot), ("f_hold", f_hold)):
+            if x.shape != (self.n,) or not np.all(np.isfinite(x)):
+                raise ConfigError(f"must be {self.n} finite values", field=name)
+        self.inner.reset(q, qdot, f_hold)
+        z = self.inner.measure(q, qdot, np.zeros(self.n))
+        self.controller.reset(z)
+        self._b_start = f_hold + self.damping * qdot  # b(0⁺) = f + D q̇: the holding torque
+        self._v_prev[:], self._t_prev = qdot, float(t)
+        self._started = True
+        self._begin_interval(0, float(t), z)
+        return z
+
+    def _begin_interval(self, k: int, t0: float, z: np.ndarray) -> None:
+        if k == 0:
+            self._record.new_cycle()
+        ns = self.steps[k]
+        w = self.controller.plan(k, z)
+        b = self._b[ns]
+        b[0] = self._b_start
+        b[1:] = self.inner.feedforward(self.controller.basis, float(self.durations[k]), w, self._grid[ns])
+        self._b_start = b[-1].copy()
+        self._w = np.asarray(w, float)
+        self.interval, self._t0, self._end = k, t0, t0 + float(self.durations[k])
+        self.log.events.append(ServoEvent(t0, "plan", f"cycle {self.cycle + 1}, interval {k + 1}"))
+
+    def _end_interval(self, t: float, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> None:
+        k, h = self.interval, self.cycle
+        z = self.inner.measure(q.copy(), qdot.copy(), qddot)
+        rec = self._record
+        rec.states[h][k], rec.torques[h][k], rec.controls[h][k] = z, self._out, self._w
+        rec.true_pos[h][k] = float(np.max(np.abs(q - self.controller.cycle.points[k])))
+        if not np.all(np.isfinite(z)):
+            self._trip(t, f"non-finite measurement at the end of cycle {h + 1}, interval {k + 1}")
+            return
+        self.controller.observe(k, z)
+        self.log.events.append(ServoEvent(t, "observe", f"cycle {h + 1}, interval {k + 1}"))
+        if k + 1 == self.controller.cycle.r:
+            pos = slice(0, self.n)
+            err = float(np.max(np.abs(rec.states[h][:, pos] - self.controller.targets[:, pos])))
+            self.done = h + 1
+            self.cycle = h + 1
+            if self._watch.after_cycle(err):
+                self._trip(t, f"position error {err:.3g} rad in cycle {h + 1} (best so far {self._watch.best:.3g})")
+                return
+        self._begin_interval((k + 1) % self.controller.cycle.r, t, z)
+
+    def _trip(self, t: float, reason: str) -> None:
+        if self.fault is None:
+            self.fault = reason
+            self.log.events.append(ServoEvent(t, "fault", reason))
+
+    # ------------------------------------------------------------------ the tick
+    def torque(self, t: float, q: np.ndarray, qdot: np.ndarray, *, qddot: np.ndarray | None = None) -> np.ndarray:
+        """The torque [N m] to apply from tick time ``t`` [s] until the next tick.
+
+        Args:
+            t: the tick's time [s] (need not be on the grid).
+            q: joint positions [rad].
+            qdot: joint velocities [rad/s].
+            qddot: the caller's acceleration estimate [rad/s²]; default the difference of the
+                velocities of the last two ticks (only used at interval ends).
+
+        Returns:
+            A view of the servo's output buffer (copy it to keep it).
+        """
+        if not self._started:
+            raise SimulationError("call start(q, qdot, f_hold) before the first tick", field="servo")
+        log = self.log
+        log.ticks += 1
+        gap = t - self._t_prev
+        if gap > log.max_gap and math.isfinite(gap):
+            log.max_gap = gap
+        if gap > 1.5 * self.dt:
+            log.missed_ticks += 1
+            log.events.append(ServoEvent(t, "missed tick", f"{gap / self.dt:.2f} dt since the last tick"))
+        finite = bool(np.isfinite(q).all() and np.isfinite(qdot).all() and math.isfinite(t))
+        if not finite:
+            self._trip(t, "non-finite state")
+        elif self.limits is not None and (np.any(q < self.limits[0] - self.tol)
+                                          or np.any(q > self.limits[1] + self.tol)):
+            self._trip(t, f"outside the position limits at t = {t:.4g} s")
+        if self.fault is None and t >= self._end - 0.5 * self.dt:
+            tick0 = time.perf_counter()
+            acc = qddot if qddot is not None else self._acceleration(t, qdot, gap)
+            self._end_interval(t, np.asarray(q, float), np.asarray(qdot, float), np.asarray(acc, float))
+            log.boundary_s.append(time.perf_counter() - tick0)
+        out, tmp = self._out, self._tmp
+        if self.fault is not None and self.on_fault == "stop":
+            out.fill(0.0)
+        else:
+            if self.fault is None:
+                b = self._b[self.steps[self.interval]]
+                x = min(max((t - self._t0) / self.dt + 1.0, 0.0), b.shape[0] - 1.0)
+                if abs(x - round(x)) < 1e-6:  # a tick on the grid takes the grid value itself
+                    x = float(round(x))
+                j = min(int(x), b.shape[0] - 2)
+                np.subtract(b[j + 1], b[j], out=tmp)
+                tmp *= x - j
+                np.add(tmp, b[j], out=self._hold)
+            out[:] = self._hold
+            if not self.damping_in_plant and finite:
+                np.multiply(self.damping, qdot, out=tmp)
+                out -= tmp
+        if self.elim is not None and (np.any(out > self.elim) or np.any(out < -self.elim)):
+            np.clip(out, -self.elim, self.elim, out=out)
+            log.saturated_ticks += 1
+        if finite:
+            self._v_prev[:] = qdot
+            slot = log.ticks % self.window
+            self._vs[slot], self._ts[slot] = qdot, t
+        self._t_prev = t
+        return out
+
+    def _acceleration(self, t: float, qdot: np.ndarray, gap: float) -> np.ndarray:
+        """q̈ at tick t from the velocities of the last ``accel_window`` ticks [rad/s²]."""
+        if self.window == 2 or np.isnan(self._ts).any():
+            return (qdot - self._v_prev) / max(gap, 1e-12)
+        ts = np.r_[self._ts, t]
+        vs = np.vstack([self._vs, qdot])
+        keep = np.argsort(ts)[-self.window:]
+        tc = ts[keep] - ts[keep].mean()
+        return tc @ (vs[keep] - vs[keep].mean(axis=0)) / (tc @ tc)
+
+    # ------------------------------------------------------------------ results
+    def results(self, *, robot: str, eps: float | None = None, meta: dict[str, Any] | None = None,
+                interrupted: bool = False, wall_time_s: float = 0.0, steps: int = 0,
+                limit_violation: dict[str, float] | None = None) -> Results:
+        """The completed cycles as :class:`~cyclic_arm.results.Results` (blocks of the controller's slow model)."""
+        ctrl = self.controller
+        n = self.n
+        blocks = ctrl.slow.blocks
+        info = run_meta(ctrl, eps=getattr(self.inner, "eps", eps), dt=self.dt, inner_loop=type(self.inner).__name__)
+        return self._record.results(
+            self.done, targets=ctrl.targets, blocks=blocks,
+            block_columns={b: slice(i * n, (i + 1) * n) for i, b in enumerate(blocks)}, true_position=True,
+            robot=robot, diverged=self.fault is not None and not interrupted, interrupted=interrupted,
+            stop_reason="interrupted" if interrupted else self.fault,
+            limit_violation=limit_violation or {"position": 0.0, "velocity": 0.0, "effort": 0.0},
+            wall_time_s=wall_time_s, steps=steps, meta={**info, "servo": self.log.summary(), **(meta or {})},
+            durations=self.durations, joint_points=ctrl.cycle.points,
+        )
