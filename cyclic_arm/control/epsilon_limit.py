@@ -40,6 +40,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..laws import UpdateLaw
+from ..laws.base import affine_matrix
 from ..robot import Robot
 from .cyclic import CyclicController
 from .epsilon import corrected_maps
@@ -133,14 +134,9 @@ def corrected_cycle_matrix(law: UpdateLaw, plant: FirstOrderPlant, eps: float) -
             law.observe(k, z)
         return np.concatenate([law.get_state(), x, z])
 
-    f0 = cycle(base)
-    cols = []
-    for i in range(base.size):
-        e = np.zeros(base.size)
-        e[i] = 1.0
-        cols.append(cycle(base + e) - f0)
+    matrix = affine_matrix(cycle, base)
     law.set_state(saved)
-    return np.array(cols).T
+    return matrix
 
 
 def corrected_radius(law: UpdateLaw, plant: FirstOrderPlant, eps: float) -> float:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..slow.lifted import LiftedSystem
 
-__all__ = ["Design", "UpdateLaw", "slow_cycle_matrix", "slow_radius"]
+__all__ = ["Design", "UpdateLaw", "affine_matrix", "slow_cycle_matrix", "slow_radius"]
 
 
 @dataclass(frozen=True)
@@ -133,13 +133,19 @@ def slow_cycle_matrix(law: UpdateLaw) -> np.ndarray:
             law.observe(k, z)
         return np.concatenate([law.get_state(), z])
 
-    f0 = cycle(base)
+    matrix = affine_matrix(cycle, base)
+    law.set_state(saved)
+    return matrix
+
+
+def affine_matrix(fn, base: np.ndarray) -> np.ndarray:
+    """The matrix of an affine map ``fn`` from its unit perturbations around ``base`` (exact up to rounding)."""
+    f0 = fn(base)
     cols = []
     for i in range(base.size):
         e = np.zeros(base.size)
         e[i] = 1.0
-        cols.append(cycle(base + e) - f0)
-    law.set_state(saved)
+        cols.append(fn(base + e) - f0)
     return np.array(cols).T
 
 
