@@ -203,8 +203,16 @@ class Results:
         )
 
     def save(self, out_dir: str | Path) -> Path:
-        """Write ``result.npz`` and ``summary.json`` into ``out_dir`` atomically."""
+        """Write ``result.npz`` and ``summary.json`` into ``out_dir`` atomically.
+
+        Raises:
+            ConfigError: ``out_dir`` is not a path, or is an existing file (not a directory).
+        """
+        if not isinstance(out_dir, (str, Path)) or not str(out_dir):
+            raise ConfigError(f"must be a directory path, got {out_dir!r}", field="out_dir")
         out = Path(out_dir)
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"{str(out)!r} is an existing file, not a directory", field="out_dir")
         arrays = {
             "states": self.states,
             "targets": self.targets,

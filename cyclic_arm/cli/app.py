@@ -8,6 +8,7 @@ interrupted or diverged run are still written when ``--out`` is given.
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -48,23 +49,38 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+def _cycles(text: str) -> int:
+    """A cycle count; ``1e6`` is accepted, so the budget (not the parser) refuses a huge one."""
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if not (math.isfinite(val) and val == int(val)):
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return int(val)
+
+
+#: Range of ``--speed``: outside it a live playback would last years or show no frame.
+SPEED_RANGE = (1e-3, 1e3)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cyclic-arm``."""
     p = _Parser(prog="cyclic-arm", description="Cyclic control of robot arms (Lucibello & Panzieri).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run a scenario file")
     run.add_argument("scenario", help="scenario TOML file")
-    run.add_argument("--cycles", type=int, help="override [simulation] cycles")
+    run.add_argument("--cycles", type=_cycles, help="override [simulation] cycles")
     run.add_argument("--out", help="directory for result.npz and summary.json")
     run.add_argument("--plant", help="override [plant] engine: pinocchio (ours) or mujoco")
     add_view_arguments(run)
     demo = sub.add_parser("demo", help="run the embedded default: the paper's two-link arm on its cycle")
-    demo.add_argument("--cycles", type=int, help="number of cycles (default 40)")
+    demo.add_argument("--cycles", type=_cycles, help="number of cycles (default 40)")
     demo.add_argument("--out", help="directory for result.npz and summary.json")
     demo.add_argument("--plant", help="the plant: pinocchio (ours, the default) or mujoco")
     add_view_arguments(demo)
     paper = sub.add_parser("paper", help="reproduce Section 4's two-link experiment (figures 3-8, summary.json)")
-    paper.add_argument("--cycles", type=int, default=50, help="number of cycles (default 50)")
+    paper.add_argument("--cycles", type=_cycles, default=50, help="number of cycles (default 50)")
     paper.add_argument("--out", default="runs/paper", help="output directory (default runs/paper)")
     paper.add_argument("--ideal", action="store_true", help="exact encoder and true velocity (no quantisation)")
     sub.add_parser("robots", help="list the robot names that can be loaded")
@@ -90,6 +106,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 check_output_path(getattr(args, flag), f"--{flag}", directory=is_dir)
         if args.command in ("run", "demo", "paper") and args.cycles is not None and args.cycles < 1:
             return bad_input("--cycles: must be a positive integer")
+        speed = getattr(args, "speed", None)
+        if speed is not None and not (math.isfinite(speed) and SPEED_RANGE[0] <= speed <= SPEED_RANGE[1]):
+            lo, hi = SPEED_RANGE
+            return bad_input(f"--speed: must be a finite number > 0, in [{lo:g}, {hi:g}] (times real time), "
+                             f"got {speed:g}")
         code = HANDLERS[args.command](args)
     except NativeBuildError as exc:  # one line; `cyclic-arm native` shows the compiler's output
         sys.stderr.write(f"error: {str(exc).splitlines()[0]} (`cyclic-arm native` shows the compiler's output)\n")

@@ -39,6 +39,26 @@ def _positive_float(text: str) -> float:
     return val
 
 
+#: Most samples per interval of ``check``: the plan keeps q, q̇, q̈ and τ at every sample,
+#: so 10⁵ samples cost about 3 MB per joint and interval.
+MAX_SAMPLES = 10**5
+
+
+def _samples(text: str) -> int:
+    """``--samples``: a positive integer (``1e4`` accepted) of at most :data:`MAX_SAMPLES`."""
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if not (np.isfinite(val) and val == int(val) and val >= 1):
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    if val > MAX_SAMPLES:
+        raise argparse.ArgumentTypeError(
+            f"{val:.3g} samples per interval need about {val * 4 * 8 * 8 / 1024**2:.3g} MiB per joint and interval "
+            f"and more in the manipulability pass; over the limit of {MAX_SAMPLES:g}")
+    return int(val)
+
+
 def _plan_csv(rep) -> bytes:
     p, names = rep.plan, rep.joints
     buf = io.StringIO()
@@ -208,7 +228,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     chk = sub.add_parser("check", help="check the slow plan against the URDF limits (no simulation)")
     chk.add_argument("scenario", help="scenario TOML file")
-    chk.add_argument("--samples", type=_positive_int, default=400, help="samples per interval (default 400)")
+    chk.add_argument("--samples", type=_samples, default=400, help="samples per interval (default 400)")
     chk.add_argument("--out", help="directory for plan.csv (joint trajectories and torques)")
 
     bas = sub.add_parser("bases", help="compare control bases: slow-solution indices and measured rate")

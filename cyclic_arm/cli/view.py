@@ -14,7 +14,7 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ConfigError
 from ..viz.clips import default_cycles, parse_show_cycles
@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from ..results import Results
     from ..scenario import Scenario
 
-__all__ = ["ViewOptions", "add_view_arguments"]
+__all__ = ["ViewOptions", "add_view_arguments", "scene_options"]
 
 
 def add_view_arguments(parser: argparse.ArgumentParser) -> None:
@@ -147,14 +147,45 @@ class ViewOptions:
 
         robot = load_scenario_robot(scenario.robot)
         cycles = self.cycles_for(res.cycles)
+        scene = scene_options(scenario, res)
         if self.html is not None:
             from ..viz.html import export_html
 
-            path = export_html(robot, res, self.html, cycles=cycles)
+            path = export_html(robot, res, self.html, cycles=cycles, **scene)
             out(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB, cycles {_ranges(cycles)})")
         if self.viz:
             from ..viz.live import play_live
             from ..viz.server import LiveServer
 
             server = None if self.viz_server is None else LiveServer.connect(self.viz_server)
-            play_live(robot, res, cycles=cycles, speed=self.speed, wait=self.wait, out=out, server=server)
+            play_live(robot, res, cycles=cycles, speed=self.speed, wait=self.wait, out=out, server=server, **scene)
+
+
+def scene_options(scenario: Scenario, res: Results) -> dict[str, Any]:
+    """The keyword options of both viewers for a run of ``scenario``: frames and overlay.
+
+    The markers and the force arrow go on the frame the cycle is about: the constrained
+    frame with a ``[constraint]``, the placed frame of a task-space cycle, else the
+    viewers' default (the last frame). ``[viz] frames`` chooses the traced frames. With a
+    ``[constraint]``, the overlay draws its surface and, when the run recorded the normal
+    force χ (a hybrid trajectory's ``chi`` [N]), the arrow at the constrained frame.
+    """
+    opts: dict[str, Any] = {}
+    spec = scenario.constraint
+    if spec is not None:
+        opts["ee_frame"] = spec.frame
+    elif scenario.task is not None:
+        opts["ee_frame"] = scenario.task.frame
+    if scenario.viz is not None and scenario.viz.frames is not None:
+        opts["trace_frames"] = list(scenario.viz.frames)
+    if spec is not None:
+        import numpy as np
+
+        from ..viz.overlay import overlay_for
+
+        chi = getattr(res.trajectory, "chi", None)
+        force = None if chi is None else np.asarray(chi, float)
+        if force is not None and spec.kind != "line":
+            force = force[:, 0]  # one surface, one normal component
+        opts["overlay"] = overlay_for(spec.kind, spec.geometry, force)
+    return opts

@@ -20,7 +20,10 @@ from ..errors import ConfigError
 from ..robot import Robot
 from .base import Constraint
 
-__all__ = ["FrameConstraint", "FrameLine", "FramePlane", "FrameSphere", "make_constraint"]
+__all__ = ["MAX_OFFSET", "FrameConstraint", "FrameLine", "FramePlane", "FrameSphere", "make_constraint"]
+
+#: Largest plane offset [m]: far beyond any arm's reach; larger values overflow the projection.
+MAX_OFFSET = 1e3
 
 
 def _unit(vec, fld: str) -> np.ndarray:
@@ -143,8 +146,10 @@ class FramePlane(FrameConstraint):
     def __init__(self, robot: Robot, frame: str, normal, offset: float = 0.0) -> None:
         super().__init__(robot, frame, 1)
         self.normal = _unit(normal, "constraint.normal")
-        if not np.isfinite(offset):
-            raise ConfigError(f"must be finite, got {offset}", field="constraint.offset")
+        if (isinstance(offset, (bool, np.bool_)) or not isinstance(offset, (int, float, np.integer, np.floating))
+                or not np.isfinite(offset) or abs(offset) > MAX_OFFSET):
+            raise ConfigError(f"must be a finite number of at most {MAX_OFFSET:g} m in magnitude (a plane beyond "
+                              f"any arm's reach), got {offset!r}", field="constraint.offset")
         self.offset = float(offset)
         self.name = f"plane n = {np.round(self.normal, 6).tolist()}, offset {self.offset:g} m (frame {frame!r})"
 

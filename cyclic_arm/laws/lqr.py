@@ -21,7 +21,11 @@ from scipy.linalg import solve_discrete_are
 from ..errors import GainError
 from .base import Design, UpdateLaw
 
-__all__ = ["LiftedLQRLaw"]
+__all__ = ["WEIGHT_RANGE", "LiftedLQRLaw"]
+
+#: Admissible range of the weights rho and q_int: relative to the unit weight of the
+#: cycle error, a weight outside it makes the Riccati equation numerically singular.
+WEIGHT_RANGE = (1e-8, 1e8)
 
 
 class LiftedLQRLaw(UpdateLaw):
@@ -32,15 +36,24 @@ class LiftedLQRLaw(UpdateLaw):
 
     def __init__(self, design: Design, *, rho: float = 0.1, q_int: float = 10.0) -> None:
         super().__init__(design)
-        if not (np.isfinite(rho) and rho > 0 and np.isfinite(q_int) and q_int > 0):
-            raise GainError(f"lifted-lqr needs rho > 0 and q_int > 0, got {rho}, {q_int}", field="controller")
+        for name, val in (("rho", rho), ("q_int", q_int)):
+            if isinstance(val, (bool, np.bool_)) or not isinstance(val, (int, float, np.integer, np.floating)):
+                raise GainError(f"lifted-lqr needs a number, got {type(val).__name__} {val!r}",
+                                field=f"controller.options.{name}")
+            if not (np.isfinite(val) and WEIGHT_RANGE[0] <= val <= WEIGHT_RANGE[1]):
+                raise GainError(f"lifted-lqr needs {WEIGHT_RANGE[0]:g} <= {name} <= {WEIGHT_RANGE[1]:g} (a weight "
+                                f"relative to the unit error weight), got {val!r}", field=f"controller.options.{name}")
         f, g = design.lifted.F, design.lifted.G
         nx = f.shape[0]
         fa = np.block([[f, np.zeros((nx, nx))], [np.eye(nx), np.eye(nx)]])
         ga = np.vstack([g, np.zeros_like(g)])
         q = np.diag(np.concatenate([np.ones(nx), q_int * np.ones(nx)]))
         r = rho * g.T @ g
-        x = solve_discrete_are(fa, ga, q, r)
+        try:
+            x = solve_discrete_are(fa, ga, q, r)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise GainError(f"the lifted LQR Riccati equation has no solution for rho = {rho:g}, q_int = {q_int:g}: "
+                            f"{exc}", field="controller.options") from exc
         self.K = np.linalg.solve(r + ga.T @ x @ ga, ga.T @ x @ fa)
         self.radius = float(np.max(np.abs(np.linalg.eigvals(fa - ga @ self.K))))
         self._nu0 = design.nominal_controls().ravel()

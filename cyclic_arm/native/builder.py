@@ -27,6 +27,7 @@ version and the identity (path, size, mtime) of the linked libraries and Eigen's
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import functools
 import hashlib
@@ -43,10 +44,14 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import threading
+import time
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
+from typing import TextIO
 
 import pinocchio as pin
 
@@ -65,6 +70,8 @@ _OWN_DEFINES = ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "EIGEN_MAX_STATIC_ALI
 EIGEN_VERSION = (3, 4)
 #: Longest compile allowed [s] (the lock is held meanwhile).
 COMPILE_TIMEOUT = 1800.0
+#: Seconds between the "still compiling" lines on stderr during a build [s].
+PROGRESS_EVERY = 10.0
 #: The file beside a module that records its SHA-256.
 MANIFEST = "manifest.json"
 
@@ -348,6 +355,39 @@ def _write_manifest(module: Path, digest: str) -> None:
             os.unlink(tmp)
 
 
+@contextlib.contextmanager
+def compile_progress(name: str, *, every: float | None = None, out: TextIO | None = None) -> Iterator[None]:
+    """Print ``still compiling NAME: 40 s`` every ``every`` seconds while the block runs.
+
+    A first build of ``steps.cpp`` keeps the compiler busy for 2 to 3 minutes with no
+    output of its own; a line with the elapsed time tells the user it is still working.
+    The lines come from a daemon thread, so the compile itself (``subprocess.run`` in the
+    calling thread) is unchanged, and the thread stops as soon as the block ends.
+
+    Args:
+        name: the source file's name, for the message.
+        every: seconds between lines [s]; default :data:`PROGRESS_EVERY`.
+        out: the stream written to; default ``sys.stderr`` (looked up when a line is written).
+    """
+    period = PROGRESS_EVERY if every is None else float(every)
+    done = threading.Event()
+    start = time.monotonic()
+
+    def tick() -> None:
+        while not done.wait(period):
+            stream = out if out is not None else sys.stderr
+            stream.write(f"still compiling {name}: {time.monotonic() - start:.0f} s\n")
+            stream.flush()
+
+    thread = threading.Thread(target=tick, name=f"compile-progress-{name}", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+
+
 def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None:
     """Compile ``source`` into ``module`` under ``folder``'s lock, unless another process did meanwhile."""
     name, suffix = source.stem, "".join(module.suffixes)
@@ -356,14 +396,16 @@ def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None
         fcntl.flock(lock, fcntl.LOCK_EX)
         if os.path.lexists(module) and _untrusted_module(module) is None:  # another process built it meanwhile
             return
-        _log.warning("compiling the native kernel %s against Pinocchio %s (once; about a minute) into %s",
+        # steps.cpp took 162 s on a 2-core machine running other jobs (about 110 s idle)
+        _log.warning("compiling the native kernel %s against Pinocchio %s (once; 2 to 3 minutes) into %s",
                      source.name, tools.pinocchio_version, folder)
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}-", suffix=suffix)
         os.close(fd)
         try:
             try:
-                done = subprocess.run(tools.command(source, Path(tmp)), capture_output=True, text=True, check=False,
-                                      timeout=COMPILE_TIMEOUT)
+                with compile_progress(source.name):
+                    done = subprocess.run(tools.command(source, Path(tmp)), capture_output=True, text=True,
+                                          check=False, timeout=COMPILE_TIMEOUT)
             except subprocess.TimeoutExpired as err:
                 raise NativeBuildError(f"compiling {source.name} took over {COMPILE_TIMEOUT:g} s",
                                        field="native") from err

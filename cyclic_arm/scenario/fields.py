@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["GEOMETRY", "MODEL_KEYS", "TABLES", "number", "string", "strings", "table", "vector"]
+__all__ = ["GEOMETRY", "MAX_DEPTH", "MAX_FILE_BYTES", "MODEL_KEYS", "TABLES", "check_document", "number", "string",
+           "strings", "table", "vector"]
+
+#: Largest scenario or sweep file [bytes]: a real one is a few KiB; a larger one would cost the
+#: parser time and memory (about 15 bytes of Python objects per byte of TOML) before any check.
+MAX_FILE_BYTES = 1024**2
+#: Deepest nesting of arrays and inline tables: a scenario needs 3 (a list of 3×3 orientations);
+#: the TOML parser recurses once per level and a deep file overflows the Python stack.
+MAX_DEPTH = 4
 
 #: Valid keys of each top-level table.
 TABLES = {
@@ -20,6 +29,7 @@ TABLES = {
     "plant": {"engine"},
     "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
                    "independent"},
+    "viz": {"frames"},
 }
 
 #: Valid keys of ``[constraint.model]``, the controller's approximate surface.
@@ -28,6 +38,37 @@ MODEL_KEYS = {"kind", "normal", "center", "radius", "direction", "offset"}
 #: Surface kind -> (required geometry keys, optional ones).
 GEOMETRY = {"plane": ({"normal"}, {"offset"}), "sphere": ({"center", "radius"}, set()),
             "line": ({"center", "direction"}, set())}
+
+
+_TOKENS = re.compile(
+    r'#[^\n]*'  # a comment
+    r'|"""[\s\S]*?"""' "|'''[\\s\\S]*?'''"  # multi-line strings
+    r'|"(?:\\.|[^"\\\n])*"' r"|'[^'\n]*'"  # one-line strings
+    r'|[\[\]{}]'
+)
+
+
+def check_document(text: str, fld: str, source: str | None = None) -> None:
+    """Refuse TOML text longer than :data:`MAX_FILE_BYTES` or nested deeper than :data:`MAX_DEPTH`.
+
+    Runs before the parser: the scan skips strings and comments and counts open ``[`` and
+    ``{`` (a ``[[table]]`` header counts 2). ``source`` (a file name) heads the message.
+    """
+    head = f"{source}: " if source else ""
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_FILE_BYTES:
+        raise ConfigError(f"{head}{size} bytes, over the limit of {MAX_FILE_BYTES} bytes", field=fld)
+    depth = 0
+    for tok in _TOKENS.finditer(text):
+        c = tok.group()
+        if c in ("[", "{"):
+            depth += 1
+            if depth > MAX_DEPTH:
+                line = text.count("\n", 0, tok.start()) + 1
+                raise ConfigError(f"{head}arrays or tables nested deeper than the limit of {MAX_DEPTH} levels "
+                                  f"(line {line})", field=fld)
+        elif c in ("]", "}"):
+            depth = max(0, depth - 1)
 
 
 def number(val: Any, fld: str, *, positive: bool = False, integer: bool = False) -> float:

@@ -23,7 +23,7 @@ from ..cycle import Cycle
 from ..errors import ConfigError
 from ..sim.plants import ENGINES
 from ..sim.steps import step_names
-from .fields import GEOMETRY, MODEL_KEYS, TABLES, number, string, strings, table, vector
+from .fields import GEOMETRY, MAX_FILE_BYTES, MODEL_KEYS, TABLES, check_document, number, string, strings, table, vector
 from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario, SimulationSpec
 from .task import parse_task, resolve_task
 
@@ -35,13 +35,17 @@ DEFAULT_SCENARIO = "two_link_paper"
 
 
 def parse_scenario(
-    text: str, *, name: str = "scenario", base_dir: str | Path = ".", ignore_tables: tuple[str, ...] = ()
+    text: str, *, name: str = "scenario", base_dir: str | Path = ".", ignore_tables: tuple[str, ...] = (),
+    source: str | None = None,
 ) -> Scenario:
     """Parse and validate scenario TOML ``text``; relative paths resolve against ``base_dir``.
+
+    ``source`` (the file's path) names the text in a refusal of its size or nesting depth.
 
     ``ignore_tables`` names extra top-level tables that a caller reads itself (e.g. a
     sweep file's ``[sweep]``); they are skipped instead of refused.
     """
+    check_document(text, "scenario", source=source)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -82,6 +86,7 @@ def parse_scenario(
             raise ConfigError(f"all points must have the same length, got {[len(p) for p in pts]}",
                               field="cycle.points")
         r = len(pts)
+        _check_points(r, len(pts[0]))
     else:
         request = parse_task(cyc)
         r = len(request.positions)
@@ -139,6 +144,7 @@ def parse_scenario(
     if "sensors" in doc:
         sen = table(doc, "sensors", False)
         sensors = {k: number(v, f"sensors.{k}", integer=k in ("seed", "degree")) for k, v in sen.items()}
+        _check_sensors(sensors, float(sum(durs)))
     constraint, forces = None, None
     if "constraint" in doc:
         constraint = parse_constraint(doc["constraint"])
@@ -158,7 +164,46 @@ def parse_scenario(
                           f"{', '.join(valid)}", field="simulation.step")
     plant = string(table(doc, "plant", False).get("engine", "pinocchio"), "plant.engine")
     sc = Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces, task)
+    if "viz" in doc:  # the viewers' [viz] table; its frames are checked against the robot (loaded only then)
+        from .build import load_scenario_robot
+        sc = sc.with_viz(table(doc, "viz", False), load_scenario_robot(robot).frame_names)
     return with_plant(sc, plant, field="plant.engine")
+
+
+#: Largest seed of the sensor noise generator (numpy takes non-negative integers; 64 bits).
+MAX_SEED = 2**64 - 1
+#: Largest fit degree of the measured inner loop: beyond it the fit is ill-conditioned.
+MAX_DEGREE = 10
+
+
+def _check_sensors(sensors: dict[str, float], period: float) -> None:
+    """Ranges of the ``[sensors]`` values that the number check alone lets through."""
+    seed = sensors.get("seed")
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"must be an integer in [0, 2**64 - 1], got {seed!r}", field="sensors.seed")
+    degree = sensors.get("degree")
+    if degree is not None and not 2 <= degree <= MAX_DEGREE:
+        raise ConfigError(f"must be an integer in [2, {MAX_DEGREE}], got {degree!r}", field="sensors.degree")
+    window = sensors.get("window")
+    if window is not None and not 0 < window <= period:
+        raise ConfigError(f"must be > 0 s and at most the cycle period T = {period:g} s (the fit window holds "
+                          f"window/dt readings), got {window!r}", field="sensors.window")
+
+
+def _check_points(r: int, n: int) -> None:
+    """Refuse a cycle whose lifted form would not fit the memory budget.
+
+    The controller's design builds the lifted maps of the whole cycle, about four dense
+    (r·3n)² matrices of doubles (3n slow-state columns per point).
+    """
+    from ..sim.budget import format_bytes, limits
+
+    need = 4 * (r * 3 * n) ** 2 * 8
+    mem, _ = limits()
+    if need > mem:
+        raise ConfigError(f"{r} points need about {format_bytes(need)} for the lifted form, over the limit of "
+                          f"{format_bytes(mem)} (set CYCLIC_ARM_MAX_MEMORY [bytes] to raise it)",
+                          field="cycle.points")
 
 
 def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario:
@@ -197,7 +242,7 @@ def load_scenario(path: str | Path) -> Scenario:
         text = resources.files("cyclic_arm").joinpath(f"scenarios/{DEFAULT_SCENARIO}.toml").read_text()
         return parse_scenario(text, name=DEFAULT_SCENARIO)
     p = Path(path)
-    return parse_scenario(read_text_file(p, "scenario"), name=p.stem, base_dir=p.parent)
+    return parse_scenario(read_text_file(p, "scenario"), name=p.stem, base_dir=p.parent, source=str(p))
 
 
 def read_text_file(path: Path, kind: str) -> str:
@@ -206,6 +251,13 @@ def read_text_file(path: Path, kind: str) -> str:
         raise ConfigError(f"{str(path)!r} is a directory; give a {kind} .toml file", field=kind)
     if not path.is_file():
         raise ConfigError(f"{kind} file {str(path)!r} does not exist", field=kind)
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise ConfigError(f"cannot read {str(path)!r}: {exc}", field=kind) from exc
+    if size > MAX_FILE_BYTES:  # checked before reading: the parser would need ~15x the file in memory
+        raise ConfigError(f"{kind} file {str(path)!r} is {size} bytes, over the limit of {MAX_FILE_BYTES} bytes",
+                          field=kind)
     try:
         return path.read_text()
     except (OSError, UnicodeDecodeError) as exc:

@@ -8,7 +8,7 @@ from typing import Any
 
 from ..cycle import Cycle
 
-__all__ = ["ConstraintSpec", "ControllerSpec", "RobotSpec", "Scenario", "SimulationSpec", "TaskSpaceCycle"]
+__all__ = ["ConstraintSpec", "ControllerSpec", "RobotSpec", "Scenario", "SimulationSpec", "TaskSpaceCycle", "VizSpec"]
 
 
 @dataclass(frozen=True)
@@ -94,8 +94,43 @@ class SimulationSpec:
 
 
 @dataclass(frozen=True)
+class VizSpec:
+    """``[viz]``: what the viewers draw (``--viz``, ``--html``); nothing here changes the run.
+
+    Attributes:
+        frames: the frames whose paths are traced, each a frame of the robot; None traces
+            the viewers' default (the last frame on a chain, every leaf frame on a tree).
+    """
+
+    frames: tuple[str, ...] | None = None
+
+    @classmethod
+    def parse(cls, tab: dict[str, Any], frame_names: list[str]) -> VizSpec:
+        """Validate a ``[viz]`` table (keys already checked) against the robot's ``frame_names``.
+
+        Raises:
+            ConfigError: ``frames`` is not a non-empty list of strings, or names a frame the
+                robot does not have (the message names it and lists the valid frames).
+        """
+        from ..errors import ConfigError
+        from .fields import strings
+
+        if "frames" not in tab:
+            return cls()
+        frames = strings(tab["frames"], "viz.frames")
+        if not frames:
+            raise ConfigError("must name at least one frame", field="viz.frames")
+        valid = set(frame_names)
+        for i, name in enumerate(frames):
+            if name not in valid:
+                raise ConfigError(f"unknown frame {name!r}; valid frames: {', '.join(frame_names)}",
+                                  field=f"viz.frames[{i}]")
+        return cls(tuple(dict.fromkeys(frames)))
+
+
+@dataclass(frozen=True)
 class Scenario:
-    """A validated scenario; ``disturbance`` and ``constraint`` are None when their table is absent.
+    """A validated scenario; ``disturbance``, ``constraint`` and ``viz`` are None when their table is absent.
 
     ``forces`` holds ``[cycle] forces`` (χ_k^d [N], r tuples of m) for a constrained arm; ``task``
     the requested positions when the cycle was given in task space.
@@ -113,3 +148,10 @@ class Scenario:
     forces: tuple[tuple[float, ...], ...] | None = None
     task: TaskSpaceCycle | None = None
     plant: str = "pinocchio"
+    viz: VizSpec | None = None
+
+    def with_viz(self, tab: dict[str, Any], frame_names: list[str]) -> Scenario:
+        """This scenario with its ``[viz]`` table ``tab``, checked against the robot's ``frame_names``."""
+        from dataclasses import replace
+
+        return replace(self, viz=VizSpec.parse(tab, frame_names))

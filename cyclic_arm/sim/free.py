@@ -26,12 +26,16 @@ from ..errors import ConfigError
 from ..inner import HighGainLoop, InnerLoop
 from ..results import Results, Trajectory
 from ..robot import Robot
+from .budget import check_run, estimate
 from .loop import (
     ClosedLoop,
     DivergenceRule,
     IntervalReport,
     check_cycles,
+    check_record_every,
+    check_type,
     interval_steps,
+    positive_number,
     run_cycles,
     run_meta,
     start_configuration,
@@ -141,6 +145,8 @@ def simulate(
     guard: Callable[[CyclicController, int, int, np.ndarray, np.ndarray], np.ndarray] | None = None,
     progress: Callable[[int, int], None] | None = None,
     step: str = "auto",
+    max_memory: float | None = None,
+    max_steps: float | None = None,
 ) -> Results:
     """Run ``cycles`` cycles of ``controller`` on ``robot``.
 
@@ -172,11 +178,24 @@ def simulate(
             compiled step loop where it applies (scalar damping, no sampled position loop,
             no state-dependent disturbance) and the Python one otherwise; both give the same
             results up to rounding, and ``meta["step"]`` says which ran.
+        max_memory: memory the run may need [bytes] (default 2 GiB, or ``CYCLIC_ARM_MAX_MEMORY``),
+            estimated before anything is allocated (:mod:`cyclic_arm.sim.budget`).
+        max_steps: integration steps the run may take (default 10⁹, or ``CYCLIC_ARM_MAX_STEPS``).
+
+    Raises:
+        ConfigError: a bad argument (named in ``field``), or a run over the budget.
 
     Returns:
         Results for the completed cycles (diverged or interrupted runs keep what they
         completed).
     """
+    check_type(robot, Robot, "robot")
+    check_type(controller, CyclicController, "controller")
+    check_type(disturbance, Disturbance, "disturbance", optional=True)
+    check_type(inner, InnerLoop, "inner", optional=True)
+    if inner is None:
+        eps = positive_number(eps, "controller.eps")
+    record_every = check_record_every(record_every)
     cycle = controller.cycle
     n = robot.nv
     if cycle.n != n:
@@ -187,6 +206,10 @@ def simulate(
     cycles = check_cycles(cycles)
     steps = interval_steps(cycle.durations, dt)
     rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
+    # before any buffer exists: the step rows hold q, q̇ (2n) and the torque (n) per step
+    check_run(estimate(cycles=cycles, r=cycle.r, state_width=controller.targets.shape[1], n=n,
+                       p=controller.basis.size, steps=steps, width=3 * n, record=bool(record),
+                       record_every=record_every), max_memory=max_memory, max_steps=max_steps)
     inner = inner if inner is not None else HighGainLoop(eps, n)
     if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
         disturbance = disturbance.with_period(cycle.period)

@@ -31,13 +31,17 @@ from ..errors import ConfigError, LeftChartError, SimulationError
 from ..inner.hybrid import HybridHighGainLoop
 from ..results import HybridTrajectory, Results
 from ..robot import Robot
+from .budget import check_run, estimate
 from .loop import (
     ClosedLoop,
     DivergenceRule,
     IntervalReport,
     RunStopped,
     check_cycles,
+    check_record_every,
+    check_type,
     interval_steps,
+    positive_number,
     run_cycles,
     run_meta,
     start_configuration,
@@ -221,6 +225,8 @@ def simulate_hybrid(
     divergence_growth: float = 10.0,
     step: str = "auto",
     progress: Callable[[int, int], None] | None = None,
+    max_memory: float | None = None,
+    max_steps: float | None = None,
 ) -> Results:
     """Run ``cycles`` hybrid cycles of ``controller`` on ``robot`` constrained to ``constraint``.
 
@@ -254,12 +260,24 @@ def simulate_hybrid(
             and the general step otherwise. All give the same results up to rounding;
             ``meta["step"]`` says which one ran.
         progress: called as ``progress(done, cycles)`` after each cycle.
+        max_memory: memory the run may need [bytes], as for :func:`~.free.simulate`.
+        max_steps: integration steps the run may take, as for :func:`~.free.simulate`.
+
+    Raises:
+        ConfigError: a bad argument (named in ``field``), or a run over the budget.
 
     Returns:
         Results with blocks ``tangent`` (max-abs error of ρ = [ζ; ζ̇; ζ̈]) and ``force``
         (max-abs χ error [N]); ``meta["max_constraint_violation"]`` is max |v(q)| [m] over
         all steps.
     """
+    check_type(robot, Robot, "robot")
+    check_type(controller, HybridCycleController, "controller")
+    check_type(constraint, Constraint, "constraint", optional=True)
+    check_type(disturbance, Disturbance, "disturbance", optional=True)
+    check_type(tangential, TangentialReaction, "tangential", optional=True)
+    eps = positive_number(eps, "controller.eps")
+    record_every = check_record_every(record_every)
     true = controller.constraint if constraint is None else constraint
     model_c = controller.constraint
     n, m = robot.nv, true.m
@@ -270,6 +288,10 @@ def simulate_hybrid(
     durations = controller.durations
     steps = interval_steps(durations, dt)
     rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
+    # before any buffer exists: the step rows hold q, q̇, χ and the torque per step
+    check_run(estimate(cycles=cycles, r=len(durations), state_width=controller.targets.shape[1], n=n,
+                       p=controller.basis.size, steps=steps, width=3 * n + m, record=bool(record),
+                       record_every=record_every), max_memory=max_memory, max_steps=max_steps)
     if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
         disturbance = disturbance.with_period(float(np.sum(durations)))
     alpha = 0.25 / dt if baumgarte is None else float(baumgarte)

@@ -26,8 +26,36 @@ __all__ = ["ClosedLoop", "CycleLog", "DivergenceRule", "IntervalReport", "RunSto
            "run_cycles", "run_meta"]
 
 
+def positive_number(val: Any, fld: str) -> float:
+    """``val`` as a finite float > 0; ConfigError naming ``fld`` for a string, a bool or a bad value."""
+    if isinstance(val, (bool, np.bool_)) or not isinstance(val, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"must be a number, got {type(val).__name__} {val!r}", field=fld)
+    if not (math.isfinite(val) and val > 0):
+        raise ConfigError(f"must be a finite number > 0, got {val!r}", field=fld)
+    return float(val)
+
+
+def check_record_every(val: Any) -> int:
+    """The decimation of the recorded trajectory, a positive integer [steps]."""
+    if isinstance(val, (bool, np.bool_)) or not isinstance(val, (int, np.integer)) or val < 1:
+        raise ConfigError(f"must be a positive integer [steps], got {val!r}", field="record_every")
+    return int(val)
+
+
+def check_type(val: Any, kind: type | tuple[type, ...], fld: str, *, optional: bool = False) -> None:
+    """Refuse ``val`` unless it is a ``kind`` (or None when ``optional``), naming ``fld``."""
+    if optional and val is None:
+        return
+    if not isinstance(val, kind):
+        names = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
+        raise ConfigError(f"must be a {names}{' or None' if optional else ''}, got {type(val).__name__}",
+                          field=fld)
+
+
 def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
     """Steps per interval; refuses dt ≤ 0, dt > min δ, or dt not dividing every δ."""
+    if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"dt must be a number [s], got {type(dt).__name__} {dt!r}", field="simulation.dt")
     if not (np.isfinite(dt) and dt > 0):
         raise ConfigError(f"dt must be finite and > 0 s, got {dt}", field="simulation.dt")
     if dt > float(np.min(durations)):
@@ -46,7 +74,8 @@ def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
 
 def check_cycles(cycles: float) -> int:
     """``cycles`` as a positive integer (ConfigError otherwise)."""
-    if int(cycles) != cycles or cycles < 1:
+    if (isinstance(cycles, (bool, np.bool_)) or not isinstance(cycles, (int, float, np.integer, np.floating))
+            or not math.isfinite(cycles) or int(cycles) != cycles or cycles < 1):
         raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
     return int(cycles)
 
@@ -55,11 +84,18 @@ def start_configuration(q0: np.ndarray | None, offset: np.ndarray | None, last_p
     """q0, or the last point plus ``offset`` [rad] (both checked: n finite values)."""
     n = last_point.size
     if q0 is None:
-        off = np.zeros(n) if offset is None else np.asarray(offset, float)
+        try:
+            off = np.zeros(n) if offset is None else np.asarray(offset, float)
+        except (TypeError, ValueError):
+            raise ConfigError(f"must be {n} finite values [rad], got {offset!r}",
+                              field="simulation.initial_offset") from None
         if off.shape != (n,) or not np.all(np.isfinite(off)):
             raise ConfigError(f"must be {n} finite values [rad]", field="simulation.initial_offset")
         q0 = last_point + off
-    q = np.array(q0, dtype=float)
+    try:
+        q = np.array(q0, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"q0 must be {n} finite values [rad], got {q0!r}", field="simulation.q0") from None
     if q.shape != (n,) or not np.all(np.isfinite(q)):
         raise ConfigError(f"q0 must be {n} finite values [rad]", field="simulation.q0")
     return q

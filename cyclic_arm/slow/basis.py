@@ -263,8 +263,13 @@ class LegendreBasis(Basis):
 
     def __init__(self, A: np.ndarray, V: np.ndarray, degree: int = 3) -> None:
         A, V = _check_model(A, V)
-        if isinstance(degree, bool) or int(degree) != degree or degree < 3:
+        if (isinstance(degree, bool) or not isinstance(degree, (int, np.integer, float)) or not np.isfinite(degree)
+                or int(degree) != degree or degree < 3):
             raise ConfigError(f"Legendre degree must be an integer ≥ 3, got {degree!r}", field="controller.basis")
+        if degree > MAX_LEGENDRE_DEGREE:
+            raise ConfigError(f"Legendre degree {int(degree)} is over the limit of {MAX_LEGENDRE_DEGREE}: its Gram "
+                              f"matrix needs about {int(degree) ** 2 // 16} quadrature panels of work and is "
+                              "numerically singular long before", field="controller.basis")
         super().__init__(V.shape[1], A.shape[0])
         self.A, self.V = A, V
         self.degree = int(degree)
@@ -344,6 +349,11 @@ def _min_energy(m: int, option: str, A: np.ndarray | None, V: np.ndarray | None,
     if A is None or V is None:
         A, V = _triple_integrator_matrices(m)
     return MinEnergyBasis(A, V)
+
+
+#: Highest Legendre degree: beyond it the quadrature cost grows as D² (D/16 panels of D
+#: columns) and the basis is numerically dependent, so P_k is ill-conditioned anyway.
+MAX_LEGENDRE_DEGREE = 60
 
 
 def _legendre(m: int, option: str, A: np.ndarray | None, V: np.ndarray | None, degree: int | None) -> Basis:

@@ -4,13 +4,19 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import re
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
 
 from ..errors import ConfigError
 
-__all__ = ["SINGLE_THREAD_ENV", "open_executor", "process_pool"]
+__all__ = ["SCHEDULER_ADDRESS", "SINGLE_THREAD_ENV", "open_executor", "process_pool"]
+
+#: The scheduler addresses accepted: plain TCP with a host and a port in 1..65535.
+SCHEDULER_ADDRESS = re.compile(
+    r"tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([1-9][0-9]{0,3}|[1-5][0-9]{4}|6[0-4][0-9]{3}|65[0-4][0-9]{2}"
+    r"|655[0-2][0-9]|6553[0-5])")
 
 #: Environment of the local worker processes: one BLAS/OpenMP thread each. Each
 #: simulation is single-threaded Python around Pinocchio; threaded BLAS on its small
@@ -56,13 +62,17 @@ def open_executor(workers: int | None = None, scheduler: str | None = None) -> I
         ConfigError: bad ``workers``, missing ``distributed``, or an unreachable scheduler.
     """
     if scheduler is not None:
+        if not isinstance(scheduler, str) or not SCHEDULER_ADDRESS.fullmatch(scheduler):
+            raise ConfigError(f"must be a Dask scheduler address tcp://HOST:PORT, got {scheduler!r} (other "
+                              "protocols, e.g. tls:// or ucx://, need a security or UCX setup the CLI does not "
+                              "make)", field="--scheduler")
         try:
             from distributed import Client
         except ImportError as exc:
             raise ConfigError("needs dask.distributed: pip install 'cyclic_arm[dask]'", field="--scheduler") from exc
         try:
             client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError, ImportError) as exc:
             msg = f"cannot connect to the Dask scheduler {scheduler!r}: {exc}"
             raise ConfigError(msg, field="--scheduler") from exc
         try:

@@ -20,6 +20,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..scenario import Scenario, parse_scenario, read_text_file
+from ..scenario.fields import check_document
 
 __all__ = ["SWEEP_KEYS", "SweepPoint", "SweepSpec", "load_sweep", "parse_sweep"]
 
@@ -89,12 +90,13 @@ def _amplitudes(val: Any) -> tuple[Amplitude, ...]:
     return tuple(out)
 
 
-def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".") -> SweepSpec:
+def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".", source: str | None = None) -> SweepSpec:
     """Parse and validate a sweep file's text (scenario tables plus ``[sweep]``).
 
     Raises:
         ConfigError: on a bad scenario, a missing/unknown ``[sweep]`` key, or bad values.
     """
+    check_document(text, "sweep", source=source)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -123,4 +125,4 @@ def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".") -
 def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file."""
     p = Path(path)
-    return parse_sweep(read_text_file(p, "sweep"), name=p.stem, base_dir=p.parent)
+    return parse_sweep(read_text_file(p, "sweep"), name=p.stem, base_dir=p.parent, source=str(p))

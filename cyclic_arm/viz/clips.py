@@ -26,7 +26,7 @@ class CycleClip:
         t: (F,) time since the start of the cycle [s], frame by frame.
         q: (F, n) joint positions at those times [rad].
         samples: (S, n) every recorded joint position of the cycle [rad] (for traces).
-        force: (F,) normal force at the frames [N], when a force series was given.
+        force: (F,) or (F, m) normal force at the frames [N], when a force series was given.
     """
 
     cycle: int
@@ -78,7 +78,7 @@ def cycle_clips(
         cycles: 1-based cycles to show; default the first and the last completed.
         fps: frames per second of the clips [1/s]; frames are linear interpolations of
             the recorded samples, which also decimates a finely recorded run.
-        force: optional (T,) normal force [N] aligned with ``res.trajectory.t``.
+        force: optional (T,) or (T, m) normal force [N] aligned with ``res.trajectory.t``.
 
     Raises:
         ConfigError: no trajectory, bad ``fps``, a cycle that was not completed, or a
@@ -96,8 +96,9 @@ def cycle_clips(
         raise ConfigError(f"need {res.r} positive durations [s], got {durations.tolist()}", field="durations")
     if force is not None:
         force = np.asarray(force, float)
-        if force.shape != tr.t.shape:
-            raise ConfigError(f"force must have shape {tr.t.shape} like trajectory.t, got {force.shape}", field="force")
+        if force.ndim not in (1, 2) or force.shape[0] != tr.t.shape[0]:
+            raise ConfigError(f"force must have shape {tr.t.shape} (or (T, m)) like trajectory.t, got {force.shape}",
+                              field="force")
     cycles = default_cycles(res.cycles) if cycles is None else tuple(cycles)
     for h in cycles:
         if not 1 <= h <= res.cycles:
@@ -113,6 +114,10 @@ def cycle_clips(
         nf = max(2, int(np.floor(period * fps)) + 1)
         tf = np.linspace(0.0, period, nf)
         qf = np.column_stack([np.interp(tf, ts, qs[:, j]) for j in range(qs.shape[1])])
-        ff = None if force is None else np.interp(tf, ts, force[sel])
+        ff = None
+        if force is not None:
+            fs = force[sel]
+            ff = (np.interp(tf, ts, fs) if fs.ndim == 1
+                  else np.column_stack([np.interp(tf, ts, fs[:, j]) for j in range(fs.shape[1])]))
         clips.append(CycleClip(cycle=h, t=tf, q=qf, samples=qs.copy(), force=ff))
     return clips

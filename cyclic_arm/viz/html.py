@@ -22,7 +22,7 @@ from ..robot import Robot
 from .clips import CycleClip, cycle_clips
 from .overlay import ConstraintOverlay
 from .recorder import SceneRecorder
-from .scene import ROOT, CycleScene
+from .scene import ROOT, CycleScene, marker_points
 
 __all__ = ["AnimatedScene", "InlineScene", "animated_scene", "export_html", "show"]
 
@@ -51,8 +51,8 @@ class AnimatedScene:
 
 
 def _markers(res: Results) -> np.ndarray:
-    """The joint points the equilibrium markers are drawn at (the projected ones on a surface) [rad]."""
-    return res.joint_points if res.joint_points is not None else res.targets[:, : res.nv]
+    """The joint points the markers are drawn at (the projected ones on a surface) [rad]."""
+    return marker_points(res)
 
 
 def animated_scene(
@@ -64,6 +64,7 @@ def animated_scene(
     overlay: ConstraintOverlay | None = None,
     ghosts: bool = False,
     ee_frame: str | None = None,
+    trace_frames: Sequence[str] | None = None,
     repetitions: int = 100,
 ) -> AnimatedScene:
     """Draw the scene of ``res`` into a recorder and animate the chosen cycles in turn.
@@ -75,15 +76,19 @@ def animated_scene(
         fps: frames per second of the animation [1/s] (the trajectory is resampled,
             which bounds the file size).
         overlay: optional constraint surface and normal force.
-        ghosts: draw a translucent arm at each equilibrium point.
-        ee_frame: end-effector frame of the traces and markers; default the last frame.
+        ghosts: draw a translucent arm at each joint point.
+        ee_frame: end-effector frame of the markers (drawn at ``res.joint_points``, see
+            :func:`~cyclic_arm.viz.scene.marker_points`) and the force arrow; default the last frame.
+        trace_frames: frames whose paths are traced; default
+            :func:`~cyclic_arm.viz.scene.default_trace_frames`.
         repetitions: how many times the animation loops when the page plays it.
     """
     force = None if overlay is None else overlay.force
     clips: list[CycleClip] = cycle_clips(res, cycles, fps=fps, force=force)
     recorder = SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
-    scene = CycleScene(vis, robot, clips, _markers(res), ee_frame=ee_frame, overlay=overlay, ghosts=ghosts)
+    scene = CycleScene(vis, robot, clips, _markers(res), ee_frame=ee_frame, trace_frames=trace_frames,
+                       overlay=overlay, ghosts=ghosts)
     scene.show(clips[0].q[0], force=None if clips[0].force is None else clips[0].force[0])
     anim = manim.Animation(default_framerate=fps)
     i = 0

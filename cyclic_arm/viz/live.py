@@ -19,7 +19,7 @@ from ..results import Results
 from ..robot import Robot
 from .clips import cycle_clips
 from .overlay import ConstraintOverlay
-from .scene import CycleScene
+from .scene import CycleScene, marker_points
 from .server import LiveServer
 
 __all__ = ["play_clips", "play_live"]
@@ -62,6 +62,8 @@ def play_live(
     wait: bool = True,
     fps: float = 30.0,
     overlay: ConstraintOverlay | None = None,
+    ee_frame: str | None = None,
+    trace_frames: Sequence[str] | None = None,
     server: LiveServer | None = None,
     browser_timeout: float | None = None,
     out: Callable[[str], None] = _say,
@@ -77,6 +79,10 @@ def play_live(
             With ``wait=False`` it plays at once and returns when done.
         fps: frame rate of the stream [1/s].
         overlay: optional constraint surface and normal force.
+        ee_frame: end-effector frame of the markers (drawn at ``res.joint_points``, the
+            projected points on a surface) and the force arrow; default the last frame.
+        trace_frames: frames whose paths are traced; default
+            :func:`~cyclic_arm.viz.scene.default_trace_frames`.
         server: a running server to use; default start one (and stop it on return).
         browser_timeout: give up waiting for a browser after this long [s] (None: forever).
         out: where to print the URL and status lines.
@@ -97,7 +103,8 @@ def play_live(
             out(f"meshcat viewer: {server.web_url} (server at {server.zmq_url})")
         vis = server.visualizer()
         vis.delete()
-        scene = CycleScene(vis, robot, clips, res.targets[:, : res.nv], overlay=overlay)
+        scene = CycleScene(vis, robot, clips, marker_points(res), ee_frame=ee_frame, trace_frames=trace_frames,
+                           overlay=overlay)
         scene.show(clips[0].q[0], force=None if clips[0].force is None else clips[0].force[0])
         if wait:
             out("open the URL in a browser to start playback (Ctrl-C to stop)")

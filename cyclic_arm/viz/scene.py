@@ -1,4 +1,4 @@
-"""The 3-D scene of a run: arm meshes, equilibrium points, end-effector traces, camera.
+"""The 3-D scene of a run: arm meshes, joint-point markers, frame traces, camera.
 
 :class:`CycleScene` draws into any ``meshcat.Visualizer`` (a live server or the
 offline :class:`~cyclic_arm.viz.recorder.SceneRecorder`) and places the arm with
@@ -19,6 +19,8 @@ import meshcat.geometry as mg
 import meshcat.transformations as mtf
 import numpy as np
 
+from ..errors import ConfigError
+from ..results import Results
 from ..robot import Robot
 from .clips import CycleClip
 from .overlay import ConstraintOverlay, _frame_with_axis
@@ -26,13 +28,63 @@ from .overlay import ConstraintOverlay, _frame_with_axis
 if TYPE_CHECKING:
     import pinocchio as pin
 
-__all__ = ["POINT_COLORS", "CycleScene", "camera_offset"]
+__all__ = ["POINT_COLORS", "CycleScene", "camera_offset", "default_trace_frames", "is_tree", "leaf_frames",
+           "marker_points"]
 
 #: Colours of points 1, 2, 3, … (matplotlib's tab10, as in the plots).
 POINT_COLORS = (0x1F77B4, 0xFF7F0E, 0x2CA02C, 0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x7F7F7F)
 _FIRST, _LAST = np.array([0.85, 0.15, 0.1]), np.array([0.1, 0.6, 0.2])  # trace colours, first → last cycle
 
 ROOT = "cyclic_arm"
+
+
+def marker_points(res: Results) -> np.ndarray:
+    """(r, n) the joint points the markers are drawn at [rad].
+
+    On a surface these are ``res.joint_points``, the points projected onto it, which is
+    where the arm comes to rest; the first n entries of the targets z_k^d are the
+    unprojected request and lie off the surface. Results without joint points (saved by
+    an older version) fall back to the targets.
+    """
+    if res.joint_points is not None:
+        return np.asarray(res.joint_points, float).reshape(res.r, -1)
+    return np.asarray(res.targets, float)[:, : res.nv]
+
+
+def _parent_frame(frame) -> int:
+    """Index of a Pinocchio frame's parent frame (``parentFrame`` since Pinocchio 3, ``previousFrame`` before)."""
+    return int(frame.parentFrame if hasattr(frame, "parentFrame") else frame.previousFrame)
+
+
+def is_tree(robot: Robot) -> bool:
+    """Whether the arm's joints branch (some joint carries two or more child joints)."""
+    parents = list(robot.model.parents)[1:]  # joint 0 is the universe
+    return any(parents.count(j) > 1 for j in set(parents))
+
+
+def leaf_frames(robot: Robot) -> list[str]:
+    """The frames at the tips of the kinematic tree, in model order.
+
+    A leaf frame is one no other frame hangs from, attached to a joint that carries no
+    further joint: the end of each branch (a finger, a tool). Leaves hanging from an inner
+    joint (a sensor frame on a mid link) are left out, as their traces repeat the branch's.
+    """
+    model = robot.model
+    parents = {_parent_frame(f) for f in model.frames}
+    inner_joints = set(list(model.parents)[1:])
+    return [f.name for i, f in enumerate(model.frames)
+            if i > 0 and i not in parents and int(f.parentJoint) > 0 and int(f.parentJoint) not in inner_joints]
+
+
+def default_trace_frames(robot: Robot, ee_frame: str) -> list[str]:
+    """The frames traced when none are chosen.
+
+    On a chain, ``ee_frame`` alone; on a tree, ``ee_frame`` and every leaf frame, so that
+    each branch's motion is seen.
+    """
+    if not is_tree(robot):
+        return [ee_frame]
+    return [ee_frame, *(f for f in leaf_frames(robot) if f != ee_frame)]
 
 
 def _hex(rgb: np.ndarray) -> int:
@@ -94,16 +146,23 @@ def _label_texture(text: str, color: int) -> mg.ImageTexture:
 
 
 class CycleScene:
-    """Arm, equilibrium points, traces and (optionally) a constraint, in one meshcat scene.
+    """Arm, joint-point markers, traces and (optionally) a constraint, in one meshcat scene.
+
+    The trace of the first traced frame is the node ``traces/cycle<h>``; each further
+    frame's is its child ``traces/cycle<h>/<frame>``, so the one visibility switch of
+    ``traces/cycle<h>`` shows or hides all of a cycle's traces.
 
     Args:
         vis: the meshcat visualizer to draw into.
         robot: the arm (meshes from its URDF, kinematics for the traces).
         clips: the cycles to show (see :func:`~cyclic_arm.viz.clips.cycle_clips`).
-        points: (r, n) equilibrium points q_k^d [rad].
-        ee_frame: end-effector frame; default the model's last frame.
+        points: (r, n) joint points of the cycle [rad], drawn as markers at ``ee_frame``
+            (see :func:`marker_points`).
+        ee_frame: end-effector frame of the markers and the force arrow; default the
+            model's last frame.
+        trace_frames: frames whose paths are traced; default :func:`default_trace_frames`.
         overlay: optional constraint surface and normal force.
-        ghosts: also draw a translucent arm at each equilibrium point.
+        ghosts: also draw a translucent arm at each joint point.
     """
 
     def __init__(
@@ -114,6 +173,7 @@ class CycleScene:
         points: np.ndarray,
         *,
         ee_frame: str | None = None,
+        trace_frames: Sequence[str] | None = None,
         overlay: ConstraintOverlay | None = None,
         ghosts: bool = False,
     ) -> None:
@@ -125,6 +185,12 @@ class CycleScene:
         self.points = np.asarray(points, float)
         self.ee_frame = ee_frame if ee_frame is not None else robot.frame_names[-1]
         robot.frame_id(self.ee_frame)  # raises RobotNotFound listing the frames
+        frames = default_trace_frames(robot, self.ee_frame) if trace_frames is None else list(trace_frames)
+        if not frames:
+            raise ConfigError("give at least one frame to trace", field="viz.frames")
+        for f in frames:
+            robot.frame_id(f)
+        self.trace_frames = list(dict.fromkeys(frames))  # each frame once, in the order given
         self.overlay = overlay
         with warnings.catch_warnings():  # Pinocchio warns about package dirs it was given
             warnings.simplefilter("ignore", UserWarning)
@@ -134,8 +200,11 @@ class CycleScene:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
-        self.point_xyz = np.array([self.ee(q) for q in self.points])
-        self.traces = [np.array([self.ee(q) for q in c.samples]) for c in self.clips]
+        self.point_xyz = np.array([self.ee(q) for q in self.points]).reshape(-1, 3)
+        #: frame -> one (S, 3) trace [m] per clip
+        self.frame_traces = {f: [np.array([robot.frame_position(np.asarray(q, float), f) for q in c.samples])
+                                 for c in self.clips] for f in self.trace_frames}
+        self.traces = self.frame_traces[self.trace_frames[0]]
         self._frame_camera()
         self._draw_points()
         self._draw_traces()
@@ -152,7 +221,7 @@ class CycleScene:
     @property
     def extent(self) -> float:
         """Size of the scene: largest distance of a trace point from the base [m]."""
-        pts = np.vstack([self.point_xyz, *self.traces])
+        pts = np.vstack([self.point_xyz, *(t for ts in self.frame_traces.values() for t in ts)])
         return max(float(np.max(np.linalg.norm(pts, axis=1))), 0.1)
 
     def _draw_points(self) -> None:
@@ -176,16 +245,23 @@ class CycleScene:
         m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(z, x), z, origin
         return m
 
+    def trace_path(self, cycle: int, frame: str) -> str:
+        """The scene path (below the visualizer's root) of ``frame``'s trace in cycle ``cycle``."""
+        base = f"{ROOT}/traces/cycle{cycle}"
+        return base if frame == self.trace_frames[0] else f"{base}/{frame.replace('/', '_')}"
+
     def _draw_traces(self) -> None:
-        for i, (clip, xyz) in enumerate(zip(self.clips, self.traces, strict=True)):
-            color = trace_color(i, len(self.clips))
-            geom = mg.PointsGeometry(np.ascontiguousarray(xyz.T, dtype=np.float32))
-            node = self.vis[f"{ROOT}/traces/cycle{clip.cycle}"]
-            node.set_object(mg.Line(geom, mg.LineBasicMaterial(color=color, linewidth=2.0)))
-            # WebGL draws lines one pixel wide: dots along the trace keep it visible
-            rgb = np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255], np.float32) / 255.0
-            dots = mg.PointsGeometry(geom.position, color=np.ascontiguousarray(np.tile(rgb, (xyz.shape[0], 1)).T))
-            node["dots"].set_object(mg.Points(dots, mg.PointsMaterial(size=0.012 * self.extent)))
+        for frame, traces in self.frame_traces.items():
+            for i, (clip, xyz) in enumerate(zip(self.clips, traces, strict=True)):
+                self._draw_trace(self.vis[self.trace_path(clip.cycle, frame)], xyz, trace_color(i, len(self.clips)))
+
+    def _draw_trace(self, node: meshcat.Visualizer, xyz: np.ndarray, color: int) -> None:
+        geom = mg.PointsGeometry(np.ascontiguousarray(xyz.T, dtype=np.float32))
+        node.set_object(mg.Line(geom, mg.LineBasicMaterial(color=color, linewidth=2.0)))
+        # WebGL draws lines one pixel wide: dots along the trace keep it visible
+        rgb = np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255], np.float32) / 255.0
+        dots = mg.PointsGeometry(geom.position, color=np.ascontiguousarray(np.tile(rgb, (xyz.shape[0], 1)).T))
+        node["dots"].set_object(mg.Points(dots, mg.PointsMaterial(size=0.012 * self.extent)))
 
     def _draw_ghosts(self, geom: pin.GeometryModel) -> None:
         from pinocchio.visualize import MeshcatVisualizer
@@ -203,9 +279,14 @@ class CycleScene:
     def _draw_overlay(self) -> None:
         ov = self.overlay
         node = self.vis[f"{ROOT}/constraint/surface"]
-        node.set_object(mg.Box([ov.size, ov.size, 0.002 * ov.size]),
-                        mg.MeshLambertMaterial(color=ov.color, opacity=0.35))
-        node.set_transform(ov.plane_pose())
+        if ov.kind == "sphere":
+            shape = mg.Sphere(float(ov.radius))
+        elif ov.kind == "line":
+            shape = mg.Cylinder(ov.size, 0.004 * self.extent)
+        else:
+            shape = mg.Box([ov.size, ov.size, 0.002 * ov.size])
+        node.set_object(shape, mg.MeshLambertMaterial(color=ov.color, opacity=0.35))
+        node.set_transform(ov.surface_pose())
         if ov.force is not None:
             self.vis[f"{ROOT}/constraint/force"].set_object(
                 mg.Cylinder(1.0, 0.008 * self.extent), mg.MeshLambertMaterial(color=0xCC2222)
@@ -216,7 +297,8 @@ class CycleScene:
         # shifted to put the framed points' centre there (grid lowered to the base, the
         # world axes hidden since they no longer mark the base).
         base = np.zeros((1, 3))
-        target, offset = camera_offset(np.vstack([base, self.point_xyz, *self.traces]))
+        traced = (t for ts in self.frame_traces.values() for t in ts)
+        target, offset = camera_offset(np.vstack([base, self.point_xyz, *traced]))
         self.camera_target, self.camera_position = target, target + offset
         self.vis[ROOT].set_transform(mtf.translation_matrix(-target))
         self.vis["/Grid"].set_transform(mtf.translation_matrix([0.0, 0.0, -float(target[2])]))
@@ -227,20 +309,27 @@ class CycleScene:
         )
 
     # ------------------------------------------------------------------ motion
-    def force_pose(self, q: np.ndarray, force: float) -> tuple[np.ndarray, float]:
-        """Pose of the force arrow (y axis along ±normal, centred) and its length [m]."""
+    def force_pose(self, q: np.ndarray, force) -> tuple[np.ndarray, float]:
+        """Pose of the force arrow and its length [m], for the normal force χ [N] at q [rad].
+
+        The arrow starts at the end effector and points along the reaction G(p)'χ (for a
+        plane, ±normal); its y axis (meshcat's cylinder axis) carries the direction and
+        its length is ``force_scale·|G(p)'χ|``, kept above 1 µm so the scale stays invertible.
+        """
         ov = self.overlay
-        length = ov.force_scale * float(force)
-        axis = ov.unit_normal * (1.0 if length >= 0 else -1.0)
-        length = max(abs(length), 1e-6)
-        return _frame_with_axis(axis, 1, self.ee(q) + 0.5 * length * axis), length
+        p = self.ee(q)
+        vec = ov.force_vector(p, force)
+        mag = float(np.linalg.norm(vec))
+        axis = vec / mag if mag > 1e-12 else ov.normals(p)[0]
+        length = max(ov.force_scale * mag, 1e-6)
+        return _frame_with_axis(axis, 1, p + 0.5 * length * axis), length
 
     def show(self, q: np.ndarray, *, force: float | None = None, frame=None) -> None:
         """Place the arm (and the force arrow) at q, live or into an animation frame.
 
         Args:
             q: joint positions [rad].
-            force: normal force χ [N] for the arrow, if the overlay has one.
+            force: normal force χ [N] for the arrow (m values on a line), if the overlay has one.
             frame: an animation frame (``Animation.at_frame(vis, i)``); None draws live.
         """
         viewer = self.arm.viewer

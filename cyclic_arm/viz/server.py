@@ -51,7 +51,9 @@ def _bridge_class():
         """A tornado application whose ``listen`` ignores the address and uses loopback."""
 
         def listen(self, port, address=None, **kwargs):  # the address is forced
-            return super().listen(port, address=LOOPBACK, **kwargs)
+            server = super().listen(port, address=LOOPBACK, **kwargs)
+            self.http_server = server  # its socket tells the port when the system chose it (--port 0)
+            return server
 
     class LoopbackBridge(zs.ZMQWebSocketBridge):
         """The bridge, its web server on 127.0.0.1, plus a ``clients`` query."""
@@ -72,16 +74,41 @@ def _bridge_class():
     return LoopbackBridge
 
 
+def check_port(port) -> int | None:
+    """A TCP port: None (first free from 7000), 0 (the system chooses) or 1..65535."""
+    if port is None:
+        return None
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ConfigError(f"must be an integer in 0..65535 (0: the system chooses), got {port!r}", field="--port")
+    return port
+
+
+def _real_web_url(bridge) -> str:
+    """The bridge's web URL with the port its socket is bound to (``--port 0`` reports 0 otherwise)."""
+    server = getattr(bridge.app, "http_server", None)
+    sockets = getattr(server, "_sockets", {}) if server is not None else {}
+    for sock in sockets.values():
+        port = sock.getsockname()[1]
+        return re.sub(r":\d+(/|$)", f":{port}\\1", bridge.web_url, count=1)
+    return bridge.web_url
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the loopback bridge until SIGINT/SIGTERM; prints ``zmq_url=`` and ``web_url=``."""
     import argparse
 
     p = argparse.ArgumentParser(description="meshcat server bound to 127.0.0.1 (cyclic_arm)")
-    p.add_argument("--port", type=int, default=None, help="web port (default: first free from 7000)")
+    p.add_argument("--port", type=int, default=None,
+                   help="web port 1..65535, or 0 for one the system chooses (default: first free from 7000)")
     args = p.parse_args(argv)
-    bridge = _bridge_class()(host=LOOPBACK, port=args.port)
+    try:
+        port = check_port(args.port)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        return 2
+    bridge = _bridge_class()(host=LOOPBACK, port=port)
     print(f"zmq_url={bridge.zmq_url}", flush=True)
-    print(f"web_url={bridge.web_url}", flush=True)
+    print(f"web_url={_real_web_url(bridge)}", flush=True)
 
     def stop(signum, frame):
         bridge.ioloop.asyncio_loop.call_soon_threadsafe(bridge.ioloop.stop)
@@ -102,7 +129,7 @@ class LiveServer:
     """
 
     def __init__(self, *, port: int | None = None, timeout: float = 20.0) -> None:
-        self.port = port
+        self.port = check_port(port)
         self.timeout = timeout
         self.proc: subprocess.Popen | None = None
         self.zmq_url: str | None = None

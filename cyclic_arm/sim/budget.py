@@ -1,0 +1,123 @@
+"""The resource budget of a run, estimated before anything is allocated.
+
+A run stores r·N doubles of per-cycle data per cycle (states, torques, controls), keeps
+per interval a step buffer of (ns + 1)·width doubles (ns = δ/dt steps, width the state
+and torque columns of a step), and, when recording, (t, q, q̇, f) every ``record_every``
+steps. It integrates cycles·Σ ns steps. A setting that would exceed the budget (a tiny
+dt, a huge number of cycles or points) is refused up front with the estimate and the
+limit, instead of running out of memory or running for days.
+
+The budget is :data:`DEFAULT_MAX_MEMORY` bytes and :data:`DEFAULT_MAX_STEPS` steps,
+overridable by the environment variables ``CYCLIC_ARM_MAX_MEMORY`` [bytes] and
+``CYCLIC_ARM_MAX_STEPS``, or by the ``max_memory`` / ``max_steps`` keywords.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ..errors import ConfigError
+
+__all__ = ["DEFAULT_MAX_MEMORY", "DEFAULT_MAX_STEPS", "Budget", "check_run", "format_bytes", "limits"]
+
+#: Memory a run may allocate by default: 2 GiB.
+DEFAULT_MAX_MEMORY = 2 * 1024**3
+#: Integration steps a run may take by default (about an hour of the compiled step).
+DEFAULT_MAX_STEPS = 10**9
+
+_DOUBLE = 8
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes in B, KiB, MiB, GiB or TiB, three significant digits."""
+    if not math.isfinite(n):
+        return "more than 1.8e308 B"
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if abs(n) < 1024:
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} TiB"
+
+
+def _env(name: str, default: int) -> int:
+    raw = os.environ.get(name)
+    if raw is None or raw == "":
+        return default
+    try:
+        val = float(raw)
+    except ValueError:
+        raise ConfigError(f"must be a number, got {raw!r}", field=name) from None
+    if not (math.isfinite(val) and val > 0):
+        raise ConfigError(f"must be a finite number > 0, got {raw!r}", field=name)
+    return int(val)
+
+
+def limits(max_memory: float | None = None, max_steps: float | None = None) -> tuple[int, int]:
+    """The memory [bytes] and step budgets: the keywords, else the environment, else the defaults."""
+    mem = _env("CYCLIC_ARM_MAX_MEMORY", DEFAULT_MAX_MEMORY) if max_memory is None else max_memory
+    stp = _env("CYCLIC_ARM_MAX_STEPS", DEFAULT_MAX_STEPS) if max_steps is None else max_steps
+    for name, val in (("max_memory", mem), ("max_steps", stp)):
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
+            raise ConfigError(f"must be a finite number > 0, got {val!r}", field=name)
+    return int(mem), int(stp)
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What a run needs: ``memory`` [bytes] and ``steps`` (integration steps)."""
+
+    memory: float
+    steps: float
+    buffers: float = 0.0
+    cycle_steps: float = 0.0
+
+
+def estimate(*, cycles: float, r: int, state_width: int, n: int, p: int, steps: Sequence[int], width: int,
+             record: bool = False, record_every: int = 10) -> Budget:
+    """The memory [bytes] and steps of a run, from its sizes alone (nothing is allocated).
+
+    Args:
+        cycles: cycles to run.
+        r: points per cycle.
+        state_width: columns of z (N).
+        n: joints.
+        p: control parameters per interval.
+        steps: steps per interval (ns).
+        width: columns of a step buffer row (state and torque).
+        record: whether the trajectory is kept.
+        record_every: decimation of the recorded trajectory [steps].
+    """
+    per_cycle = r * (state_width + n + p + 1) * _DOUBLE
+    max_ns = max(steps) if len(steps) else 0
+    buffers = (max_ns + 1) * (width + 5 * n + 1) * _DOUBLE  # step rows, time grid, feed-forward, torque, temporaries
+    total_steps = float(cycles) * float(sum(steps))
+    traj = total_steps / max(1, record_every) * (1 + 3 * n) * _DOUBLE if record else 0.0
+    return Budget(memory=float(cycles) * per_cycle + buffers + traj, steps=total_steps, buffers=buffers,
+                  cycle_steps=float(sum(steps)))
+
+
+def check_run(need: Budget, *, max_memory: float | None = None, max_steps: float | None = None) -> None:
+    """Refuse a run whose estimate exceeds the budget.
+
+    The buffers of one interval, allocated at once, may take an eighth of the memory
+    budget (a tiny dt makes them huge long before the run is long). The ConfigError names
+    ``simulation.dt`` when those buffers or one cycle's steps alone are over the limit,
+    else ``simulation.cycles``.
+    """
+    mem, stp = limits(max_memory, max_steps)
+    if need.buffers > mem / 8:
+        raise ConfigError(f"one interval's step buffers need about {format_bytes(need.buffers)}, over the limit of "
+                          f"{format_bytes(mem / 8)} (an eighth of the memory budget; set CYCLIC_ARM_MAX_MEMORY "
+                          "[bytes] to raise it, or choose a larger dt)", field="simulation.dt")
+    if need.memory > mem:
+        field = "simulation.cycles"
+        raise ConfigError(f"the run needs about {format_bytes(need.memory)} of memory, over the limit of "
+                          f"{format_bytes(mem)} (set CYCLIC_ARM_MAX_MEMORY [bytes] to raise it)", field=field)
+    if need.steps > stp:
+        field = "simulation.dt" if need.cycle_steps > stp else "simulation.cycles"
+        count = f"{need.steps:.3g}" if math.isfinite(need.steps) else "more than 1.8e308"
+        raise ConfigError(f"the run needs about {count} integration steps, over the limit of {stp:.3g} "
+                          "(set CYCLIC_ARM_MAX_STEPS to raise it)", field=field)
