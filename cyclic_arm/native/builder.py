@@ -216,6 +216,11 @@ def _untrusted_dir(path: Path, *, follow: bool = False) -> str | None:
         return f"{path} is a symbolic link"
     if not stat.S_ISDIR(st.st_mode):
         return f"{path} is not a directory"
+    return _not_private(path, st)
+
+
+def _not_private(path: Path, st: os.stat_result) -> str | None:
+    """Why ``path`` (with its stat ``st``) is not ours alone: another owner, or writable by group or others."""
     if st.st_uid != os.getuid():
         return f"{path} is owned by uid {st.st_uid}, not by you (uid {os.getuid()})"
     if st.st_mode & 0o022:
@@ -228,11 +233,7 @@ def _untrusted_file(path: Path) -> str | None:
     st = os.lstat(path)
     if not stat.S_ISREG(st.st_mode):
         return f"{path} is not a regular file"
-    if st.st_uid != os.getuid():
-        return f"{path} is owned by uid {st.st_uid}, not by you (uid {os.getuid()})"
-    if st.st_mode & 0o022:
-        return f"{path} is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o})"
-    return None
+    return _not_private(path, st)
 
 
 def _sha256(path: Path) -> str:

@@ -17,6 +17,7 @@ and the measured slow state goes back to the run loop.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,7 +43,7 @@ from .loop import (
 )
 from .steps import FreeProblem, Grid, make_step
 
-__all__ = ["FreeArm", "simulate"]
+__all__ = ["FreeArm", "FreeRun", "check_free_run", "simulate"]
 
 
 class FreeArm(ClosedLoop):
@@ -126,6 +127,61 @@ class FreeArm(ClosedLoop):
         return Trajectory(*(np.concatenate([part[i] for part in parts]) for i in range(4)))
 
 
+@dataclass(frozen=True)
+class FreeRun:
+    """The checked arguments of a free-arm run (:func:`check_free_run`).
+
+    Attributes:
+        cycles: cycles to run; steps: steps per interval; rule: the divergence rule.
+        disturbance: d with the cycle period filled in, or None; q0: the start [rad].
+        record_every: decimation [steps]; eps: ε of the default inner loop.
+    """
+
+    cycles: int
+    steps: list[int]
+    rule: DivergenceRule
+    disturbance: Disturbance | None
+    q0: np.ndarray
+    record_every: int
+    eps: float
+
+
+def check_free_run(robot: Robot, controller: CyclicController, *, cycles, eps, dt, inner: InnerLoop | None,
+                   disturbance: Disturbance | None, q0, initial_offset, record: bool, record_every,
+                   divergence_bound, divergence_growth, max_memory=None, max_steps=None) -> FreeRun:
+    """Check the arguments a free-arm run takes, whatever plant it runs on, before anything is allocated.
+
+    Raises:
+        ConfigError: a bad argument (named in ``field``), or a run over the budget
+            (:mod:`cyclic_arm.sim.budget`).
+    """
+    check_type(robot, Robot, "robot")
+    check_type(controller, CyclicController, "controller")
+    check_type(disturbance, Disturbance, "disturbance", optional=True)
+    check_type(inner, InnerLoop, "inner", optional=True)
+    if inner is None:
+        eps = positive_number(eps, "controller.eps")
+    record_every = check_record_every(record_every)
+    cycle = controller.cycle
+    n = robot.nv
+    if cycle.n != n:
+        raise ConfigError(
+            f"each point must have {n} joint values (robot {robot.name!r}), got {cycle.n}", field="cycle.points"
+        )
+    cycle.check_limits(robot.lower, robot.upper)
+    cycles = check_cycles(cycles)
+    steps = interval_steps(cycle.durations, dt)
+    rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
+    # before any buffer exists: the step rows hold q, q̇ (2n) and the torque (n) per step
+    check_run(estimate(cycles=cycles, r=cycle.r, state_width=controller.targets.shape[1], n=n,
+                       p=controller.basis.size, steps=steps, width=3 * n, record=bool(record),
+                       record_every=record_every), max_memory=max_memory, max_steps=max_steps)
+    if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
+        disturbance = disturbance.with_period(cycle.period)
+    q = start_configuration(q0, initial_offset, cycle.points[-1])
+    return FreeRun(cycles, steps, rule, disturbance, q, record_every, eps)
+
+
 def simulate(
     robot: Robot,
     controller: CyclicController,
@@ -189,31 +245,14 @@ def simulate(
         Results for the completed cycles (diverged or interrupted runs keep what they
         completed).
     """
-    check_type(robot, Robot, "robot")
-    check_type(controller, CyclicController, "controller")
-    check_type(disturbance, Disturbance, "disturbance", optional=True)
-    check_type(inner, InnerLoop, "inner", optional=True)
-    if inner is None:
-        eps = positive_number(eps, "controller.eps")
-    record_every = check_record_every(record_every)
-    cycle = controller.cycle
-    n = robot.nv
-    if cycle.n != n:
-        raise ConfigError(
-            f"each point must have {n} joint values (robot {robot.name!r}), got {cycle.n}", field="cycle.points"
-        )
-    cycle.check_limits(robot.lower, robot.upper)
-    cycles = check_cycles(cycles)
-    steps = interval_steps(cycle.durations, dt)
-    rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
-    # before any buffer exists: the step rows hold q, q̇ (2n) and the torque (n) per step
-    check_run(estimate(cycles=cycles, r=cycle.r, state_width=controller.targets.shape[1], n=n,
-                       p=controller.basis.size, steps=steps, width=3 * n, record=bool(record),
-                       record_every=record_every), max_memory=max_memory, max_steps=max_steps)
-    inner = inner if inner is not None else HighGainLoop(eps, n)
-    if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
-        disturbance = disturbance.with_period(cycle.period)
-    q = start_configuration(q0, initial_offset, cycle.points[-1])
+    run = check_free_run(robot, controller, cycles=cycles, eps=eps, dt=dt, inner=inner, disturbance=disturbance,
+                         q0=q0, initial_offset=initial_offset, record=record, record_every=record_every,
+                         divergence_bound=divergence_bound, divergence_growth=divergence_growth,
+                         max_memory=max_memory, max_steps=max_steps)
+    cycle, cycles, steps, rule, disturbance, q = (controller.cycle, run.cycles, run.steps, run.rule,
+                                                  run.disturbance, run.q0)
+    record_every, eps = run.record_every, run.eps
+    inner = inner if inner is not None else HighGainLoop(eps, robot.nv)
     arm = FreeArm(robot, controller, inner, q, dt=dt, steps=steps, disturbance=disturbance,
                   start_in_equilibrium=start_in_equilibrium, step=step, record_every=record_every)
     meta = run_meta(controller, eps=getattr(inner, "eps", eps), dt=dt, inner_loop=type(inner).__name__)

@@ -16,12 +16,12 @@ from collections.abc import Callable
 import numpy as np
 
 from ..control.cyclic import CyclicController
-from ..disturbance import Disturbance, PeriodicTorque
+from ..disturbance import Disturbance
 from ..errors import ConfigError
 from ..inner import HighGainLoop
 from ..results import Results, Trajectory
 from ..robot import Robot
-from .loop import DivergenceRule, check_cycles, interval_steps, start_configuration
+from .free import check_free_run
 from .plants import Plant
 from .servo import Servo
 
@@ -132,22 +132,13 @@ def simulate_on(
     """
     from .plants import make_plant
 
-    cycle = controller.cycle
-    n = robot.nv
-    if cycle.n != n:
-        raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r}), got {cycle.n}",
-                          field="cycle.points")
-    cycle.check_limits(robot.lower, robot.upper)
-    cycles = check_cycles(cycles)
-    interval_steps(cycle.durations, dt)
-    rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
-    inner = HighGainLoop(eps, n)
-    if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
-        disturbance = disturbance.with_period(cycle.period)
-    q = start_configuration(q0, initial_offset, cycle.points[-1])
+    run = check_free_run(robot, controller, cycles=cycles, eps=eps, dt=dt, inner=None, disturbance=disturbance,
+                         q0=q0, initial_offset=initial_offset, record=record, record_every=record_every,
+                         divergence_bound=divergence_bound, divergence_growth=divergence_growth)
+    inner = HighGainLoop(run.eps, robot.nv)
     plant = make_plant(engine, robot, damping=inner.damping, dt=dt)
-    servo = Servo(controller, inner, dt=dt, damping_in_plant=True, divergence=rule,
+    servo = Servo(controller, inner, dt=dt, damping_in_plant=True, divergence=run.rule,
                   position_limits=(robot.lower, robot.upper))
-    return run_ticks(servo, plant, cycles=cycles, q0=q, disturbance=disturbance, jitter=jitter,
-                     robot_name=robot.name, progress=progress, record_every=int(record_every) if record else 0,
+    return run_ticks(servo, plant, cycles=run.cycles, q0=run.q0, disturbance=run.disturbance, jitter=jitter,
+                     robot_name=robot.name, progress=progress, record_every=run.record_every if record else 0,
                      limits=(robot.lower, robot.upper, robot.velocity_limit, robot.effort_limit))
