@@ -9,7 +9,7 @@ from problems import WALL_JOINT_POINTS, scenario_text
 
 import cyclic_arm as ca
 from cyclic_arm.cli.app import main
-from cyclic_arm.robot import _bundled_urdf
+from cyclic_arm.robot.catalog import _bundled_urdf
 
 BASE = scenario_text(cycles=2, disturbance=True)
 

@@ -17,7 +17,7 @@ def test_default_scenario_loads_and_builds():
 
 
 def test_urdf_path_relative_to_scenario(tmp_path):
-    from cyclic_arm.robot import _bundled_urdf
+    from cyclic_arm.robot.catalog import _bundled_urdf
 
     (tmp_path / "arm.urdf").write_text(_bundled_urdf("two_link_paper").read_text())
     text = BASE.replace('name = "two_link_paper"', 'urdf = "arm.urdf"')

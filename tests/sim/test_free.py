@@ -107,7 +107,7 @@ def test_six_and_seven_dof_arms_converge(request, name, points):
 
 
 def test_limit_violation_matches_trajectory(tmp_path, two_link, paper_cycle):
-    from cyclic_arm.robot import _bundled_urdf
+    from cyclic_arm.robot.catalog import _bundled_urdf
 
     text = _bundled_urdf("two_link_paper").read_text().replace('lower="-3.14159265358979"', 'lower="-0.8"')
     path = tmp_path / "tight.urdf"

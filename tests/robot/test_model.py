@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import cyclic_arm as ca
-from cyclic_arm.robot import _bundled_urdf
+from cyclic_arm.robot.catalog import _bundled_urdf
 
 J1, J2, L1, S2, M2 = 0.447, 0.303, 0.3, 0.5369, 1.8
 

@@ -12,7 +12,8 @@ from problems import scenario_text
 import cyclic_arm as ca
 from cyclic_arm.cli.app import main
 from cyclic_arm.errors import ConfigError
-from cyclic_arm.robot import _bundled_urdf, check_mesh_paths
+from cyclic_arm.robot import check_mesh_paths
+from cyclic_arm.robot.catalog import _bundled_urdf
 
 #: A marker that no robot's mesh contains: found in the page only if the file was embedded.
 MARKER = "creds-3f9d2c7a-do-not-publish"

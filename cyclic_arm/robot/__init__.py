@@ -1,0 +1,14 @@
+"""Robot layer: fixed-base arms as read-only Pinocchio models.
+
+This is the only room, together with the constraint layer, that talks to Pinocchio for
+kinematics and dynamics. :mod:`.catalog` says which robots exist, :mod:`.load` builds them,
+:mod:`.model` is the :class:`Robot` itself and :mod:`.meshes` guards the files its
+visuals may read.
+"""
+
+from .catalog import BUNDLED_ROBOTS, available_robots
+from .load import load_robot
+from .meshes import MeshPathError, check_mesh_paths
+from .model import Robot
+
+__all__ = ["BUNDLED_ROBOTS", "MeshPathError", "Robot", "available_robots", "check_mesh_paths", "load_robot"]

@@ -1,0 +1,185 @@
+"""The :class:`Robot`: a read-only wrapper around a Pinocchio model of a fixed-base arm.
+
+It provides the terms of the equation of motion (1),
+
+    B(q) q̈ + c(q̇, q) + d = f,
+
+with B from CRBA (symmetrised), c from the nonlinear effects (Coriolis, centripetal
+and gravity), and forward/inverse dynamics through ABA/RNEA.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import RobotModelError, RobotNotFound
+from .meshes import check_mesh_paths
+
+__all__ = ["Robot"]
+
+
+@dataclass
+class Robot:
+    """A fixed-base arm: Pinocchio model plus the data derived from it.
+
+    Build it with :func:`load_robot`. The wrapper never mutates ``model``; simulation
+    models with extra armature are copies (:meth:`simulation_model`).
+
+    Attributes:
+        name: robot name or URDF stem.
+        model: the (possibly reduced) Pinocchio model; treat as read-only.
+        urdf_path: URDF the model was built from, if any.
+        package_dirs: directories that ``package://`` URIs resolve against.
+        locked_joints: names of the joints locked in the reduced model.
+        mesh_roots: the only directories meshes may be read from (empty: ``package_dirs`` and
+            the URDF's directory); :func:`load_robot` narrows it to example-robot-data's own
+            package directory for its robots.
+    """
+
+    name: str
+    model: pin.Model
+    urdf_path: Path | None = None
+    package_dirs: tuple[str, ...] = ()
+    locked_joints: tuple[str, ...] = ()
+    mesh_roots: tuple[str, ...] = ()
+    _full_model: pin.Model | None = field(default=None, repr=False)
+    _lock_ids: tuple[int, ...] = field(default=(), repr=False)
+    _q_lock: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.model.nq != self.model.nv:
+            raise RobotModelError(
+                f"robot {self.name!r} has nq={self.model.nq} != nv={self.model.nv}; cyclic_arm "
+                "supports revolute and prismatic joints only (lock or replace continuous, "
+                "spherical and free-flyer joints)",
+                field="robot",
+            )
+        if self.model.nv == 0:
+            raise RobotModelError(f"robot {self.name!r} has no movable joint", field="robot")
+        self.data = self.model.createData()
+        b = self.mass_matrix(pin.neutral(self.model))
+        if not np.all(np.isfinite(b)) or np.linalg.eigvalsh(b)[0] <= 1e-12 * max(1.0, np.abs(b).max()):
+            raise RobotModelError(
+                f"robot {self.name!r}: inertia matrix B(q) is singular at the neutral "
+                "configuration (links with zero mass or inertia?)",
+                field="robot",
+            )
+
+    # ----------------------------------------------------------------- structure
+    @property
+    def nv(self) -> int:
+        """Number of joints (degrees of freedom) n."""
+        return int(self.model.nv)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the movable joints, in velocity order."""
+        return [self.model.names[j] for j in range(1, self.model.njoints)]
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of all frames of the model."""
+        return [f.name for f in self.model.frames]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower position limits [rad or m]."""
+        return np.array(self.model.lowerPositionLimit, dtype=float)
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper position limits [rad or m]."""
+        return np.array(self.model.upperPositionLimit, dtype=float)
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Velocity limits [rad/s or m/s]."""
+        return np.array(self.model.velocityLimit, dtype=float)
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """Effort limits [N m or N]."""
+        return np.array(self.model.effortLimit, dtype=float)
+
+    def frame_id(self, frame: str) -> int:
+        """Index of ``frame``; raises :class:`RobotNotFound` listing valid frames."""
+        if not self.model.existFrame(frame):
+            raise RobotNotFound(
+                f"unknown frame {frame!r} on robot {self.name!r}; valid frames: " + ", ".join(self.frame_names),
+                field="frame",
+            )
+        return int(self.model.getFrameId(frame))
+
+    def joint_index(self, joint: str) -> int:
+        """Velocity index of ``joint``; raises :class:`RobotNotFound` listing valid joints."""
+        names = self.joint_names
+        if joint not in names:
+            raise RobotNotFound(
+                f"unknown joint {joint!r} on robot {self.name!r}; valid joints: " + ", ".join(names),
+                field="joint",
+            )
+        return int(self.model.joints[self.model.getJointId(joint)].idx_v)
+
+    def neutral(self) -> np.ndarray:
+        """Neutral configuration [rad or m]."""
+        return np.array(pin.neutral(self.model))
+
+    # ----------------------------------------------------------------- dynamics
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Inertia matrix B(q) [kg m²], symmetric, from CRBA (upper triangle mirrored)."""
+        m = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
+        return np.triu(m) + np.triu(m, 1).T
+
+    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """c(q̇, q) of (1): Coriolis, centripetal and gravity torques [N m]."""
+        return np.array(pin.nonLinearEffects(self.model, self.data, q, v))
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """g(q): gravity torques [N m]."""
+        return np.array(pin.computeGeneralizedGravity(self.model, self.data, q))
+
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Joint accelerations q̈ = B⁻¹(τ − c) [rad/s²], by ABA."""
+        return np.array(pin.aba(self.model, self.data, q, v, tau))
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Joint torques τ = B q̈ + c [N m], by RNEA."""
+        return np.array(pin.rnea(self.model, self.data, q, v, a))
+
+    # ---------------------------------------------------------------- kinematics
+    def frame_position(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """Position of ``frame`` in the base frame [m]."""
+        fid = self.frame_id(frame)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array(self.data.oMf[fid].translation)
+
+    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """6×n Jacobian of ``frame`` in LOCAL_WORLD_ALIGNED (linear rows first) [m/rad, 1]."""
+        fid = self.frame_id(frame)
+        return np.array(pin.computeFrameJacobian(self.model, self.data, q, fid, pin.LOCAL_WORLD_ALIGNED))
+
+    # ---------------------------------------------------------------- derived
+    def simulation_model(self, armature: np.ndarray | float = 0.0) -> pin.Model:
+        """A copy of the model whose armature is raised by ``armature`` [kg m²].
+
+        With ``armature = dt·D`` one ABA call solves (B + dt·D) Δv = dt (τ − c), i.e. the
+        damping term −D q̇ treated implicitly (backward Euler) at no extra cost.
+        """
+        m = pin.Model(self.model)
+        m.armature = np.array(m.armature) + np.broadcast_to(np.asarray(armature, float), (m.nv,))
+        return m
+
+    def visual_model(self) -> pin.GeometryModel:
+        """Visual geometry of the (reduced) model, loaded on demand from the URDF."""
+        if self.urdf_path is None:
+            raise RobotModelError(f"robot {self.name!r} has no URDF to load visuals from")
+        check_mesh_paths(self.urdf_path, self.package_dirs, roots=self.mesh_roots or None)
+        full = self._full_model if self._full_model is not None else self.model
+        geom = pin.buildGeomFromUrdf(full, str(self.urdf_path), pin.GeometryType.VISUAL, list(self.package_dirs))
+        if self._lock_ids:
+            _, geom = pin.buildReducedModel(full, geom, list(self._lock_ids), self._q_lock)
+        return geom
