@@ -28,7 +28,8 @@ from ..robot import Robot, load_robot
 from ..sensors import Encoder
 from ..sim.free import simulate
 from ..sim.hybrid import simulate_hybrid
-from ..sim.ticks import simulate_on
+from ..sim.plants.contact import PlaneContact
+from ..sim.ticks import simulate_hybrid_on, simulate_on
 from .fields import number, string
 from .spec import RobotSpec, Scenario
 
@@ -173,18 +174,30 @@ def step_field() -> Iterator[None]:
         raise ConfigError(err.message, field="simulation.step") from err
 
 
+def contact_of(sc: Scenario):
+    """The :class:`~cyclic_arm.sim.plants.contact.PlaneContact` of a ``[constraint]`` plane on MuJoCo."""
+    geo, settings = sc.constraint.geometry, dict(sc.contact or {})
+    radius = settings.pop("contact_radius", 0.01)
+    return PlaneContact(sc.constraint.frame, tuple(geo["normal"]), float(geo.get("offset", 0.0)), radius=radius,
+                        **settings)
+
+
 def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[[int, int], None] | None = None,
                  record: bool | None = None) -> Results:
     """Build and simulate a scenario; ``cycles``/``record`` override the file.
 
     A scenario with a ``[constraint]`` table runs the hybrid scheme of Section 3; a plant
     other than ours (``[plant] engine``) runs through the servo API
-    (:func:`cyclic_arm.sim.ticks.simulate_on`).
+    (:func:`cyclic_arm.sim.ticks.simulate_on`; on a contact, :func:`~cyclic_arm.sim.ticks.simulate_hybrid_on`).
     """
     hybrid = sc.constraint is not None
     robot, ctrl, kwargs = build_hybrid(sc) if hybrid else build(sc)
     kwargs = overrides(kwargs, cycles=cycles, record=record)
-    if sc.plant != "pinocchio":
+    if sc.plant != "pinocchio" and hybrid:
+        keep = ("cycles", "eps", "dt", "disturbance", "initial_offset", "divergence_bound")
+        res = simulate_hybrid_on(sc.plant, robot, ctrl, kwargs["constraint"], contact=contact_of(sc),
+                                 progress=progress, **{k: kwargs[k] for k in keep})
+    elif sc.plant != "pinocchio":
         kwargs = {k: v for k, v in kwargs.items() if k not in ("inner", "step")}
         res = simulate_on(sc.plant, robot, ctrl, progress=progress, **kwargs)
     else:

@@ -162,8 +162,11 @@ def parse_scenario(
     if simulation.step not in valid:
         raise ConfigError(f"unknown step {simulation.step!r}; valid{' with a [constraint] table' * bool(constraint)}: "
                           f"{', '.join(valid)}", field="simulation.step")
-    plant = string(table(doc, "plant", False).get("engine", "pinocchio"), "plant.engine")
-    sc = Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces, task)
+    plant_tab = table(doc, "plant", False)
+    plant = string(plant_tab.get("engine", "pinocchio"), "plant.engine")
+    contact = {k: (tuple(v) if isinstance(v, list) else v) for k, v in plant_tab.items() if k != "engine"} or None
+    sc = Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces, task,
+                  contact=contact)
     if "viz" in doc:  # the viewers' [viz] table; its frames are checked against the robot (loaded only then)
         from .build import load_scenario_robot
         sc = sc.with_viz(table(doc, "viz", False), load_scenario_robot(robot).frame_names)
@@ -210,10 +213,22 @@ def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario
     """``sc`` run on the plant ``engine``; refuses what that plant cannot run (naming ``field``)."""
     if engine not in ENGINES:
         raise ConfigError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}", field=field)
+    if engine == "pinocchio" and sc.contact is not None:
+        raise ConfigError(f"[plant] {', '.join(sorted(sc.contact))} set(s) a MuJoCo contact; our plant's surface is "
+                          "rigid (set [plant] engine = \"mujoco\")", field="plant")
     if engine != "pinocchio":
         if sc.constraint is not None:
-            raise ConfigError(f"the {engine} plant has no model of a [constraint] surface yet; use the pinocchio "
-                              "plant", field=field)
+            if sc.constraint.kind != "plane":
+                raise ConfigError(f"the {engine} plant models a [constraint] plane only, not a {sc.constraint.kind}",
+                                  field=field)
+            if sc.constraint.friction:
+                raise ConfigError(f"constraint.friction is our plant's viscous friction; on {engine} set "
+                                  "[plant] friction (the contact's sliding friction)", field=field)
+            from .build import contact_of
+
+            contact_of(sc)  # its values are checked here, before any run
+        elif sc.contact is not None:
+            raise ConfigError("[plant] contact settings need a [constraint] plane", field="plant")
         if sc.sensors is not None:
             raise ConfigError(f"[sensors] are simulated on the pinocchio plant only, not on {engine}", field=field)
         if sc.simulation.step != "auto":

@@ -133,7 +133,9 @@ class Scenario:
     """A validated scenario; ``disturbance``, ``constraint`` and ``viz`` are None when their table is absent.
 
     ``forces`` holds ``[cycle] forces`` (χ_k^d [N], r tuples of m) for a constrained arm; ``task``
-    the requested positions when the cycle was given in task space.
+    the requested positions when the cycle was given in task space; ``contact`` the ``[plant]``
+    soft-contact settings (``solref``, ``solimp``, ``friction``, ``contact_radius``) of a
+    MuJoCo contact.
     """
 
     name: str
@@ -149,6 +151,7 @@ class Scenario:
     task: TaskSpaceCycle | None = None
     plant: str = "pinocchio"
     viz: VizSpec | None = None
+    contact: dict[str, Any] | None = None
 
     def with_viz(self, tab: dict[str, Any], frame_names: list[str]) -> Scenario:
         """This scenario with its ``[viz]`` table ``tab``, checked against the robot's ``frame_names``."""

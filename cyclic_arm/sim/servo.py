@@ -105,19 +105,29 @@ class Servo:
                  limit_tolerance: float = 1e-3, accel_window: int = 2) -> None:
         if inner.position_gain is not None:
             raise ConfigError("the servo takes inner loops without a sampled position loop", field="inner")
+        self._setup(controller, inner, dt=dt, n=controller.cycle.n, points=controller.cycle.points,
+                    effort_limit=effort_limit, position_limits=position_limits, damping_in_plant=damping_in_plant,
+                    divergence=divergence, on_fault=on_fault, limit_tolerance=limit_tolerance,
+                    accel_window=accel_window)
+        self.damping = np.asarray(inner.damping, float)
+        self._b = {ns: np.zeros((ns + 1, self.n)) for ns in set(self.steps)}  # b at j·dt, j = 0…ns
+        self._b_start = np.zeros(self.n)
+
+    def _setup(self, controller, inner, *, dt: float, n: int, points: np.ndarray, effort_limit, position_limits,
+               damping_in_plant: bool, divergence: DivergenceRule | None, on_fault: str, limit_tolerance: float,
+               accel_window: int, positions: slice | None = None) -> None:
+        """The tick and interval bookkeeping every servo shares: grid, limits, watchdog, log, q̈ ring."""
         if on_fault not in ("hold", "stop"):
             raise ConfigError(f"must be 'hold' or 'stop', got {on_fault!r}", field="on_fault")
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ConfigError(f"must be a finite number > 0 s, got {dt!r}", field="dt")
         self.controller, self.inner, self.dt = controller, inner, float(dt)
-        cycle = controller.cycle
-        self.n = n = cycle.n
-        self.durations = np.asarray(cycle.durations, float)
+        self.n = n
+        self.durations = np.asarray(controller.cycle.durations, float)
         self.steps = [round(d / self.dt) for d in self.durations]
         for d, ns in zip(self.durations, self.steps, strict=True):
             if ns < 1 or abs(ns * self.dt - d) > 1e-9 * max(1.0, d):
                 raise ConfigError(f"dt = {dt:g} s must divide every duration (δ = {d:g} s)", field="dt")
-        self.damping = np.asarray(inner.damping, float)
         self.elim = None if effort_limit is None else np.asarray(effort_limit, float)
         self.limits = None if position_limits is None else tuple(np.asarray(x, float) for x in position_limits)
         self.damping_in_plant, self.on_fault = bool(damping_in_plant), on_fault
@@ -128,12 +138,10 @@ class Servo:
         self.cycle = self.interval = 0
         self.done = 0
         size = controller.basis.size
-        self._record = CycleLog(cycle.r, controller.targets.shape[1], n, size)
+        self._record = CycleLog(len(self.durations), controller.targets.shape[1], n, size)
         self._watch = Watch(self.rule)
         self._grid = {ns: self.dt * np.arange(1, ns + 1) for ns in set(self.steps)}
-        self._b = {ns: np.zeros((ns + 1, n)) for ns in set(self.steps)}  # b at j·dt, j = 0…ns
         self._out, self._tmp, self._hold = np.zeros(n), np.zeros(n), np.zeros(n)
-        self._b_start = np.zeros(n)
         if int(accel_window) != accel_window or accel_window < 2:
             raise ConfigError(f"must be an integer >= 2, got {accel_window!r}", field="accel_window")
         self.window = int(accel_window)
@@ -143,6 +151,8 @@ class Servo:
         self._t0 = self._end = 0.0
         self._w = np.zeros(size)
         self._z = np.zeros(controller.targets.shape[1])
+        self._points = np.asarray(points, float)
+        self._positions = slice(0, n) if positions is None else positions
 
     # ------------------------------------------------------------------ set-up
     def start(self, q: np.ndarray, qdot: np.ndarray, f_hold: np.ndarray, t: float = 0.0) -> np.ndarray:
@@ -167,29 +177,37 @@ class Servo:
     def _begin_interval(self, k: int, t0: float, z: np.ndarray) -> None:
         if k == 0:
             self._record.new_cycle()
-        ns = self.steps[k]
         w = self.controller.plan(k, z)
-        b = self._b[ns]
-        b[0] = self._b_start
-        b[1:] = self.inner.feedforward(self.controller.basis, float(self.durations[k]), w, self._grid[ns])
-        self._b_start = b[-1].copy()
+        self._feedforward(k, w)
         self._w = np.asarray(w, float)
         self.interval, self._t0, self._end = k, t0, t0 + float(self.durations[k])
         self.log.events.append(ServoEvent(t0, "plan", f"cycle {self.cycle + 1}, interval {k + 1}"))
 
+    def _feedforward(self, k: int, w: np.ndarray) -> None:
+        """The feed-forward b of interval k on its grid, from the plan w."""
+        ns = self.steps[k]
+        b = self._b[ns]
+        b[0] = self._b_start
+        b[1:] = self.inner.feedforward(self.controller.basis, float(self.durations[k]), w, self._grid[ns])
+        self._b_start = b[-1].copy()
+
+    def _measure(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> np.ndarray:
+        """The slow state z at an interval end, from the tick's measurements."""
+        return self.inner.measure(q.copy(), qdot.copy(), qddot)
+
     def _end_interval(self, t: float, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> None:
         k, h = self.interval, self.cycle
-        z = self.inner.measure(q.copy(), qdot.copy(), qddot)
+        z = self._measure(q, qdot, qddot)
         rec = self._record
         rec.states[h][k], rec.torques[h][k], rec.controls[h][k] = z, self._out, self._w
-        rec.true_pos[h][k] = float(np.max(np.abs(q - self.controller.cycle.points[k])))
+        rec.true_pos[h][k] = float(np.max(np.abs(q - self._points[k])))
         if not np.all(np.isfinite(z)):
             self._trip(t, f"non-finite measurement at the end of cycle {h + 1}, interval {k + 1}")
             return
         self.controller.observe(k, z)
         self.log.events.append(ServoEvent(t, "observe", f"cycle {h + 1}, interval {k + 1}"))
         if k + 1 == self.controller.cycle.r:
-            pos = slice(0, self.n)
+            pos = self._positions
             err = float(np.max(np.abs(rec.states[h][:, pos] - self.controller.targets[:, pos])))
             self.done = h + 1
             self.cycle = h + 1
@@ -204,7 +222,8 @@ class Servo:
             self.log.events.append(ServoEvent(t, "fault", reason))
 
     # ------------------------------------------------------------------ the tick
-    def torque(self, t: float, q: np.ndarray, qdot: np.ndarray, *, qddot: np.ndarray | None = None) -> np.ndarray:
+    def torque(self, t: float, q: np.ndarray, qdot: np.ndarray, *, qddot: np.ndarray | None = None,
+               force: np.ndarray | None = None) -> np.ndarray:
         """The torque [N m] to apply from tick time ``t`` [s] until the next tick.
 
         Args:
@@ -213,10 +232,12 @@ class Servo:
             qdot: joint velocities [rad/s].
             qddot: the caller's acceleration estimate [rad/s²]; default the difference of the
                 velocities of the last two ticks (only used at interval ends).
+            force: the measured normal force χ [N] of a constrained arm (:class:`HybridServo`).
 
         Returns:
             A view of the servo's output buffer (copy it to keep it).
         """
+        self._sense(force)
         if not self._started:
             raise SimulationError("call start(q, qdot, f_hold) before the first tick", field="servo")
         log = self.log
@@ -238,23 +259,11 @@ class Servo:
             acc = qddot if qddot is not None else self._acceleration(t, qdot, gap)
             self._end_interval(t, np.asarray(q, float), np.asarray(qdot, float), np.asarray(acc, float))
             log.boundary_s.append(time.perf_counter() - tick0)
-        out, tmp = self._out, self._tmp
+        out = self._out
         if self.fault is not None and self.on_fault == "stop":
             out.fill(0.0)
         else:
-            if self.fault is None:
-                b = self._b[self.steps[self.interval]]
-                x = min(max((t - self._t0) / self.dt + 1.0, 0.0), b.shape[0] - 1.0)
-                if abs(x - round(x)) < 1e-6:  # a tick on the grid takes the grid value itself
-                    x = float(round(x))
-                j = min(int(x), b.shape[0] - 2)
-                np.subtract(b[j + 1], b[j], out=tmp)
-                tmp *= x - j
-                np.add(tmp, b[j], out=self._hold)
-            out[:] = self._hold
-            if not self.damping_in_plant and finite:
-                np.multiply(self.damping, qdot, out=tmp)
-                out -= tmp
+            self._command(t, q, qdot, finite)
         if self.elim is not None and (np.any(out > self.elim) or np.any(out < -self.elim)):
             np.clip(out, -self.elim, self.elim, out=out)
             log.saturated_ticks += 1
@@ -264,6 +273,33 @@ class Servo:
             self._vs[slot], self._ts[slot] = qdot, t
         self._t_prev = t
         return out
+
+    def _sense(self, force: np.ndarray | None) -> None:
+        """Take the tick's force reading; a free arm has none."""
+        if force is not None:
+            raise ConfigError("a free arm's servo takes no force reading", field="force")
+
+    def _grid_position(self, t: float, rows: int) -> tuple[int, float]:
+        """(j, x − j): tick time ``t`` on the interval's grid of ``rows`` nodes t_j = j·dt, at t + dt."""
+        x = min(max((t - self._t0) / self.dt + 1.0, 0.0), rows - 1.0)
+        if abs(x - round(x)) < 1e-6:  # a tick on the grid takes the grid value itself
+            x = float(round(x))
+        j = min(int(x), rows - 2)
+        return j, x - j
+
+    def _command(self, t: float, q: np.ndarray, qdot: np.ndarray, finite: bool) -> None:
+        """f = b(t + dt) − D q̇ into the output buffer (b alone when the plant damps); held after a fault."""
+        out, tmp = self._out, self._tmp
+        if self.fault is None:
+            b = self._b[self.steps[self.interval]]
+            j, frac = self._grid_position(t, b.shape[0])
+            np.subtract(b[j + 1], b[j], out=tmp)
+            tmp *= frac
+            np.add(tmp, b[j], out=self._hold)
+        out[:] = self._hold
+        if not self.damping_in_plant and finite:
+            np.multiply(self.damping, qdot, out=tmp)
+            out -= tmp
 
     def _acceleration(self, t: float, qdot: np.ndarray, gap: float) -> np.ndarray:
         """q̈ at tick t from the velocities of the last ``accel_window`` ticks [rad/s²]."""

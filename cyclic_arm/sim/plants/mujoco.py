@@ -14,6 +14,11 @@ to the largest entry) refuses the plant, naming the worst joint pair.
 
 MuJoCo's ``data.qacc`` after ``mj_step`` is the explicit acceleration, not the implicit step's
 velocity increment; the servo measures q̈ from the velocities of the last ticks instead.
+
+With a :class:`~.contact.PlaneContact` the scene gets the contact of a constrained arm: a
+sphere on the constrained frame's link and a plane geom, the only geoms of the model, with
+contacts on (between those two only) and the contact's ``solref``, ``solimp`` and friction.
+:meth:`MuJoCoPlant.force` reads the normal force χ [N] after each step.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import pinocchio as pin
 from ...errors import ConfigError, RobotModelError
 from ...robot import Robot
 from .base import Plant
+from .contact import PlaneContact
 
 __all__ = ["MuJoCoPlant", "mujoco_xml"]
 
@@ -83,6 +89,7 @@ class MuJoCoPlant(Plant):
             the load check compares with).
         damping: D [N m s/rad], per joint or scalar.
         dt: the nominal tick [s] (MuJoCo's timestep; a jittered tick sets it for that step).
+        contact: a plane for the constrained frame to touch (None: the free arm).
 
     Raises:
         ConfigError: MuJoCo missing, or a URDF MuJoCo cannot load.
@@ -91,12 +98,12 @@ class MuJoCoPlant(Plant):
 
     name = "mujoco"
 
-    def __init__(self, robot: Robot, *, damping, dt: float) -> None:
+    def __init__(self, robot: Robot, *, damping, dt: float, contact: PlaneContact | None = None) -> None:
         mujoco = self.mj = _mujoco()
-        self.robot, self.n = robot, robot.nv
+        self.robot, self.n, self.contact = robot, robot.nv, contact
         xml = mujoco_xml(robot)
         try:
-            model = mujoco.MjModel.from_xml_string(xml)
+            model = mujoco.MjModel.from_xml_string(xml) if contact is None else self._contact_model(xml, contact)
         except ValueError as exc:
             message = re.sub(r"\s+", " ", str(exc)).strip()
             raise ConfigError(f"MuJoCo cannot load the URDF of {robot.name!r}: {message}",
@@ -115,7 +122,9 @@ class MuJoCoPlant(Plant):
         self.qi = np.array([model.jnt_qposadr[j] for j in jids])
         model.opt.timestep = float(dt)
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_LIMIT)
+        if contact is None:
+            model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         model.opt.gravity[:] = np.array(robot.model.gravity.linear)
         d = np.broadcast_to(np.asarray(damping, float), (self.n,))
         model.dof_damping[self.vi] = d
@@ -123,7 +132,60 @@ class MuJoCoPlant(Plant):
         model.dof_frictionloss[:] = 0.0
         self.dt = float(dt)
         self.q, self.v = np.zeros(self.n), np.zeros(self.n)
+        self._f6 = np.zeros(6)
         self.check_model()
+
+    def _contact_model(self, xml: str, contact: PlaneContact):
+        """The URDF's model with the sphere on the constrained frame's link and the plane in the world."""
+        mj, robot = self.mj, self.robot
+        if not robot.model.existFrame(contact.frame):
+            raise ConfigError(f"unknown frame {contact.frame!r}", field="constraint.frame")
+        frame = robot.model.frames[robot.model.getFrameId(contact.frame)]
+        if frame.parentJoint == 0:
+            raise ConfigError(f"frame {contact.frame!r} is fixed to the base: nothing to constrain",
+                              field="constraint.frame")
+        joint = robot.model.names[frame.parentJoint]
+        link = next((j.find("child").get("link") for j in ET.fromstring(xml).iter("joint")
+                     if j.get("name") == joint and j.find("child") is not None), None)
+        if link is None:
+            raise ConfigError(f"the URDF has no child link of joint {joint!r}", field="constraint.frame")
+        spec = mj.MjSpec.from_string(xml)
+        body = spec.body(link)
+        if body is None:
+            raise ConfigError(f"MuJoCo's model has no body {link!r}", field="constraint.frame")
+        friction = [contact.friction, 0.005, 0.0001]
+        condim = 1 if contact.friction == 0 else 3
+        common = {"solref": list(contact.solref), "solimp": list(contact.solimp), "friction": friction,
+                  "condim": condim, "contype": 1, "conaffinity": 1}
+        self._sphere = body.add_geom(type=mj.mjtGeom.mjGEOM_SPHERE, size=[contact.radius, 0, 0],
+                                     pos=np.array(frame.placement.translation), name="cyclic_arm_tip", **common)
+        pos, quat = contact.plane_pose()
+        spec.worldbody.add_geom(type=mj.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=pos, quat=quat,
+                                name="cyclic_arm_surface", **common)
+        model = spec.compile()
+        self._tip_geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "cyclic_arm_tip")
+        self._plane_geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "cyclic_arm_surface")
+        return model
+
+    def force(self) -> np.ndarray:
+        """The normal force χ (1,) [N] the plane exerts on the arm along n, as read after the last step.
+
+        χ > 0 is a push of the arm on the surface; zero when they do not touch.
+        """
+        if self.contact is None:
+            raise ConfigError("the plant has no contact", field="plant")
+        mj, data, f6 = self.mj, self.data, self._f6
+        n = np.asarray(self.contact.normal)
+        chi = 0.0
+        for i in range(data.ncon):
+            con = data.contact[i]
+            pair = {int(con.geom1), int(con.geom2)}
+            if pair != {self._tip_geom, self._plane_geom}:
+                continue
+            mj.mj_contactForce(self.model, data, i, f6)
+            world = con.frame.reshape(3, 3).T @ f6[:3]  # on geom2, along the contact frame's axes
+            chi += float(world @ n) * (1.0 if int(con.geom2) == self._tip_geom else -1.0)
+        return np.array([chi])
 
     def _set(self, q: np.ndarray, v: np.ndarray) -> None:
         self.data.qpos[self.qi], self.data.qvel[self.vi] = q, v

@@ -78,14 +78,22 @@ def test_the_example_loop_and_the_cli_give_the_same_errors(tmp_path):
 
 def test_bad_plant_inputs_exit_2_with_one_line(tmp_path, capsys, monkeypatch):
     assert main(["demo", "--plant", "bullet", "--cycles", "1"]) == 2
-    assert main(["run", str(ROOT / "examples" / "scenarios" / "wall_two_link.toml"), "--plant", "mujoco"]) == 2
+    wall = (ROOT / "examples" / "scenarios" / "wall_two_link.toml").read_text()
+    sphere = wall
+    for old, new in (('kind = "plane"', 'kind = "sphere"'), ("normal = [-1.0, 0.0, 0.0]", "center = [0.0, 0.0, 0.0]"),
+                     ("offset = -0.6", "radius = 0.7"), ("seed = [-1.0, 1.9]", ""),
+                     ("positions = [[0.3, 0.0], [0.6, 0.0], [0.45, 0.0]]",
+                      "points = [[0.2, 1.0], [0.3, 1.0], [0.25, 1.0]]")):
+        sphere = sphere.replace(old, new)
+    (tmp_path / "sphere.toml").write_text(sphere)
+    assert main(["run", str(tmp_path / "sphere.toml"), "--plant", "mujoco"]) == 2
     path = tmp_path / "s.toml"
     path.write_text((ROOT / "cyclic_arm" / "scenarios" / "two_link_paper.toml").read_text() + '\n[plant]\nengine = 3\n')
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["error: --plant: unknown engine 'bullet'; valid: pinocchio, mujoco",
-                   "error: --plant: the mujoco plant has no model of a [constraint] surface yet; use the pinocchio "
-                   "plant", "error: plant.engine: must be a non-empty string, got 3"]
+                   "error: --plant: the mujoco plant models a [constraint] plane only, not a sphere",
+                   "error: plant.engine: must be a non-empty string, got 3"]
     monkeypatch.setitem(sys.modules, "mujoco", None)  # as if it were not installed
     assert main(["demo", "--plant", "mujoco", "--cycles", "1"]) == 2
     assert "pip install 'cyclic_arm[mujoco]'" in capsys.readouterr().err

@@ -1,0 +1,99 @@
+r"""A real contact for a constrained arm in MuJoCo: a plane body and a sphere on the constrained frame.
+
+The ideal plant of Section 3 keeps the frame exactly on the surface (a bilateral
+constraint, the force loop of law (10) solved with the step). A real contact is soft,
+unilateral and has friction. :class:`PlaneContact` describes one for a ``[constraint]``
+plane n'p = offset: a sphere of radius r centred on the constrained frame, and a MuJoCo
+plane geom at n'x = offset − r facing the arm (its normal n), so that the sphere touches
+the plane exactly when the frame is on the surface, v(q) = 0. MuJoCo's soft-contact
+parameters ``solref`` (time constant [s], damping ratio) and ``solimp`` (impedance
+d_min, d_max, width [m], midpoint, power) set the stiffness; ``friction`` is the sliding
+coefficient (0: a frictionless contact, ``condim = 1``).
+
+The normal force χ [N] is read after each step with ``mj_contactForce`` as a force sensor
+would read it: the component along n of the force the plane exerts on the arm, so that
+χ > 0 is a push of the arm on the surface, the convention of (7) with v = n'p − offset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import ConfigError
+
+__all__ = ["DEFAULT_FRICTION", "DEFAULT_SOLIMP", "DEFAULT_SOLREF", "PlaneContact"]
+
+#: MuJoCo's default soft-contact parameters (its ``<geom>`` defaults).
+DEFAULT_SOLREF = (0.02, 1.0)
+DEFAULT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+DEFAULT_FRICTION = 1.0
+
+
+def _finite(values, count: int, field: str) -> tuple[float, ...]:
+    try:
+        out = tuple(float(x) for x in values)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"must be {count} numbers, got {values!r}", field=field) from exc
+    if len(out) != count or not all(math.isfinite(x) for x in out):
+        raise ConfigError(f"must be {count} finite numbers, got {values!r}", field=field)
+    return out
+
+
+@dataclass(frozen=True)
+class PlaneContact:
+    """A sphere on ``frame`` against the plane n'p = ``offset``, with MuJoCo's soft-contact settings.
+
+    Args:
+        frame: the robot frame the surface constrains (the sphere's centre).
+        normal: the plane's unit normal n, pointing from the surface towards the arm.
+        offset: n'p on the surface [m].
+        radius: the sphere's radius [m].
+        solref: (time constant [s] > 0, damping ratio > 0), or two negatives (−stiffness, −damping).
+        solimp: (d_min, d_max, width [m], midpoint, power), impedances in (0, 1).
+        friction: sliding friction coefficient ≥ 0 (0: frictionless).
+    """
+
+    frame: str
+    normal: tuple[float, float, float]
+    offset: float
+    radius: float = 0.01
+    solref: tuple[float, float] = DEFAULT_SOLREF
+    solimp: tuple[float, float, float, float, float] = DEFAULT_SOLIMP
+    friction: float = DEFAULT_FRICTION
+
+    def __post_init__(self) -> None:
+        n = np.asarray(_finite(self.normal, 3, "constraint.normal"))
+        if np.linalg.norm(n) < 1e-12:
+            raise ConfigError("must not be zero", field="constraint.normal")
+        object.__setattr__(self, "normal", tuple(float(x) for x in n / np.linalg.norm(n)))
+        if not (isinstance(self.radius, (int, float)) and math.isfinite(self.radius) and 0 < self.radius <= 1):
+            raise ConfigError(f"must be in (0, 1] m, got {self.radius!r}", field="plant.contact_radius")
+        ref = _finite(self.solref, 2, "plant.solref")
+        if not ((ref[0] > 0 and ref[1] > 0) or (ref[0] < 0 and ref[1] <= 0)):
+            raise ConfigError(f"must be (time constant > 0 s, damping ratio > 0) or (−stiffness, −damping), "
+                              f"got {list(ref)}", field="plant.solref")
+        imp = _finite(self.solimp, 5, "plant.solimp")
+        if not (0 < imp[0] < 1 and 0 < imp[1] < 1 and imp[2] > 0 and 0 < imp[3] < 1 and imp[4] >= 1):
+            raise ConfigError(f"must be (d_min, d_max in (0, 1), width > 0 m, midpoint in (0, 1), power >= 1), "
+                              f"got {list(imp)}", field="plant.solimp")
+        fr = self.friction
+        if isinstance(fr, bool) or not isinstance(fr, (int, float)) or not (math.isfinite(fr) and 0 <= fr <= 10):
+            raise ConfigError(f"must be a number in [0, 10], got {fr!r}", field="plant.friction")
+        object.__setattr__(self, "solref", ref)
+        object.__setattr__(self, "solimp", imp)
+
+    def plane_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position [m] and quaternion (w, x, y, z) of the MuJoCo plane geom: its z axis is n."""
+        n = np.asarray(self.normal)
+        z = np.array([0.0, 0.0, 1.0])
+        axis = np.cross(z, n)
+        s, c = float(np.linalg.norm(axis)), float(z @ n)
+        if s < 1e-12:
+            quat = np.array([1.0, 0.0, 0.0, 0.0]) if c > 0 else np.array([0.0, 1.0, 0.0, 0.0])
+        else:
+            half = 0.5 * math.atan2(s, c)
+            quat = np.r_[math.cos(half), math.sin(half) * axis / s]
+        return n * (self.offset - self.radius), quat

@@ -1,0 +1,154 @@
+r"""The per-tick API of Section 3: law (10) for an arm on a surface, with a measured normal force.
+
+:class:`HybridServo` is :class:`~.servo.Servo` for the hybrid controller
+(:class:`~cyclic_arm.control.HybridCycleController`): every tick the user's loop passes the
+joint state and the force sensor's reading χ [N], and gets law (10),
+
+    f = −(1/ε) [ S̃ (ζ̇ − u_ζ) + J̃'(χ − u_χ) ],
+
+with J̃ = ∂ṽ/∂q and S̃ = ∂s̃/∂ζ of the controller's surface model at the tick's q, and
+u_ζ, u_χ the integrators of the interval's feed-forward (``HybridHighGainLoop``) taken at
+t + dt. On a real arm χ is one tick old: it was measured under the previous torque,
+whereas the ideal simulator solves the force loop together with the step.
+
+The damping (1/ε) S̃ E_I q̇ of law (10) is not diagonal, so a plant cannot realise it as
+joint damping. With ``damping_in_plant`` the plant damps every joint by (1/ε) q̇ (implicitly,
+as MuJoCo's joint damping does) and the servo returns the rest, (1/ε)(q̇ − S̃ q̇_I) =
+(1/ε) E_D' J̃_D⁻¹ J̃ q̇: zero on the surface (J̃ q̇ = 0), so law (10) is unchanged there.
+
+At an interval end the slow state is y = [ζ; ζ̇; ζ̈; χ] from the tick's q, q̇, the q̈ of the
+last ticks' velocities and the force reading.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..control.hybrid import HybridCycleController
+from ..errors import ConfigError
+from ..inner.hybrid import HybridHighGainLoop
+from ..results import Results
+from .loop import DivergenceRule, run_meta
+from .servo import Servo
+
+__all__ = ["HybridServo"]
+
+
+class HybridServo(Servo):
+    """Law (10) and the hybrid cycle controller, one call per tick with the measured normal force.
+
+    Args:
+        controller: the hybrid cycle controller (its ``constraint`` is the model ṽ, its chart s̃).
+        inner: law (10)'s integrators, :class:`~cyclic_arm.inner.hybrid.HybridHighGainLoop`.
+        dt: the nominal tick [s]; it must divide every δ_k.
+        effort_limit, position_limits, divergence, on_fault, limit_tolerance, accel_window: as
+            for :class:`~.servo.Servo`.
+        damping_in_plant: the plant damps every joint by (1/ε) q̇; the servo returns the rest of law (10).
+    """
+
+    def __init__(self, controller: HybridCycleController, inner: HybridHighGainLoop, *, dt: float,
+                 effort_limit: np.ndarray | None = None,
+                 position_limits: tuple[np.ndarray, np.ndarray] | None = None, damping_in_plant: bool = True,
+                 divergence: DivergenceRule | None = None, on_fault: str = "hold",
+                 limit_tolerance: float = 1e-3, accel_window: int = 2) -> None:
+        if not isinstance(controller, HybridCycleController):
+            raise ConfigError(f"must be a HybridCycleController, got {type(controller).__name__}",
+                              field="controller")
+        if not isinstance(inner, HybridHighGainLoop):
+            raise ConfigError(f"must be a HybridHighGainLoop, got {type(inner).__name__}", field="inner")
+        p = controller.n - controller.m
+        self._setup(controller, inner, dt=dt, n=controller.n, points=controller.joint_points,
+                    effort_limit=effort_limit, position_limits=position_limits, damping_in_plant=damping_in_plant,
+                    divergence=divergence, on_fault=on_fault, limit_tolerance=limit_tolerance,
+                    accel_window=accel_window, positions=slice(0, p))
+        self.m, self.p = controller.m, p
+        self.surface, self.chart = controller.constraint, controller.chart
+        self.gain = 1.0 / inner.eps
+        self._uz = {ns: np.zeros((ns + 1, p)) for ns in set(self.steps)}  # u_ζ at j·dt, j = 0…ns
+        self._uc = {ns: np.zeros((ns + 1, self.m)) for ns in set(self.steps)}  # u_χ at j·dt
+        self._chi = np.zeros(self.m)
+        self._uz_start, self._uc_start = np.zeros(p), np.zeros(self.m)
+
+    def _sense(self, force: np.ndarray | None) -> None:
+        if force is None:
+            raise ConfigError("a constrained arm's servo needs the measured normal force", field="force")
+        chi = np.asarray(force, float).reshape(-1)
+        if chi.shape != (self.m,):
+            raise ConfigError(f"must be {self.m} value(s) [N], got shape {np.shape(force)}", field="force")
+        self._chi[:] = chi
+
+    # ------------------------------------------------------------------ set-up
+    def start(self, q: np.ndarray, qdot: np.ndarray, f_hold: np.ndarray, t: float = 0.0, *,
+              force: np.ndarray | None = None) -> np.ndarray:
+        """Begin the cycle at time ``t`` [s] from the arm at (q, q̇) pressing with ``force`` χ [N].
+
+        ``f_hold`` [N m] is the torque that holds the arm there (c(q, 0) + d − J'χ on a model,
+        or the drive's reading). Law (10)'s integrators start so that it delivers ``f_hold``.
+        Returns the measured y = [ζ; ζ̇; ζ̈; χ] at t.
+        """
+        q, qdot, f_hold = (np.asarray(x, float) for x in (q, qdot, f_hold))
+        for name, x in (("q", q), ("qdot", qdot), ("f_hold", f_hold)):
+            if x.shape != (self.n,) or not np.all(np.isfinite(x)):
+                raise ConfigError(f"must be {self.n} finite values", field=name)
+        self._sense(force)
+        jt = self.surface.jacobian(q)
+        self.inner.reset(f_hold, self.chart.tangent_from_jacobian(jt), jt, self._chi.copy(),
+                         zeta_dot0=qdot[self.chart.independent])
+        y = self.inner.measure(q, qdot, np.zeros(self.n), self._chi.copy())
+        self.controller.reset(y)
+        self._uz_start, self._uc_start = self.inner.u_zeta.copy(), self.inner.u_chi.copy()
+        self._v_prev[:], self._t_prev = qdot, float(t)
+        self._started = True
+        self._begin_interval(0, float(t), y)
+        return y
+
+    def _feedforward(self, k: int, w: np.ndarray) -> None:
+        ns = self.steps[k]
+        uz, uc = self._uz[ns], self._uc[ns]
+        uz[0], uc[0] = self._uz_start, self._uc_start
+        uz[1:], uc[1:] = self.inner.feedforward(self.controller.basis, float(self.durations[k]), w, self._grid[ns])
+        self._uz_start, self._uc_start = uz[-1].copy(), uc[-1].copy()
+
+    def _measure(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> np.ndarray:
+        return self.inner.measure(q.copy(), qdot.copy(), qddot, self._chi.copy())
+
+    def _command(self, t: float, q: np.ndarray, qdot: np.ndarray, finite: bool) -> None:
+        """Law (10) at the tick's q, q̇ and force reading; the last torque is held after a fault."""
+        out = self._out
+        if self.fault is not None or not finite:
+            out[:] = self._hold
+            return
+        ns = self.steps[self.interval]
+        j, frac = self._grid_position(t, ns + 1)
+        uz = self._uz[ns][j] + frac * (self._uz[ns][j + 1] - self._uz[ns][j])
+        uc = self._uc[ns][j] + frac * (self._uc[ns][j + 1] - self._uc[ns][j])
+        jt = self.surface.jacobian(q)
+        s = self.chart.tangent_from_jacobian(jt)
+        ind = self.chart.independent
+        f = s @ (uz - qdot[ind]) + jt.T @ (uc - self._chi)
+        if self.damping_in_plant:
+            f += qdot
+        np.multiply(f, self.gain, out=out)
+        self._hold[:] = out
+
+    # ------------------------------------------------------------------ results
+    def results(self, *, robot: str, eps: float | None = None, meta: dict[str, Any] | None = None,
+                interrupted: bool = False, wall_time_s: float = 0.0, steps: int = 0,
+                limit_violation: dict[str, float] | None = None) -> Results:
+        """The completed cycles as :class:`~cyclic_arm.results.Results` with the blocks "tangent" and "force"."""
+        ctrl, p = self.controller, self.p
+        nz = ctrl.targets.shape[1]
+        info = run_meta(ctrl, eps=self.inner.eps, dt=self.dt, inner_loop=type(self.inner).__name__)
+        return self._record.results(
+            self.done, targets=ctrl.targets, blocks=("tangent", "force"),
+            block_columns={"tangent": slice(0, 3 * p), "force": slice(3 * p, nz)}, true_position=False,
+            robot=robot, diverged=self.fault is not None and not interrupted, interrupted=interrupted,
+            stop_reason="interrupted" if interrupted else self.fault,
+            limit_violation=limit_violation or {"position": 0.0, "velocity": 0.0, "effort": 0.0},
+            wall_time_s=wall_time_s, steps=steps,
+            meta={**info, "servo": self.log.summary(), "independent_joints": ctrl.independent.tolist(),
+                  **(meta or {})},
+            durations=self.durations, joint_points=ctrl.joint_points,
+        )

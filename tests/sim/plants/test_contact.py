@@ -1,0 +1,174 @@
+"""Law (10) on MuJoCo's contact: the scene, the force sensor, the hybrid servo and its refusals."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from problems import ROOT
+
+from cyclic_arm.cli.app import main
+from cyclic_arm.errors import ConfigError
+from cyclic_arm.inner.hybrid import HybridHighGainLoop
+from cyclic_arm.scenario import load_scenario
+from cyclic_arm.scenario.build import build_hybrid
+from cyclic_arm.sim.plants import make_plant
+from cyclic_arm.sim.plants.contact import PlaneContact
+from cyclic_arm.sim.servo_hybrid import HybridServo
+from cyclic_arm.sim.ticks import simulate_hybrid_on
+
+pytest.importorskip("mujoco")
+
+WALL = ROOT / "examples" / "scenarios" / "wall_two_link.toml"
+
+
+@pytest.fixture(scope="module")
+def wall():
+    robot, ctrl, kw = build_hybrid(load_scenario(WALL))
+    return robot, ctrl, kw["constraint"]
+
+
+def _contact(true, **kw) -> PlaneContact:
+    return PlaneContact("tip", tuple(true.normal), true.offset, **kw)
+
+
+def test_the_sphere_touches_the_plane_exactly_on_the_surface(wall):
+    robot, ctrl, true = wall
+    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, radius=0.02))
+    mj = plant.mj
+    n = np.asarray(true.normal)
+    sphere, plane = plant._tip_geom, plant._plane_geom
+    for q in ctrl.joint_points:  # on v = 0 (Pinocchio's kinematics)
+        assert abs(true.value(q)[0]) < 1e-12
+        plant.reset(q, np.zeros(2))
+        mj.mj_forward(plant.model, plant.data)
+        centre = plant.data.geom_xpos[sphere]
+        np.testing.assert_allclose(centre, robot.frame_position(q, "tip"), atol=1e-9)  # on the frame
+        np.testing.assert_allclose(plant.data.geom_xmat[plane].reshape(3, 3)[:, 2], n, atol=1e-12)  # faces the arm
+        gap = n @ centre - n @ plant.data.geom_xpos[plane] - 0.02  # sphere surface to plane
+        assert abs(gap) < 1e-9
+    off = ctrl.joint_points[0] + np.array([0.05, 0.0])  # lifted off the wall: no contact
+    plant.reset(off, np.zeros(2))
+    mj.mj_forward(plant.model, plant.data)
+    assert true.value(off)[0] > 1e-3 and plant.data.ncon == 0
+    assert plant.force()[0] == 0.0
+
+
+@pytest.mark.parametrize("push", [3.0, 8.0])
+def test_the_force_sensor_reads_a_static_push(wall, push):
+    """Pressing with J'F under the holding torque: at rest the contact pushes back with F (χ > 0)."""
+    robot, ctrl, true = wall
+    plant = make_plant("mujoco", robot, damping=np.full(2, 5.0), dt=1e-3, contact=_contact(true, friction=0.0))
+    q = ctrl.joint_points[1]
+    plant.reset(q, np.zeros(2))
+    hold = plant.holding_torque(q) - true.jacobian(q).T @ np.array([push])
+    for _ in range(3000):
+        plant.step(hold, 1e-3)
+    np.testing.assert_allclose(plant.force(), [push], rtol=2e-3)
+    assert np.abs(plant.v).max() < 1e-4
+
+
+def test_bad_contact_settings_raise_our_error(wall):
+    _, _, true = wall
+    for kw, field in (({"solref": (0.02,)}, "plant.solref"), ({"solref": (0.02, -1.0)}, "plant.solref"),
+                      ({"solimp": (0.9, 1.5, 0.001, 0.5, 2.0)}, "plant.solimp"), ({"friction": -1.0}, "plant.friction"),
+                      ({"friction": "x"}, "plant.friction"), ({"radius": 0.0}, "plant.contact_radius")):
+        with pytest.raises(ConfigError) as err:
+            _contact(true, **kw)
+        assert err.value.field == field
+
+
+def test_the_servo_returns_law_10_and_the_plants_damping_share(wall):
+    """f (damping in the plant) − f (the servo's own) = (1/ε) q̇; f (own) is law (10) built independently."""
+    robot, ctrl, true = wall
+    eps, dt = 1e-3, 1e-3
+    q = ctrl.joint_points[-1]
+    hold = np.array(pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q)) \
+        - true.jacobian(q).T @ ctrl.forces[-1]
+    out = {}
+    for plant_damps in (True, False):
+        inner = HybridHighGainLoop(eps, ctrl.chart.independent, 2, 1)
+        servo = HybridServo(ctrl, inner, dt=dt, damping_in_plant=plant_damps)
+        servo.start(q, np.zeros(2), hold, force=ctrl.forces[-1])
+        u_zeta, u_chi = servo._uz[1000][1], servo._uc[1000][1]  # the grid value at t + dt = dt
+        qdot, chi = np.array([0.3, -0.2]), np.array([4.0])
+        out[plant_damps] = servo.torque(0.0, q, qdot, force=chi).copy()
+    jac = true.jacobian(q)
+    ind, dep = ctrl.chart.independent, np.setdiff1d([0, 1], ctrl.chart.independent)
+    s = np.zeros((2, 1))
+    s[ind, 0] = 1.0
+    s[dep, 0] = -jac[0, ind] / jac[0, dep]  # coordinate partitioning: J S = 0
+    law = -(1.0 / eps) * (s @ (qdot[ind] - u_zeta) + jac.T @ (chi - u_chi))
+    np.testing.assert_allclose(out[False], law, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(out[True] - out[False], qdot / eps, rtol=1e-12)
+    assert abs((jac @ s)[0, 0]) < 1e-14
+
+
+def test_the_servo_needs_the_force(wall):
+    ctrl = wall[1]
+    servo = HybridServo(ctrl, HybridHighGainLoop(1e-3, ctrl.chart.independent, 2, 1), dt=1e-3)
+    with pytest.raises(ConfigError) as err:
+        servo.start(ctrl.joint_points[-1], np.zeros(2), np.zeros(2))
+    assert err.value.field == "force"
+    with pytest.raises(ConfigError):
+        HybridServo(ctrl, object(), dt=1e-3)
+
+
+@pytest.mark.parametrize("eps", [1e-3, 1e-2])
+def test_one_tick_late_force_feedback_grows_by_about_d_over_eps_per_tick(wall, eps):
+    """The measured cause of the divergence on MuJoCo's default contact (docs/generated/mujoco_contact.md).
+
+    The contact answers an applied force within the step (impedance d ≈ 0.9–0.95), so a force
+    error e read one tick late comes back as about (d/ε)·e: the readings grow by that factor.
+    """
+    robot, ctrl, true = wall
+    from cyclic_arm.sim.plants.mujoco import MuJoCoPlant
+
+    readings = []
+    original = MuJoCoPlant.force
+
+    def recorded(self):
+        chi = original(self)
+        readings.append(float(chi[0]))
+        return chi
+
+    MuJoCoPlant.force = recorded
+    try:
+        res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=2,
+                                 eps=eps, dt=1e-3)
+    finally:
+        MuJoCoPlant.force = original
+    assert res.diverged and res.errors["tangent"].shape[0] == 0
+    chi = np.array(readings[:20])
+    errors = np.abs(chi - ctrl.forces[-1][0])
+    last = int(np.nonzero(chi > 0)[0].max())  # after it the arm has left the unilateral contact
+    assert 2 <= last < 19 and np.all(chi[last + 1:] == 0.0)
+    growth = errors[last] / errors[last - 1]
+    assert 0.5 / eps < growth < 1.5 / eps
+
+
+def test_a_scenario_on_the_mujoco_contact_records_its_settings(tmp_path):
+    text = WALL.read_text().replace("[simulation]", '[plant]\nengine = "mujoco"\nsolref = [0.05, 1.0]\n'
+                                                    'friction = 0.5\n\n[simulation]')
+    (tmp_path / "s.toml").write_text(text)
+    code = main(["run", str(tmp_path / "s.toml"), "--cycles", "1", "--out", str(tmp_path / "out")])
+    assert code in (0, 3)  # it diverges (the table says why); the result is still written
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["plant"] == "mujoco"
+    assert json.dumps(summary).count("0.05") >= 1 and '"friction": 0.5' in json.dumps(summary)
+
+
+@pytest.mark.parametrize(("extra", "line"), [
+    ('[plant]\nsolref = [0.02, 1.0]\n', "error: plant: [plant] solref set(s) a MuJoCo contact; our plant's surface "
+                                       'is rigid (set [plant] engine = "mujoco")'),
+    ('[plant]\nengine = "mujoco"\nsolimp = [0.9, 0.95]\n', "error: plant.solimp: must be 5 finite numbers, got "
+                                                          "(0.9, 0.95)"),
+    ('[plant]\nengine = "mujoco"\nfriction = "lots"\n', "error: plant.friction: must be a number in [0, 10], got "
+                                                        "'lots'"),
+])
+def test_bad_contact_settings_exit_2_with_one_line(tmp_path, capsys, extra, line):
+    (tmp_path / "s.toml").write_text(WALL.read_text() + "\n" + extra)
+    assert main(["run", str(tmp_path / "s.toml"), "--cycles", "1"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [line]
