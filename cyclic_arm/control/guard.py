@@ -85,13 +85,11 @@ class LimitGuard:
         q, v, a = y[:, :n], y[:, n : 2 * n], y[:, 2 * n : 3 * n]
         lo, hi = self.robot.lower, self.robot.upper
         mid, half = 0.5 * (hi + lo), 0.5 * (hi - lo) * self.margin
-        worst = float(np.max(np.abs(q - mid) / half - 1.0))
-        vlim = self.robot.velocity_limit * self.margin
-        worst = max(worst, float(np.max(np.abs(v) / vlim - 1.0)))
+        worst = _excess(q - mid, half)
+        worst = max(worst, _excess(v, self.robot.velocity_limit * self.margin))
         if self.check_effort:
-            elim = self.robot.effort_limit * self.margin
             tau = np.array([self.robot.inverse_dynamics(qi, vi, ai) for qi, vi, ai in zip(q, v, a, strict=True)])
-            worst = max(worst, float(np.max(np.abs(tau) / elim - 1.0)))
+            worst = max(worst, _excess(tau, self.robot.effort_limit * self.margin))
         return worst
 
     def __call__(self, controller: CyclicController, h: int, k: int, z_start: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -126,3 +124,17 @@ class LimitGuard:
             "acted": len(self.events),
             "events": [e.__dict__ for e in self.events],
         }
+
+
+def _excess(x: np.ndarray, bound: np.ndarray) -> float:
+    """max |x_j|/bound_j − 1 over the joints whose bound is finite and > 0 (−inf when none is).
+
+    A continuous joint has no position limit (±inf) and some URDFs give a zero velocity or
+    effort limit: such a joint has no bound to keep, rather than making the excess NaN.
+    """
+    bound = np.asarray(bound, float)
+    usable = np.isfinite(bound) & (bound > 0)
+    if not usable.any():
+        return -np.inf
+    return float(np.max(np.abs(x[:, usable]) / bound[usable] - 1.0))
+

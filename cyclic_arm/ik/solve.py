@@ -52,8 +52,10 @@ def _pink():
         from pink.limits import ConfigurationLimit
         from pink.tasks import FrameTask, Task
     except ImportError as exc:
-        raise ConfigError("task-space points need pink (inverse kinematics on Pinocchio): "
-                          "pip install 'cyclic_arm[ik]'", field="cycle.positions") from exc
+        raise ConfigError(
+            "task-space points need pink (inverse kinematics on Pinocchio): pip install 'cyclic_arm[ik]'",
+            field="cycle.positions",
+        ) from exc
     solvers = [s for s in ("daqp", "proxqp", "quadprog") if s in qpsolvers.available_solvers]
     if not solvers:
         raise ConfigError("pink needs a QP solver: pip install daqp", field="cycle.positions")
@@ -107,8 +109,18 @@ def _residuals(robot: Robot, q: np.ndarray, fid: int, pose: Pose) -> tuple[float
     return pos, rot
 
 
-def _solve_one(robot: Robot, model: pin.Model, frame: str, pose: Pose, q0: np.ndarray, *, limits: bool,
-               surface: Constraint | None, tol: float, max_steps: int) -> tuple[np.ndarray, int]:
+def _solve_one(
+    robot: Robot,
+    model: pin.Model,
+    frame: str,
+    pose: Pose,
+    q0: np.ndarray,
+    *,
+    limits: bool,
+    surface: Constraint | None,
+    tol: float,
+    max_steps: int,
+) -> tuple[np.ndarray, int]:
     pink, configuration_limit, frame_task, task_base, solver = _pink()
     configuration = pink.Configuration(model, model.createData(), q0.copy())
     task = frame_task(frame, position_cost=1.0, orientation_cost=0.0 if pose.rotation is None else 1.0)
@@ -124,8 +136,16 @@ def _solve_one(robot: Robot, model: pin.Model, frame: str, pose: Pose, q0: np.nd
             break
         steps += 1
         try:
-            v = pink.solve_ik(configuration, [task], 1.0, solver=solver, damping=1e-12, limits=bounds,
-                              constraints=constraints, safety_break=False)
+            v = pink.solve_ik(
+                configuration,
+                [task],
+                1.0,
+                solver=solver,
+                damping=1e-12,
+                limits=bounds,
+                constraints=constraints,
+                safety_break=False,
+            )
         except pink.exceptions.NoSolutionFound:
             break
         if not np.all(np.isfinite(v)) or np.linalg.norm(v) < 1e-15:
@@ -150,7 +170,8 @@ def solve_points(
     """Joint points that put ``frame`` at each pose, inside the limits shrunk by ``margin``.
 
     Args:
-        robot: the arm (fixed base, nq = nv).
+        robot: the arm (fixed base, nq = nv; a continuous joint's coordinate is its unwrapped angle,
+            without limits).
         frame: the frame placed at the poses.
         poses: the targets, in the base frame.
         seed: configuration the first point starts from [rad]; default the neutral one,
@@ -167,7 +188,8 @@ def solve_points(
             the limits (the message names the point and its residual in metres).
     """
     if robot.model.nq != robot.nv:
-        raise ConfigError("task-space points need nq == nv (no continuous or spherical joints)", field=field)
+        # a Robot's continuous joints are unwrapped to revolute ones (nq = nv); this guards a model built otherwise
+        raise ConfigError("task-space points need nq == nv (no spherical, planar or free-flyer joints)", field=field)
     try:
         robot.frame_id(frame)
     except RobotNotFound as err:
@@ -187,15 +209,29 @@ def solve_points(
         q, n = _solve_one(robot, model, frame, pose, q, limits=True, surface=surface, tol=tol, max_steps=max_steps)
         pos, rot = _residuals(robot, q, fid, pose)
         if not (pos <= accept and rot <= accept):
-            free, _ = _solve_one(robot, _unlimited_model(robot), frame, pose, q, limits=False, surface=surface,
-                                 tol=tol, max_steps=max_steps)
+            free, _ = _solve_one(
+                robot,
+                _unlimited_model(robot),
+                frame,
+                pose,
+                q,
+                limits=False,
+                surface=surface,
+                tol=tol,
+                max_steps=max_steps,
+            )
             fpos, frot = _residuals(robot, free, fid, pose)
-            where = ("reachable only outside the joint limits (less a margin of "
-                     f"{margin:g})" if fpos <= accept and frot <= accept else "unreachable")
-            raise ConfigError(f"point {k + 1} at {np.round(pose.position, 6).tolist()} m is {where}: the "
-                              f"closest {frame!r} gets is {pos:.3g} m away" + (f" and {rot:.3g} rad turned"
-                                                                               if pose.rotation is not None else ""),
-                              field=f"{field}[{k}]")
+            where = (
+                f"reachable only outside the joint limits (less a margin of {margin:g})"
+                if fpos <= accept and frot <= accept
+                else "unreachable"
+            )
+            raise ConfigError(
+                f"point {k + 1} at {np.round(pose.position, 6).tolist()} m is {where}: the "
+                f"closest {frame!r} gets is {pos:.3g} m away"
+                + (f" and {rot:.3g} rad turned" if pose.rotation is not None else ""),
+                field=f"{field}[{k}]",
+            )
         points.append(q.copy())
         pres.append(pos)
         ores.append(rot)

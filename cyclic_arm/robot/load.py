@@ -1,6 +1,11 @@
 """Loading an arm: a bundled name, an example-robot-data name or a URDF path, into a :class:`Robot`.
 
 urdfdom's own stderr lines are captured around the parse and folded into one error of ours.
+Continuous joints are rewritten by the :class:`Robot` (after locking, so that a locked
+continuous joint is fixed at its neutral (cos, sin) = (1, 0), i.e. θ = 0). Mimic joints are
+read from the URDF and must be locked together with their drivers (see :mod:`.joints` for
+why they cannot run free): a mimic joint is then fixed at a·q_driver + b, the driver at its
+neutral value.
 """
 
 from __future__ import annotations
@@ -12,10 +17,12 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotModelError, RobotNotFound
 from .catalog import BUNDLED_ROBOTS, _bundled_urdf, _example_kind, _example_robot_names
+from .joints import Mimic, joint_coordinates, mimic_group, pinocchio_configuration, urdf_mimics
 from .model import Robot
 
 __all__ = ["load_robot"]
@@ -88,16 +95,20 @@ def load_robot(
             example-robot-data robot, its package directory). No directory above those is
             searched unless named here.
         locked_joints: joints to lock at their neutral position (a reduced model),
-            e.g. panda's fingers.
+            e.g. panda's fingers; a mimic joint must be locked with its driver, and is held at
+            multiplier · q_driver + offset. Continuous joints left free run on their unwrapped
+            angle, without position limits (:mod:`cyclic_arm.robot.joints`).
         gravity: keep the model's gravity (``True``) or set it to zero.
 
     Raises:
         RobotNotFound: unknown name (the message lists the valid ones), or missing file.
-        RobotModelError: URDF that does not parse, or singular inertia.
+        RobotModelError: URDF that does not parse, singular inertia, or a mimic joint not
+            locked together with its driver (the message lists the joints to lock).
     """
     src = str(source)
     pkg = tuple(str(p) for p in (package_dirs or ()))
     roots: tuple[str, ...] = ()
+    source_field = "robot.urdf"
     if src in BUNDLED_ROBOTS:
         urdf = _bundled_urdf(src)
         model, name = _build_model(urdf), src
@@ -131,7 +142,7 @@ def load_robot(
             raise RobotModelError(
                 f"cannot load robot {src!r} from example-robot-data: {reason or type(exc).__name__}", field="robot.name"
             ) from exc
-        model, name = wrapper.model, src
+        model, name, source_field = wrapper.model, src, "robot.name"
         urdf = Path(wrapper.urdf) if getattr(wrapper, "urdf", None) else None
         if urdf is not None:
             # robots/<robot>/urdf/<file>.urdf under share/example-robot-data: package:// URIs name
@@ -142,9 +153,10 @@ def load_robot(
     full = model
     lock_ids: tuple[int, ...] = ()
     q_lock = None
+    mimics = _checked_mimics(full, urdf, tuple(locked_joints), name, source_field)
     if locked_joints:
         lock_ids = tuple(_joint_id(full, j, name) for j in locked_joints)
-        q_lock = pin.neutral(full)
+        q_lock = _lock_configuration(full, mimics)
         try:
             model = pin.buildReducedModel(full, list(lock_ids), q_lock)
         except Exception as exc:  # e.g. locking a floating root joint: "Several frames match the filter"
@@ -165,6 +177,71 @@ def load_robot(
         _lock_ids=lock_ids,
         _q_lock=q_lock,
     )
+
+
+def _checked_mimics(
+    model: pin.Model, urdf: Path | None, locked: tuple[str, ...], robot: str, source_field: str
+) -> tuple[Mimic, ...]:
+    """The URDF's mimic tags on joints of ``model``; refused unless each such joint is locked with its driver.
+
+    A mimic joint that ran free would move independently of its driver (Pinocchio parses it
+    as an ordinary joint without its ``mimic`` flag, and its ABA cannot run one with it), so
+    the only mimic joints accepted are fixed ones: locked, with the driver locked too, or
+    alone when the tag names a driver that is not a joint of the model.
+
+    Raises:
+        RobotModelError: field ``source_field`` when mimic joints are free, ``robot.locked_joints``
+            when only part of a mimic pair is locked; the message lists the joints to lock.
+    """
+    if urdf is None:
+        return ()
+    joints = frozenset(model.names[j] for j in range(1, model.njoints))
+    mimics = tuple(m for m in urdf_mimics(urdf) if m.joint in joints)
+    if not mimics:
+        return ()
+    lock = sorted(mimic_group(mimics, joints), key=lambda n: int(model.getJointId(n)))
+    todo = "locked_joints = [" + ", ".join(f'"{n}"' for n in lock) + "]"
+    held = set(locked)
+    for m in mimics:
+        free_driver = m.driver in joints and m.driver not in held
+        if m.joint in held and not free_driver:
+            if not (np.isfinite(m.multiplier) and np.isfinite(m.offset)):
+                raise RobotModelError(
+                    f"joint {m.joint!r} of robot {robot!r}: its <mimic> multiplier and offset must be numbers",
+                    field=source_field,
+                )
+            continue
+        driver = repr(m.driver) if m.driver in joints else f"{m.driver!r}, which is not a joint of the URDF"
+        why = (
+            "a mimic joint cannot move here: Pinocchio's ABA, which every simulation step uses, does not "
+            "support mimic joints, and parsed as an ordinary joint it would move independently of its driver"
+        )
+        if m.joint in held or m.driver in held:
+            raise RobotModelError(
+                f"joint {m.joint!r} of robot {robot!r} mimics {driver}: lock the mimic joint and "
+                f"its driver together: {todo}",
+                field="robot.locked_joints",
+            )
+        raise RobotModelError(
+            f"joint {m.joint!r} of robot {robot!r} mimics {driver}; {why}; lock them: {todo}", field=source_field
+        )
+    return mimics
+
+
+def _lock_configuration(model: pin.Model, mimics: tuple[Mimic, ...]) -> np.ndarray:
+    """Where the locked joints are held: the neutral configuration, mimic joints at a·q_driver + b.
+
+    In joint coordinates (a continuous joint's neutral (1, 0) is θ = 0), back in ``model``'s own.
+    Every driver in ``mimics`` is locked too (:func:`_checked_mimics`), so at its neutral value.
+    """
+    q = pin.neutral(model)
+    if not mimics:
+        return q
+    theta = joint_coordinates(model, q)
+    for m in mimics:
+        driver = theta[model.joints[model.getJointId(m.driver)].idx_v] if model.existJointName(m.driver) else 0.0
+        theta[model.joints[model.getJointId(m.joint)].idx_v] = m.multiplier * driver + m.offset
+    return pinocchio_configuration(model, theta)
 
 
 def _joint_id(model: pin.Model, joint: str, robot: str) -> int:

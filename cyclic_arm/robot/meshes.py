@@ -2,16 +2,21 @@
 
 Meshes resolve against the URDF's own directory and the ``package_dirs`` the user names
 (for example-robot-data robots, its package directory only), never a directory above them:
-a URDF under ``/tmp`` must not be able to pull ``/var/...`` into an exported page.
+a URDF under ``/tmp`` must not be able to pull ``/var/...`` into an exported page. A mesh
+that is simply not there is no threat, as long as nobody searches further for it:
+:func:`survey_meshes` reports it, so that the viewer draws a stand-in (see
+:mod:`~cyclic_arm.robot.visuals`) instead of letting Pinocchio look in the ROS package paths.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
 
 from ..errors import ConfigError, RobotModelError
 
-__all__ = ["MeshPathError", "check_mesh_paths"]
+__all__ = ["MeshPathError", "MeshSurvey", "check_mesh_paths", "survey_meshes"]
 
 
 class MeshPathError(ConfigError, RobotModelError):
@@ -22,13 +27,30 @@ class MeshPathError(ConfigError, RobotModelError):
     """
 
 
-#: Robots shipped in ``urdf/`` with this package: name -> file name.
+@dataclass(frozen=True)
+class MeshSurvey:
+    """Where the meshes of a URDF are, once every one of them has passed the guard.
+
+    Attributes:
+        found: the resolved files [paths] Pinocchio loads, one per ``<mesh>`` element found,
+            in document order (visual and collision alike).
+        missing_visual: URIs of the ``<visual>`` meshes found in no allowed place, in order.
+        missing_collision: URIs of the ``<collision>`` meshes found in no allowed place.
+        collisions: number of ``<collision>`` elements of the URDF (any geometry).
+        roots: the directories meshes may be read from, resolved.
+    """
+
+    found: tuple[Path, ...]
+    missing_visual: tuple[str, ...]
+    missing_collision: tuple[str, ...]
+    collisions: int
+    roots: tuple[Path, ...]
 
 
 def _allowed_roots(urdf: Path, package_dirs: tuple[str, ...], roots: tuple[str, ...] | None) -> list[Path]:
     """The directories meshes may be read from, resolved: ``roots``, else ``package_dirs`` and the URDF's directory."""
     named = roots if roots is not None else (*package_dirs, str(urdf.parent))
-    return [Path(p).expanduser().resolve() for p in named]
+    return list(dict.fromkeys(Path(p).expanduser().resolve() for p in named))  # each once, in order
 
 
 def _candidates(name: str, urdf: Path, package_dirs: tuple[str, ...]) -> list[Path]:
@@ -60,8 +82,6 @@ def _dae_textures(dae: Path) -> list[Path]:
     Read the way Pinocchio's meshcat viewer reads them: every ``init_from`` under
     ``library_images``, relative to the mesh's directory.
     """
-    import xml.etree.ElementTree as ET
-
     try:
         lib = ET.parse(dae).find("{http://www.collada.org/2005/11/COLLADASchema}library_images")
     except (ET.ParseError, OSError):  # the viewer cannot parse it either, so embeds nothing
@@ -70,6 +90,33 @@ def _dae_textures(dae: Path) -> list[Path]:
         return []
     found = [Path(e.text) for e in lib.iter() if "init_from" in e.tag and e.text]
     return [(p if p.is_absolute() else dae.parent / p).resolve() for p in found]
+
+
+def _climbs_out_of_package(name: str) -> bool:
+    """Whether a ``package://`` or ``model://`` URI leaves its package with ``..``.
+
+    ``package://pkg/../other/x.stl`` names no file of ``pkg``; what it does name depends on
+    where the search lands, so it is refused wherever it points (and whether or not it exists).
+    """
+    scheme, sep, rest = name.partition("://")
+    if not sep or scheme not in ("package", "model"):
+        return False
+    depth = 0
+    for part in PurePosixPath(rest).parts[1:]:
+        depth += -1 if part == ".." else (0 if part == "." else 1)
+        if depth < 0:
+            return True
+    return PurePosixPath(rest).parts[:1] == ("..",)
+
+
+def _geometry_kind(elem: ET.Element, parents: dict[ET.Element, ET.Element]) -> str:
+    """``"visual"``, ``"collision"`` or ``"other"``: the URDF element a ``<mesh>`` belongs to."""
+    node = parents.get(elem)
+    while node is not None:
+        if node.tag in ("visual", "collision"):
+            return node.tag
+        node = parents.get(node)
+    return "other"
 
 
 def _refuse(name: str, path: Path, urdf: Path, roots: list[Path], what: str = "mesh") -> MeshPathError:
@@ -81,38 +128,40 @@ def _refuse(name: str, path: Path, urdf: Path, roots: list[Path], what: str = "m
     )
 
 
-def check_mesh_paths(urdf: Path, package_dirs: tuple[str, ...], *, roots: tuple[str, ...] | None = None) -> list[Path]:
-    """Resolve every mesh of ``urdf`` and refuse any that lies outside the allowed directories.
+def survey_meshes(urdf: Path, package_dirs: tuple[str, ...], *, roots: tuple[str, ...] | None = None) -> MeshSurvey:
+    """Resolve every mesh of ``urdf``, refuse any that lies outside the allowed directories, list the missing.
 
     The allowed roots are ``roots`` when given, else ``package_dirs`` and the URDF's own
     directory, and nothing above them: a mesh is read, and embedded in an exported HTML page,
     only from a directory the user or the loader named. Each place Pinocchio may take the
     mesh from (every ``package_dirs`` entry, in order) is resolved, symbolic links included,
     and must lie inside a root; so must the textures a Collada mesh names. A mesh found in
-    none of those places is refused too, since Pinocchio would then search the ROS package
-    paths of the environment.
+    none of those places, all of them inside the roots, is reported as missing: it must then
+    not be handed to Pinocchio, which would search the ROS package paths of the environment
+    for it. A missing mesh with a place outside the roots, or a package URI that climbs out
+    of its package, is refused as one that exists there would be.
 
     Returns:
-        The resolved mesh paths [files], the one Pinocchio loads for each mesh.
+        The found files and the missing visual and collision URIs.
 
     Raises:
         MeshPathError: a ``ConfigError`` (field ``robot.package_dirs``) naming the file and
             how to allow its folder.
         RobotModelError: the URDF does not parse.
     """
-    import xml.etree.ElementTree as ET
-
     urdf = Path(urdf)
     allowed = _allowed_roots(urdf, tuple(package_dirs), roots)
     try:
         tree = ET.parse(urdf)
     except ET.ParseError as exc:
         raise RobotModelError(f"cannot parse URDF {str(urdf)!r}: {exc}", field="robot.urdf") from exc
+    parents = {child: node for node in tree.iter() for child in node}
 
     def inside(path: Path) -> bool:
         return any(path.is_relative_to(r) for r in allowed)
 
-    found = []
+    found: list[Path] = []
+    missing: dict[str, list[str]] = {"visual": [], "collision": [], "other": []}
     for elem in [*tree.iter("mesh"), *tree.iter("texture")]:
         name = elem.get("filename", "")
         if not name:
@@ -123,14 +172,16 @@ def check_mesh_paths(urdf: Path, package_dirs: tuple[str, ...], *, roots: tuple[
         for c in existing or candidates:
             if not inside(c):
                 raise _refuse(name, c, urdf, allowed, what)
-        if not existing and what == "texture":  # the viewer does not read URDF textures: only a found one matters
-            continue
-        if not existing:
+        if _climbs_out_of_package(name):
             raise MeshPathError(
-                f"{what} {name!r} of {str(urdf)!r} is not found under the package directories "
-                f"({', '.join(str(r) for r in allowed)}); add the folder that holds it to [robot] package_dirs",
+                f"{what} {name!r} of {str(urdf)!r} climbs out of its package with '..'; refusing it. Name the "
+                "file inside its own package, with the folder that holds that package in [robot] package_dirs",
                 field="robot.package_dirs",
             )
+        if not existing:
+            if what == "mesh":  # the viewer does not read URDF textures: only a found one matters
+                missing[_geometry_kind(elem, parents)].append(name)
+            continue
         path = existing[0]
         if path.suffix.lower() == ".dae":
             for tex in _dae_textures(path):
@@ -138,4 +189,27 @@ def check_mesh_paths(urdf: Path, package_dirs: tuple[str, ...], *, roots: tuple[
                     raise _refuse(f"{name} -> texture", tex, urdf, allowed, what)
         if what == "mesh":
             found.append(path)
-    return found
+    return MeshSurvey(
+        found=tuple(found),
+        missing_visual=tuple(missing["visual"]),
+        missing_collision=tuple(missing["collision"]),
+        collisions=sum(1 for _ in tree.iter("collision")),
+        roots=tuple(allowed),
+    )
+
+
+def check_mesh_paths(urdf: Path, package_dirs: tuple[str, ...], *, roots: tuple[str, ...] | None = None) -> list[Path]:
+    """Refuse any mesh of ``urdf`` that lies outside the allowed directories; the found ones, resolved.
+
+    The guard of :func:`survey_meshes` (same arguments and refusals); a mesh found nowhere
+    is left out of the list, and the viewers draw a stand-in for it.
+
+    Returns:
+        The resolved mesh paths [files], the one Pinocchio loads for each mesh found.
+
+    Raises:
+        MeshPathError: a ``ConfigError`` (field ``robot.package_dirs``) naming the file and
+            how to allow its folder.
+        RobotModelError: the URDF does not parse.
+    """
+    return list(survey_meshes(urdf, package_dirs, roots=roots).found)

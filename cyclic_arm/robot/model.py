@@ -6,6 +6,11 @@ It provides the terms of the equation of motion (1),
 
 with B from CRBA (symmetrised), c from the nonlinear effects (Coriolis, centripetal
 and gravity), and forward/inverse dynamics through ABA/RNEA.
+
+Its coordinates are joint angles [rad] and displacements [m], nq = nv: a continuous joint
+is carried as its unwrapped angle θ ∈ ℝ on a revolute joint without limits
+(:mod:`.joints` says why), and :meth:`Robot.pinocchio_configuration` /
+:meth:`Robot.joint_coordinates` convert to and from the model Pinocchio parsed.
 """
 
 from __future__ import annotations
@@ -16,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..errors import RobotModelError, RobotNotFound
+from ..errors import ConfigError, RobotModelError, RobotNotFound
+from .joints import joint_coordinates, mimic_joint_names, pinocchio_configuration, unbounded_joints, unwrap_continuous
 from .meshes import check_mesh_paths
 
 __all__ = ["Robot"]
@@ -26,18 +32,24 @@ __all__ = ["Robot"]
 class Robot:
     """A fixed-base arm: Pinocchio model plus the data derived from it.
 
-    Build it with :func:`load_robot`. The wrapper never mutates ``model``; simulation
-    models with extra armature are copies (:meth:`simulation_model`).
+    Build it with :func:`load_robot`. The wrapper never mutates the model it is given;
+    simulation models with extra armature are copies (:meth:`simulation_model`). A model with
+    continuous joints (unbounded revolute, nq = 2 per joint) is replaced by its rewrite with
+    revolute joints without position limits (:func:`~cyclic_arm.robot.joints.unwrap_continuous`),
+    so that ``model`` has nq = nv and its coordinates are the joint angles; the model as given
+    stays available as :attr:`original_model`.
 
     Attributes:
         name: robot name or URDF stem.
-        model: the (possibly reduced) Pinocchio model; treat as read-only.
+        model: the (possibly reduced) Pinocchio model the arm runs on, nq = nv; treat as read-only.
         urdf_path: URDF the model was built from, if any.
         package_dirs: directories that ``package://`` URIs resolve against.
         locked_joints: names of the joints locked in the reduced model.
         mesh_roots: the only directories meshes may be read from (empty: ``package_dirs`` and
             the URDF's directory); :func:`load_robot` narrows it to example-robot-data's own
             package directory for its robots.
+        continuous_joints: names of the joints that were continuous (unbounded revolute) in
+            the model given, in joint order; set by the constructor.
     """
 
     name: str
@@ -49,13 +61,28 @@ class Robot:
     _full_model: pin.Model | None = field(default=None, repr=False)
     _lock_ids: tuple[int, ...] = field(default=(), repr=False)
     _q_lock: np.ndarray | None = field(default=None, repr=False)
+    continuous_joints: tuple[str, ...] = field(default=(), init=False)
+    _original_model: pin.Model | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
+        mimics = mimic_joint_names(self.model)
+        if mimics:
+            # Pinocchio's ABA, which every simulation step integrates with, refuses mimic joints
+            raise RobotModelError(
+                f"robot {self.name!r}: joint {mimics[0]!r} is a mimic joint, which Pinocchio's ABA (used by "
+                "every simulation step) does not support; lock it with its driver instead",
+                field="robot",
+            )
+        continuous = unbounded_joints(self.model)
+        if continuous:
+            self._original_model = self.model
+            self.continuous_joints = tuple(self.model.names[j] for j in continuous)
+            self.model = unwrap_continuous(self.model)
         if self.model.nq != self.model.nv:
             raise RobotModelError(
                 f"robot {self.name!r} has nq={self.model.nq} != nv={self.model.nv}; cyclic_arm "
-                "supports revolute and prismatic joints only (lock or replace continuous, "
-                "spherical and free-flyer joints)",
+                "supports revolute, continuous and prismatic joints only (lock or replace "
+                "spherical, planar and free-flyer joints)",
                 field="robot",
             )
         if self.model.nv == 0:
@@ -63,9 +90,12 @@ class Robot:
         self.data = self.model.createData()
         b = self.mass_matrix(pin.neutral(self.model))
         if not np.all(np.isfinite(b)) or np.linalg.eigvalsh(b)[0] <= 1e-12 * max(1.0, np.abs(b).max()):
+            # a joint that moves no mass has a zero column of B: name it, since locking it is the fix
+            tiny = 1e-12 * max(1.0, np.abs(b).max())
+            idle = [self.joint_names[i] for i in np.flatnonzero(np.abs(np.diag(b)) <= tiny)]
+            hint = f"joints that move no mass: {', '.join(idle)}; lock them" if idle else "zero mass or inertia?"
             raise RobotModelError(
-                f"robot {self.name!r}: inertia matrix B(q) is singular at the neutral "
-                "configuration (links with zero mass or inertia?)",
+                f"robot {self.name!r}: inertia matrix B(q) is singular at the neutral configuration ({hint})",
                 field="robot",
             )
 
@@ -128,6 +158,37 @@ class Robot:
         """Neutral configuration [rad or m]."""
         return np.array(pin.neutral(self.model))
 
+    # ------------------------------------------------------- continuous joints
+    @property
+    def original_model(self) -> pin.Model:
+        """The (possibly reduced) model as given, continuous joints as (cos θ, sin θ); treat as read-only.
+
+        It is :attr:`model` itself when the arm has no continuous joint.
+        """
+        return self._original_model if self._original_model is not None else self.model
+
+    def pinocchio_configuration(self, theta: np.ndarray) -> np.ndarray:
+        """Configuration of :attr:`original_model` at the joint coordinates ``theta`` (nv,) [rad or m].
+
+        q = integrate(neutral, θ): (cos θ, sin θ) on a continuous joint, θ itself on the others.
+        """
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self.nv,):
+            raise ConfigError(f"must be {self.nv} joint coordinates, got shape {theta.shape}", field="theta")
+        return pinocchio_configuration(self.original_model, theta)
+
+    def joint_coordinates(self, q: np.ndarray) -> np.ndarray:
+        """Joint coordinates θ (nv,) of a configuration ``q`` of :attr:`original_model` [rad or m].
+
+        The inverse of :meth:`pinocchio_configuration` up to whole turns: a continuous joint's
+        angle comes back in (−π, π].
+        """
+        q = np.asarray(q, dtype=float)
+        nq = self.original_model.nq
+        if q.shape != (nq,):
+            raise ConfigError(f"must be a configuration of {nq} values, got shape {q.shape}", field="q")
+        return joint_coordinates(self.original_model, q)
+
     # ----------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrix B(q) [kg m²], symmetric, from CRBA (upper triangle mirrored)."""
@@ -174,12 +235,37 @@ class Robot:
         return m
 
     def visual_model(self) -> pin.GeometryModel:
-        """Visual geometry of the (reduced) model, loaded on demand from the URDF."""
-        if self.urdf_path is None:
-            raise RobotModelError(f"robot {self.name!r} has no URDF to load visuals from")
-        check_mesh_paths(self.urdf_path, self.package_dirs, roots=self.mesh_roots or None)
+        """Visual geometry of the (reduced) model, loaded on demand from the URDF.
+
+        When visual meshes are missing, or there is no URDF, it is a stand-in and a
+        :class:`~cyclic_arm.robot.visuals.MeshFallbackWarning` says which: the URDF's collision
+        geometry when all its meshes are found and it loads, else capsules and spheres built
+        from the kinematic model (:func:`~cyclic_arm.robot.visuals.kinematic_shapes`).
+
+        Raises:
+            MeshPathError: a mesh, found or not, outside the directories meshes may be read from.
+        """
+        import warnings
+
+        from .visuals import DRAWN, MeshFallbackWarning, kinematic_shapes, visual_geometry
+
         full = self._full_model if self._full_model is not None else self.model
-        geom = pin.buildGeomFromUrdf(full, str(self.urdf_path), pin.GeometryType.VISUAL, list(self.package_dirs))
+        if self.urdf_path is None:
+            geom = kinematic_shapes(full)
+            fallback = MeshFallbackWarning(
+                f"robot {self.name!r} has no URDF to load visuals from; drawing {DRAWN['shapes']} instead",
+                robot=self.name,
+                missing=None,
+                drawn="shapes",
+            )
+        else:
+            # refuse a mesh outside the allowed folders before anything is read
+            check_mesh_paths(self.urdf_path, self.package_dirs, roots=self.mesh_roots or None)
+            geom, fallback = visual_geometry(
+                full, self.urdf_path, self.package_dirs, roots=self.mesh_roots or None, robot=self.name
+            )
         if self._lock_ids:
             _, geom = pin.buildReducedModel(full, geom, list(self._lock_ids), self._q_lock)
+        if fallback is not None:
+            warnings.warn(fallback, stacklevel=2)
         return geom

@@ -10,6 +10,7 @@ it never touches the simulator.
 from __future__ import annotations
 
 import io
+import sys
 import warnings
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -22,20 +23,57 @@ import numpy as np
 from ..errors import ConfigError
 from ..results import Results
 from ..robot import Robot
+from ..robot.visuals import MeshFallbackWarning
 from .clips import CycleClip
 from .overlay import ConstraintOverlay, _frame_with_axis
 
 if TYPE_CHECKING:
     import pinocchio as pin
 
-__all__ = ["POINT_COLORS", "CycleScene", "camera_offset", "default_trace_frames", "is_tree", "leaf_frames",
-           "marker_points"]
+__all__ = [
+    "POINT_COLORS",
+    "CycleScene",
+    "arm_geometry",
+    "camera_offset",
+    "default_trace_frames",
+    "is_tree",
+    "leaf_frames",
+    "marker_points",
+]
 
 #: Colours of points 1, 2, 3, … (matplotlib's tab10, as in the plots).
 POINT_COLORS = (0x1F77B4, 0xFF7F0E, 0x2CA02C, 0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x7F7F7F)
 _FIRST, _LAST = np.array([0.85, 0.15, 0.1]), np.array([0.1, 0.6, 0.2])  # trace colours, first → last cycle
 
 ROOT = "cyclic_arm"
+
+#: Stand-in warnings already printed by this process: a run drawn twice (``--html`` and
+#: ``--viz``) says once what it drew instead of its meshes.
+_REPORTED: set[str] = set()
+
+
+def arm_geometry(robot: Robot) -> tuple[pin.GeometryModel, MeshFallbackWarning | None]:
+    """The geometry the arm is drawn with, and the warning of a stand-in for missing meshes (None: its own).
+
+    A stand-in (collision geometry or shapes, see :mod:`~cyclic_arm.robot.visuals`) is
+    reported as one ``warning: ...`` line on stderr, once per process and message, rather
+    than as Python's two-line warning; any other warning is passed on as it came.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MeshFallbackWarning)
+        geom = robot.visual_model()
+    fallback = None
+    for w in caught:
+        if isinstance(w.message, MeshFallbackWarning):
+            fallback = w.message
+            text = " ".join(str(w.message).split())  # one line, whatever the paths hold
+            if text not in _REPORTED:
+                _REPORTED.add(text)
+                sys.stderr.write(f"warning: {text}\n")
+                sys.stderr.flush()
+        else:  # not ours to silence
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return geom, fallback
 
 
 def marker_points(res: Results) -> np.ndarray:
@@ -72,8 +110,11 @@ def leaf_frames(robot: Robot) -> list[str]:
     model = robot.model
     parents = {_parent_frame(f) for f in model.frames}
     inner_joints = set(list(model.parents)[1:])
-    return [f.name for i, f in enumerate(model.frames)
-            if i > 0 and i not in parents and int(f.parentJoint) > 0 and int(f.parentJoint) not in inner_joints]
+    return [
+        f.name
+        for i, f in enumerate(model.frames)
+        if i > 0 and i not in parents and int(f.parentJoint) > 0 and int(f.parentJoint) not in inner_joints
+    ]
 
 
 def default_trace_frames(robot: Robot, ee_frame: str) -> list[str]:
@@ -163,6 +204,10 @@ class CycleScene:
         trace_frames: frames whose paths are traced; default :func:`default_trace_frames`.
         overlay: optional constraint surface and normal force.
         ghosts: also draw a translucent arm at each joint point.
+
+    Attributes:
+        visual_fallback: the warning of the stand-in drawn for missing meshes (its ``drawn``
+            says which), or None when the arm is drawn with its own visuals.
     """
 
     def __init__(
@@ -192,9 +237,7 @@ class CycleScene:
             robot.frame_id(f)
         self.trace_frames = list(dict.fromkeys(frames))  # each frame once, in the order given
         self.overlay = overlay
-        with warnings.catch_warnings():  # Pinocchio warns about package dirs it was given
-            warnings.simplefilter("ignore", UserWarning)
-            geom = robot.visual_model()
+        geom, self.visual_fallback = arm_geometry(robot)
         self.arm = MeshcatVisualizer(robot.model, None, geom)
         self.arm.initViewer(viewer=vis)
         with warnings.catch_warnings():
@@ -202,8 +245,10 @@ class CycleScene:
             self.arm.loadViewerModel(rootNodeName=f"{ROOT}/arm")
         self.point_xyz = np.array([self.ee(q) for q in self.points]).reshape(-1, 3)
         #: frame -> one (S, 3) trace [m] per clip
-        self.frame_traces = {f: [np.array([robot.frame_position(np.asarray(q, float), f) for q in c.samples])
-                                 for c in self.clips] for f in self.trace_frames}
+        self.frame_traces = {
+            f: [np.array([robot.frame_position(np.asarray(q, float), f) for q in c.samples]) for c in self.clips]
+            for f in self.trace_frames
+        }
         self.traces = self.frame_traces[self.trace_frames[0]]
         self._frame_camera()
         self._draw_points()

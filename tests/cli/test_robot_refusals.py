@@ -53,14 +53,19 @@ def test_unusable_example_robots_exit_2_with_one_line(tmp_path, capfd, name, ext
 def test_robots_separates_the_arms_that_load_from_the_refused(capsys):
     assert main(["robots"]) == 0
     out = capsys.readouterr().out
-    loads = next(ln for ln in out.splitlines() if ln.startswith("example-robot-data"))
+    loads = next(ln for ln in out.splitlines() if ln.startswith("example-robot-data (fixed"))
+    locked = next(ln for ln in out.splitlines() if ln.startswith("example-robot-data, with joints locked"))
     refused = next(ln for ln in out.splitlines() if ln.startswith("refused"))
-    for arm in ("ur5", "ur10", "panda"):
+    for arm in ("ur5", "ur10", "kinova", "double_pendulum_continuous"):
         assert f" {arm}," in loads + ","
         ca.load_robot(arm)  # listed as loading: it does
+    assert "panda (lock panda_finger_joint1, panda_finger_joint2: mimic joints)" in locked
+    ca.load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
+    with pytest.raises(RobotModelError):
+        ca.load_robot("panda")  # its finger joint2 mimics joint1: never run as independent
     for legged in ("anymal", "talos", "solo12"):
         assert legged not in loads.split(": ", 1)[1].split(", ")
         assert f"{legged} (floating base)" in refused
-    assert "cassie (SDF model)" in refused and "kinova (continuous joints)" in refused
+    assert "cassie (SDF model)" in refused and "continuous" not in refused
     with pytest.raises(RobotModelError):
         ca.load_robot("solo12")  # listed as refused: it is

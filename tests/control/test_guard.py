@@ -54,3 +54,28 @@ def test_guard_is_silent_when_the_plans_are_safe(ur5):
 def test_guard_settings_are_checked(two_link):
     with pytest.raises(ca.ConfigError, match=r"guard\.margin"):
         LimitGuard(two_link, margin=1.5)
+
+
+def test_joints_without_a_bound_are_skipped_not_nan():
+    """Kinova's continuous joints have no position limit: the guard still measures the other bounds."""
+    robot = ca.load_robot("kinova")
+    assert np.isinf(robot.lower).sum() == 3
+    mid = 0.5 * (np.where(np.isfinite(robot.lower), robot.lower, 0) + np.where(np.isfinite(robot.upper),
+                                                                              robot.upper, 0))
+    cycle = ca.Cycle([mid + 0.05, mid - 0.05], [1.0, 1.0])
+    ctrl = ca.CyclicController(cycle, gain=0.5)
+    z0 = ctrl.targets[-1]
+    w = ctrl.design.nominal_controls()[0]
+    guard = LimitGuard(robot, check_effort=False, samples=501)
+    n, t = 6, np.linspace(0, 1, 501)  # the poly3 plan from rest, as in the test above
+    w1, w2, w3 = w[:n], w[n:2 * n], w[2 * n:]
+    v = np.outer(t**3 / 6, w1) + np.outer(t**4 / 12, w2) + np.outer(t**5 / 20, w3)
+    q = z0[:n] + np.outer(t**4 / 24, w1) + np.outer(t**5 / 60, w2) + np.outer(t**6 / 120, w3)
+    bounded = np.isfinite(robot.lower)
+    half = 0.5 * (robot.upper - robot.lower)[bounded] * guard.margin
+    centre = 0.5 * (robot.upper + robot.lower)[bounded]
+    expected = max(np.max(np.abs(q[:, bounded] - centre) / half - 1),
+                   np.max(np.abs(v) / (robot.velocity_limit * guard.margin) - 1))
+    got = guard.violation(ctrl, 0, z0, w)
+    assert np.isfinite(got) and got == pytest.approx(expected, rel=1e-9)
+    assert guard.violation(ctrl, 0, z0, 50.0 * w) > 0  # a plan 50x too fast is caught
