@@ -50,19 +50,33 @@ class PeriodicTorque(Disturbance):
 
     @classmethod
     def build(cls, n: int, amplitude=None, offset=None, phase=None, period=None) -> PeriodicTorque:
-        """Validate and broadcast the parameters for n joints."""
-        vals = {}
-        for key, val in (("amplitude", amplitude), ("offset", offset), ("phase", phase)):
-            arr = np.zeros(n) if val is None else np.asarray(val, dtype=float)
-            if arr.ndim == 0:
-                arr = np.full(n, float(arr))
-            if arr.shape != (n,):
-                raise ConfigError(f"must have {n} entries (one per joint), got {arr.size}", field=f"disturbance.{key}")
-            if not np.all(np.isfinite(arr)):
-                raise ConfigError("contains NaN or inf", field=f"disturbance.{key}")
-            vals[key] = arr
-        if period is not None and not (np.isfinite(period) and period > 0):
-            raise ConfigError(f"must be finite and > 0 s, got {period}", field="disturbance.period")
+        """Validate and broadcast the parameters for n joints.
+
+        Args:
+            n: number of joints.
+            amplitude: per-joint values, or one value for all [N m]; None is 0.
+            offset: per-joint values, or one value for all [N m]; None is 0.
+            phase: per-joint values, or one value for all [rad]; None is 0.
+            period: [s], or None for the cycle period T.
+
+        Raises:
+            ConfigError: ``n`` not a positive integer, or a parameter that is not finite
+                numbers (a string, a bool, a nested list), of the wrong length, or a period
+                that is not a finite number > 0; the field names the parameter.
+        """
+        if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ConfigError(f"must be a positive integer (the number of joints), got {n!r}", field="disturbance.n")
+        vals = {
+            key: _per_joint(val, int(n), key)
+            for key, val in (("amplitude", amplitude), ("offset", offset), ("phase", phase))
+        }
+        if period is not None:
+            if isinstance(period, (bool, np.bool_)) or not isinstance(period, (int, float, np.integer, np.floating)):
+                raise ConfigError(
+                    f"must be a number [s], got {type(period).__name__} {period!r}", field="disturbance.period"
+                )
+            if not (np.isfinite(period) and period > 0):
+                raise ConfigError(f"must be finite and > 0 s, got {period}", field="disturbance.period")
         return cls(vals["amplitude"], vals["offset"], vals["phase"], None if period is None else float(period))
 
     def with_period(self, period: float) -> PeriodicTorque:
@@ -79,6 +93,30 @@ class PeriodicTorque(Disturbance):
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """d(t) [N m] (q and v are ignored)."""
         return self.sample(np.array([t]))[0]
+
+
+def _per_joint(val, n: int, key: str) -> np.ndarray:
+    """``val`` as n finite floats (one value is broadcast; None is zeros); ConfigError naming ``disturbance.key``."""
+    fld = f"disturbance.{key}"
+    if val is None:
+        return np.zeros(n)
+    # numpy would read True as 1.0 and the text "0.5" as 0.5; a parameter is numbers or nothing
+    items = val if isinstance(val, (list, tuple, np.ndarray)) else [val]
+    for x in np.asarray(items, dtype=object).ravel():
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+            raise ConfigError(f"must be numbers (one per joint), got {type(x).__name__} {x!r}", field=fld)
+    try:
+        arr = np.asarray(val, dtype=float)
+    except (TypeError, ValueError):  # ragged nesting
+        raise ConfigError(f"must be {n} numbers (one per joint), got {val!r}", field=fld) from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        got = f"{arr.size}" if arr.ndim == 1 else f"an array of shape {arr.shape}"
+        raise ConfigError(f"must have {n} entries (one per joint), got {got}", field=fld)
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError("contains NaN or inf", field=fld)
+    return arr
 
 
 class CallableDisturbance(Disturbance):

@@ -1,20 +1,39 @@
-"""Atomic file writes: write to a temporary file in the target directory, then rename."""
+"""Atomic file writes: write to a temporary file in the target directory, then rename.
+
+Also the shield a command puts around a save (:func:`held_interrupts`): Ctrl-C and SIGTERM
+arriving while it writes are held until the write is complete, so an interrupt never turns a
+save into nothing.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import hashlib
 import json
 import os
+import signal
 import tempfile
-from collections.abc import Iterator
+import threading
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
-__all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_write_npz", "locked_directory", "npz_bytes",
-           "remove_stale_temporaries"]
+__all__ = [
+    "HeldInterrupts",
+    "StagedFile",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "atomic_write_npz",
+    "held_interrupts",
+    "locked_directory",
+    "npz_bytes",
+    "remove_stale_temporaries",
+    "staged_file",
+]
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
@@ -37,6 +56,71 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     return path
 
 
+@dataclass
+class StagedFile:
+    """A temporary file beside ``path`` (:func:`staged_file`): write into ``file``, then :meth:`commit`.
+
+    Attributes:
+        path: the file it will replace.
+        temporary: the temporary file, named ``.<name>.<random>.tmp`` like those of
+            :func:`atomic_write_bytes`, so :func:`remove_stale_temporaries` finds a killed writer's.
+        file: the open binary file to write into.
+    """
+
+    path: Path
+    temporary: Path
+    file: IO[bytes]
+    committed: bool = False
+
+    def sync(self) -> None:
+        """Flush and fsync what was written, so the rename that follows publishes complete data."""
+        self.file.flush()
+        os.fsync(self.file.fileno())
+
+    def sha256(self) -> str:
+        """The SHA-256 of the bytes written so far (read back from the file, after :meth:`sync`)."""
+        self.sync()
+        digest = hashlib.sha256()
+        with open(self.temporary, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(chunk)
+        return digest.hexdigest()
+
+    def commit(self) -> Path:
+        """Rename the temporary file onto ``path`` (synced first): readers see the old file or the whole new one."""
+        self.sync()
+        self.file.close()
+        os.replace(self.temporary, self.path)
+        self.committed = True
+        return self.path
+
+
+@contextlib.contextmanager
+def staged_file(path: str | Path) -> Iterator[StagedFile]:
+    """A :class:`StagedFile` for ``path``, for writers that stream (an ``.npz`` written by numpy).
+
+    The temporary file is removed when the block ends without :meth:`StagedFile.commit`,
+    whether by an exception or an interrupt.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    staged = None
+    try:
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
+        staged = StagedFile(path, Path(tmp), os.fdopen(fd, "wb"))
+        yield staged
+    finally:
+        if staged is None:
+            os.close(fd)
+        elif not staged.committed:
+            staged.file.close()
+        if staged is None or not staged.committed:
+            Path(tmp).unlink(missing_ok=True)
+
+
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
     """Write strict JSON (NaN and inf refused) atomically."""
     return atomic_write_bytes(path, (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode())
@@ -52,8 +136,65 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
 
 
 def atomic_write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
-    """Write a compressed ``.npz`` atomically (no pickled objects)."""
-    return atomic_write_bytes(path, npz_bytes(arrays))
+    """Write a compressed ``.npz`` atomically (no pickled objects), streamed: no copy of it is held in memory."""
+    with staged_file(path) as staged:
+        np.savez_compressed(staged.file, **arrays)
+        return staged.commit()
+
+
+@dataclass
+class HeldInterrupts:
+    """The signals :func:`held_interrupts` has held so far (their numbers, in order of arrival)."""
+
+    signals: list[int] = field(default_factory=list)
+
+    def deliver(self) -> None:
+        """Deliver the first held signal now, to the handler it would have reached (no-op when none)."""
+        if self.signals:
+            signal.raise_signal(self.signals[0])
+
+
+@contextlib.contextmanager
+def held_interrupts(
+    *, on_hold: Callable[[int, int], None] | None = None, abort_after: int = 3
+) -> Iterator[HeldInterrupts]:
+    """Hold SIGINT and SIGTERM for the block, so that what it writes is written completely.
+
+    A held signal is recorded, not acted on; after the block the caller decides (usually: report
+    what was written, then :meth:`HeldInterrupts.deliver`). The ``abort_after``-th signal held
+    in one block raises KeyboardInterrupt there, so a user who insists can still stop a save
+    that hangs; the atomic writers then remove their temporary files. SIGKILL is never held, and
+    leaves at worst a temporary file that the next save into the directory removes.
+
+    Outside the main thread (where Python cannot set signal handlers) nothing is held.
+
+    Args:
+        on_hold: called as ``on_hold(signum, count)`` when a signal is held (count from 1).
+        abort_after: the number of signals after which the block is interrupted after all.
+    """
+    held = HeldInterrupts()
+    if threading.current_thread() is not threading.main_thread():
+        yield held
+        return
+
+    def hold(signum: int, frame: object) -> None:
+        held.signals.append(signum)
+        if len(held.signals) >= abort_after:
+            raise KeyboardInterrupt
+        if on_hold is not None:
+            on_hold(signum, len(held.signals))
+
+    # a signal the process ignores stays ignored; None means a handler not set from Python,
+    # which cannot be put back, so the default takes its place
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: handler for sig, handler in previous.items() if handler != signal.SIG_IGN}
+    for sig in previous:
+        signal.signal(sig, hold)
+    try:
+        yield held
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
 
 
 @contextlib.contextmanager

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .io import atomic_write_bytes, atomic_write_json, locked_directory, npz_bytes, remove_stale_temporaries
+from .io import atomic_write_json, locked_directory, remove_stale_temporaries, staged_file
 
 _COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
 
@@ -187,10 +187,14 @@ class Results:
                 "units": {b: self.unit(b) for b in self.blocks},
                 "errors": {b: self.errors[b] for b in self.blocks},
                 "final": self.final(),
-                **({} if self.true_position is None else {
-                    "true_position": self.true_position,
-                    "final_true_position": float(self.true_position[-1].max()) if self.cycles else None,
-                }),
+                **(
+                    {}
+                    if self.true_position is None
+                    else {
+                        "true_position": self.true_position,
+                        "final_true_position": float(self.true_position[-1].max()) if self.cycles else None,
+                    }
+                ),
                 "diverged": self.diverged,
                 "interrupted": self.interrupted,
                 "stop_reason": self.stop_reason,
@@ -203,7 +207,14 @@ class Results:
         )
 
     def save(self, out_dir: str | Path) -> Path:
-        """Write ``result.npz`` and ``summary.json`` into ``out_dir`` atomically.
+        """Write ``result.npz`` and ``summary.json`` into ``out_dir`` atomically, as one unit.
+
+        Under an exclusive lock on the directory: temporary files a killed writer left are
+        removed; the npz is streamed into a temporary file and hashed; the old summary is
+        removed, the npz renamed into place, and the new summary (run id, the npz's SHA-256)
+        written last. Killed or interrupted at any moment, the directory holds the previous
+        pair, the new pair, or an npz without a summary, which :meth:`load` refuses; never two
+        files from different runs. A temporary file left by a kill is removed by the next save.
 
         Raises:
             ConfigError: ``out_dir`` is not a path, or is an existing file (not a directory).
@@ -230,19 +241,20 @@ class Results:
         if self.trajectory is not None:
             for key in ("t", "q", "v", "tau"):
                 arrays[f"traj_{key}"] = getattr(self.trajectory, key)
-        import hashlib
         import uuid
 
         run_id = uuid.uuid4().hex
         arrays["run_id"] = np.array(run_id)
-        data = npz_bytes(arrays)
-        summary = {**self.summary(), "run_id": run_id, "npz_sha256": hashlib.sha256(data).hexdigest()}
+        summary = {**self.summary(), "run_id": run_id}
         with locked_directory(out):
             remove_stale_temporaries(out, (NPZ, SUMMARY))
-            # the old summary goes first and the new one comes last: a summary present always
-            # describes the npz beside it, whatever moment the writer is killed at
-            (out / SUMMARY).unlink(missing_ok=True)
-            atomic_write_bytes(out / NPZ, data)
+            with staged_file(out / NPZ) as npz:
+                np.savez_compressed(npz.file, **arrays)  # streamed: no copy of the compressed file in memory
+                summary["npz_sha256"] = npz.sha256()
+                # the old summary goes first and the new one comes last: a summary present always
+                # describes the npz beside it, whatever moment the writer is killed at
+                (out / SUMMARY).unlink(missing_ok=True)
+                npz.commit()
             atomic_write_json(out / SUMMARY, summary)
         return out
 
@@ -279,11 +291,14 @@ class Results:
         if not isinstance(summ, dict):
             raise refuse(f"{SUMMARY} does not hold an object")
         if "run_id" not in summ or "npz_sha256" not in summ:
-            raise refuse(f"{SUMMARY} has no run id and npz hash (written by another program or an older "
-                         "cyclic_arm); save the run again")
+            raise refuse(
+                f"{SUMMARY} has no run id and npz hash (written by another program or an older "
+                "cyclic_arm); save the run again"
+            )
         if hashlib.sha256(data).hexdigest() != summ["npz_sha256"]:
-            raise refuse(f"{NPZ} does not match {SUMMARY} (its SHA-256 differs: from another run, "
-                         "or truncated or corrupt)")
+            raise refuse(
+                f"{NPZ} does not match {SUMMARY} (its SHA-256 differs: from another run, or truncated or corrupt)"
+            )
         try:
             with np.load(io.BytesIO(data), allow_pickle=False) as z:
                 if "run_id" not in z or str(z["run_id"]) != summ["run_id"]:
@@ -301,9 +316,27 @@ class Results:
         traj = None
         if "traj_t" in z:
             traj = Trajectory(z["traj_t"], z["traj_q"], z["traj_v"], z["traj_tau"])
-        known = {"robot", "nv", "r", "cycles", "errors", "final", "diverged", "interrupted", "stop_reason",
-                 "max_limit_violation", "limit_violation", "wall_time_s", "steps", "true_position",
-                 "final_true_position", "units", "joint_points", "run_id", "npz_sha256"}
+        known = {
+            "robot",
+            "nv",
+            "r",
+            "cycles",
+            "errors",
+            "final",
+            "diverged",
+            "interrupted",
+            "stop_reason",
+            "max_limit_violation",
+            "limit_violation",
+            "wall_time_s",
+            "steps",
+            "true_position",
+            "final_true_position",
+            "units",
+            "joint_points",
+            "run_id",
+            "npz_sha256",
+        }
         return cls(
             robot=summ["robot"],
             nv=summ["nv"],
@@ -343,13 +376,14 @@ def _svg(res: Results, width: int = 520, height: int = 200) -> str:
         y = height - pad + (height - 2 * pad) * (lo - np.log10(max(e, 10.0**lo))) / (hi - lo)
         return f"{x:.1f},{y:.1f}"
 
-    lines = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-             f'style="font: 11px sans-serif">',
-             f'<rect x="{pad}" y="{pad}" width="{width - pad - right}" height="{height - 2 * pad}" fill="none" '
-             'stroke="#999"/>',
-             f'<text x="{pad}" y="{pad - 6}">max error per cycle (log scale, 1e{lo:.0f} to 1e{hi:.0f})</text>',
-             f'<text x="{width - right}" y="{height - pad + 14}" text-anchor="end">cycle {res.cycles}</text>',
-             f'<text x="{pad}" y="{height - pad + 14}">1</text>']
+    lines = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" style="font: 11px sans-serif">',
+        f'<rect x="{pad}" y="{pad}" width="{width - pad - right}" height="{height - 2 * pad}" fill="none" '
+        'stroke="#999"/>',
+        f'<text x="{pad}" y="{pad - 6}">max error per cycle (log scale, 1e{lo:.0f} to 1e{hi:.0f})</text>',
+        f'<text x="{width - right}" y="{height - pad + 14}" text-anchor="end">cycle {res.cycles}</text>',
+        f'<text x="{pad}" y="{height - pad + 14}">1</text>',
+    ]
     for i, block in enumerate(res.blocks):
         colour = _COLOURS[i % len(_COLOURS)]
         points = " ".join(xy(h, e) for h, e in enumerate(err[:, i]) if np.isfinite(e))
@@ -361,11 +395,15 @@ def _svg(res: Results, width: int = 520, height: int = 200) -> str:
 
 def _html(res: Results) -> str:
     """The HTML of :meth:`Results._repr_html_`: every value escaped."""
-    status = ("interrupted" if res.interrupted else "diverged" if res.diverged else "finished")
+    status = "interrupted" if res.interrupted else "diverged" if res.diverged else "finished"
     head = "".join(f"<th>{escape(b)} [{escape(res.unit(b))}]</th>" for b in res.blocks)
-    rows = "".join(f"<tr><td>{h + 1}</td>" + "".join(f"<td>{x:.3e}</td>" for x in row) + "</tr>"
-                   for h, row in enumerate(res.max_errors()))
+    rows = "".join(
+        f"<tr><td>{h + 1}</td>" + "".join(f"<td>{x:.3e}</td>" for x in row) + "</tr>"
+        for h, row in enumerate(res.max_errors())
+    )
     reason = f" ({escape(str(res.stop_reason))})" if res.stop_reason else ""
-    return (f"<div><p><b>{escape(res.robot)}</b>: {res.cycles} cycles of {res.r} points, {status}{reason}; "
-            f"step {escape(str(res.meta.get('step', '?')))}, {res.steps} steps in {res.wall_time_s:.2f} s</p>"
-            f"{_svg(res)}<table><thead><tr><th>cycle</th>{head}</tr></thead><tbody>{rows}</tbody></table></div>")
+    return (
+        f"<div><p><b>{escape(res.robot)}</b>: {res.cycles} cycles of {res.r} points, {status}{reason}; "
+        f"step {escape(str(res.meta.get('step', '?')))}, {res.steps} steps in {res.wall_time_s:.2f} s</p>"
+        f"{_svg(res)}<table><thead><tr><th>cycle</th>{head}</tr></thead><tbody>{rows}</tbody></table></div>"
+    )

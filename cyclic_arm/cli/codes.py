@@ -5,6 +5,7 @@
 3    diverged
 4    infeasible plan (``check``)
 5    a compiled kernel cannot be built here (``native``, or ``[simulation] step = "native"``)
+6    a sweep lost runs with a worker (killed, out of memory): its completed rows are kept
 130  interrupted by SIGINT; 143 by SIGTERM (completed cycles are still written with ``--out``)
 """
 
@@ -12,14 +13,15 @@ from __future__ import annotations
 
 import sys
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_INFEASIBLE", "EXIT_NO_NATIVE", "EXIT_OK", "EXIT_SIGINT",
-           "EXIT_SIGTERM", "bad_input"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_INCOMPLETE", "EXIT_INFEASIBLE", "EXIT_NO_NATIVE", "EXIT_OK",
+           "EXIT_SIGINT", "EXIT_SIGTERM", "bad_input"]
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
 EXIT_INFEASIBLE = 4
 EXIT_NO_NATIVE = 5
+EXIT_INCOMPLETE = 6
 EXIT_SIGINT = 130
 EXIT_SIGTERM = 143
 

@@ -9,13 +9,17 @@ import argparse
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import NativeBuildError
+from ..errors import ConfigError, NativeBuildError
 from ..results import Results
 from .codes import EXIT_DIVERGED, EXIT_NO_NATIVE, EXIT_OK, EXIT_SIGINT, bad_input
 from .view import ViewOptions
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 __all__ = ["cmd_demo", "cmd_laws", "cmd_native", "cmd_paper", "cmd_robots", "cmd_run", "format_table", "report"]
 
@@ -67,7 +71,11 @@ def format_table(res: Results) -> str:
 
 
 def report(res: Results, out: Path | None) -> int:
-    """Print the table and the summary of a run, write it into ``out``; return the exit code."""
+    """Print the table and the summary of a run, write it into ``out``; return the exit code.
+
+    A save that runs out of memory with a recorded trajectory is done again without it, and
+    the trajectory's absence is said on stderr, as is a trajectory the run truncated or dropped.
+    """
     print(format_table(res))
     fin = res.final()
     print("final (max over points, last cycle): " + ", ".join(f"{b} {fin[b]:.3e}" for b in res.blocks))
@@ -76,10 +84,20 @@ def report(res: Results, out: Path | None) -> int:
     if "max_constraint_violation" in res.meta:
         print(f"max constraint violation |v(q)|: {res.meta['max_constraint_violation']:.3g} m")
     if out is not None:
-        res.save(out)
+        try:
+            res.save(out)
+        except MemoryError:
+            if res.trajectory is None:
+                raise
+            res.trajectory = None  # the cycles are small; the trajectory is what did not fit
+            res.meta["trajectory_incomplete"] = "not written: saving it ran out of memory"
+            res.save(out)
         print(f"wrote {out / 'result.npz'} and {out / 'summary.json'}")
+    if "trajectory_incomplete" in res.meta:
+        print(f"warning: recorded trajectory {res.meta['trajectory_incomplete']}", file=sys.stderr)
     if res.interrupted:
-        print(f"interrupted after {res.cycles} completed cycles", file=sys.stderr)
+        note = res.meta.get("analysis_incomplete")
+        print(f"interrupted after {res.cycles} completed cycles" + (f"; {note}" if note else ""), file=sys.stderr)
         return EXIT_SIGINT
     if res.diverged:
         print(f"diverged: {res.stop_reason}", file=sys.stderr)
@@ -87,11 +105,99 @@ def report(res: Results, out: Path | None) -> int:
     return EXIT_OK
 
 
+#: Interrupts held during a save before the next one aborts it.
+_ABORT_SAVE_AFTER = 3
+
+
+def _interrupted_after_run(res: Results, sc: Scenario) -> Results:
+    """The Results of a run whose analysis (``run_scenario``'s work after the cycles) was interrupted.
+
+    They are marked interrupted, so nobody takes them for a finished run; ``meta`` says which
+    of the analysis' facts are missing.
+    """
+    res.meta.setdefault("scenario", sc.name)
+    missing = [key for key in ("slow_radius",) if key not in res.meta]
+    note = "the analysis after the simulation was interrupted" + (
+        f" ({', '.join(missing)} not computed)" if missing else ""
+    )
+    res.meta["analysis_incomplete"] = note
+    if not res.interrupted:
+        res.interrupted, res.stop_reason = True, "interrupted after the simulation"
+    return res
+
+
+def _after_aborted_save(res: Results, out: Path) -> str:
+    """The line that says what an aborted save of ``res`` left in ``out``, judged from its summary alone.
+
+    The summary is written last and removed before the npz is replaced, so a summary present
+    describes the npz beside it: this run's when its facts are this run's, else the previous one's.
+    """
+    import json
+
+    pair = f"{out / 'result.npz'} and {out / 'summary.json'}"
+    try:
+        summ = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return f"interrupted during the save: {pair} of this run were not written; {out} holds no loadable result"
+    mine = (
+        isinstance(summ, dict)
+        and summ.get("wall_time_s") == res.wall_time_s
+        and summ.get("steps") == res.steps
+        and summ.get("cycles") == res.cycles
+    )
+    if mine:
+        return f"interrupted at the end of the save: {pair} of this run were written"
+    return f"interrupted during the save: {pair} of this run were not written; {out} still holds the previous result"
+
+
+def _report_shielded(res: Results, out: Path) -> int:
+    """:func:`report` with ``out``, Ctrl-C and SIGTERM held until the save is complete.
+
+    A held signal is said in one line when it arrives, and delivered after the report, so
+    the exit code is that of the signal (130, 143). The third one aborts the save: the atomic
+    writers remove their temporary files and one line says what was not written.
+    """
+    from ..io import held_interrupts
+
+    def on_hold(signum: int, count: int) -> None:
+        left = _ABORT_SAVE_AFTER - count
+        sys.stderr.write(
+            f"interrupt: finishing the save into {out} first "
+            f"(interrupt {left} more time{'s' if left > 1 else ''} to abort it)\n"
+        )
+        sys.stderr.flush()
+
+    held = None
+    try:
+        with held_interrupts(on_hold=on_hold, abort_after=_ABORT_SAVE_AFTER) as held:
+            code = report(res, out)
+    except KeyboardInterrupt:
+        if held is None or len(held.signals) < _ABORT_SAVE_AFTER:  # not the abort: raised before the shield was up
+            raise
+        sys.stderr.write(_after_aborted_save(res, out) + "\n")
+        held.deliver()
+        return EXIT_SIGINT
+    if held.signals:
+        sys.stderr.write(
+            f"interrupted during the save, which was completed first: {out} holds this run's {res.cycles} cycles\n"
+        )
+        held.deliver()  # the exit code is the signal's (the CLI turns it into 130 or 143)
+    return code
+
+
 def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | None = None, *,
         plant: str | None = None) -> int:
-    """Run a scenario file (or the embedded default by name), report it and write ``out``."""
-    from ..scenario import load_scenario, run_scenario, scenario_warnings, with_plant
+    """Run a scenario file (or the embedded default by name), report it and write ``out``.
 
+    Interrupts: Ctrl-C (or SIGTERM) during the cycles stops the run and its completed cycles are
+    written; during the analysis after the run (the slow radius), the completed run is written,
+    marked interrupted; during the save, the save is completed first (see :func:`_report_shielded`).
+    """
+    from ..scenario import load_scenario, run_scenario, scenario_warnings, with_plant
+    from ..sim.loop import keep_results
+
+    if out is not None and not out:  # an empty --out asks for results and would silently write none
+        raise ConfigError("must be a directory path, got ''", field="--out")
     sc = load_scenario(scenario)
     if plant is not None:
         sc = with_plant(sc, plant)
@@ -107,11 +213,18 @@ def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | 
         if robot.urdf_path is not None:
             check_mesh_paths(robot.urdf_path, robot.package_dirs, roots=robot.mesh_roots or None)
     prog = _Progress(sc.name)
-    try:
-        res = run_scenario(sc, cycles=cycles, progress=prog, record=True if view.needs_trajectory else None)
-    finally:
-        prog.close()
-    code = report(res, Path(out) if out else None)
+    with keep_results() as kept:
+        try:
+            try:
+                res = run_scenario(sc, cycles=cycles, progress=prog, record=True if view.needs_trajectory else None)
+            finally:
+                prog.close()
+        except KeyboardInterrupt:
+            if not kept:  # interrupted while the run was being built: no cycle exists to write
+                print("interrupted before the simulation started: no cycle to write", file=sys.stderr)
+                raise
+            res = _interrupted_after_run(kept[-1], sc)
+    code = report(res, None) if not out else _report_shielded(res, Path(out))
     if not res.interrupted:
         view.render(res, sc)
     return code
@@ -151,7 +264,7 @@ def robots() -> int:
     for group, names in groups.items():
         print(f"{group} (fixed-base arms that load): {', '.join(names)}")
     if refused:
-        print(f"refused (not a fixed-base arm with revolute/prismatic joints only): {', '.join(refused)}")
+        print(f"refused (floating base or SDF model): {', '.join(refused)}")
     print("or any URDF file: [robot] urdf = \"path/to/arm.urdf\"")
     return EXIT_OK
 

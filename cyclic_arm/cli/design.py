@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import atomic_write_bytes
-from .codes import EXIT_INFEASIBLE, EXIT_OK
+from .codes import EXIT_INCOMPLETE, EXIT_INFEASIBLE, EXIT_OK, EXIT_SIGINT
 
 __all__ = ["add_commands", "cmd_bases", "cmd_check", "cmd_region", "cmd_sweep"]
 
@@ -150,6 +150,11 @@ def _chart_warning(sc) -> None:
               "choose other independent joints or move the point", file=sys.stderr)
 
 
+def _warn(message: str) -> None:
+    """One ``warning:`` line on stderr."""
+    sys.stderr.write(f"warning: {message}\n")
+
+
 def cmd_bases(args: argparse.Namespace) -> int:
     """``cyclic-arm bases SCENARIO``: slow-solution indices and measured rate per basis."""
     from ..scenario import load_scenario
@@ -158,7 +163,8 @@ def cmd_bases(args: argparse.Namespace) -> int:
 
     sc = load_scenario(args.scenario)
     names = [b.strip() for b in args.bases.split(",") if b.strip()]
-    with open_executor(args.workers, args.scheduler) as ex:
+    with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler,
+                       warn=_warn) as ex:
         rows = compare_bases(sc, names, executor=ex)
     text = format_bases(rows)
     print(text, end="")
@@ -182,7 +188,8 @@ def cmd_region(args: argparse.Namespace) -> int:
           f"X of MᵀXM − X = −I has eigenvalues in [{eig[0]:.4g}, {eig[-1]:.4g}]")
     print("V on initial position errors e [rad]: V(e) = eᵀ Xe e, Xe =")
     print(np.array2string(lyap.Xe, precision=4, suppress_small=True))
-    with open_executor(args.workers, args.scheduler) as ex:
+    with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler,
+                       warn=_warn) as ex:
         est = estimate_region(sc, ctrl, levels=args.levels, samples=args.samples, max_radius=args.max_radius,
                               cycles=args.cycles, seed=args.seed, executor=ex)
     text = est.format()
@@ -192,31 +199,78 @@ def cmd_region(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: Most runs of a sweep that get a report (``sweep.md``, ``sweep.png``): beyond it a table or a
+#: figure of every run is unreadable, and its rows would have to be held in memory while the
+#: sweep streams them into ``sweep.csv``, which has them all.
+REPORT_ROWS = 10_000
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """``cyclic-arm sweep SWEEP.toml``: the combinations on local processes or a Dask cluster."""
-    from ..sweep import format_markdown, load_sweep, plot_sweep, run_sweep
+    """``cyclic-arm sweep SWEEP.toml``: the combinations on local processes or a Dask cluster.
+
+    ``sweep.csv`` keeps every completed run and never a partial one. On SIGINT/SIGTERM the
+    runs under way are dropped, the report covers the completed runs, and the exit code is
+    130/143; runs lost with a dead worker give the same files, one ``error:`` line and
+    exit 6 (:data:`~cyclic_arm.cli.codes.EXIT_INCOMPLETE`).
+    """
+    from ..sweep import SweepIncomplete, SweepInterrupted, format_markdown, load_sweep, plot_sweep, run_sweep
     from ..sweep.executors import open_executor
 
     spec = load_sweep(args.sweep)
     out = Path(args.out)
-    total = len(spec.points())
-
+    csv_path = out / "sweep.csv"
+    total = spec.size
+    name = spec.scenario.name
     tty = sys.stderr.isatty()
 
     def progress(done: int, n: int) -> None:
         if tty or done == n:
-            sys.stderr.write(f"\rsweep {spec.scenario.name}: {done}/{n} runs" + ("\n" if done == n else ""))
+            sys.stderr.write(f"\rsweep {name}: {done}/{n} runs" + ("\n" if done == n else ""))
             sys.stderr.flush()
 
-    print(f"sweep {spec.scenario.name}: {total} runs -> {out / 'sweep.csv'}", file=sys.stderr)
-    with open_executor(args.workers, args.scheduler) as ex:
-        rows = run_sweep(spec, executor=ex, out=out, progress=progress)
-    table = format_markdown(rows)
-    print(table, end="")
-    atomic_write_bytes(out / "sweep.md", table.encode())
-    plot_sweep(rows, out / "sweep.png", title=f"{spec.scenario.name}: measured rate per cycle (× = diverged)")
-    print(f"wrote {out / 'sweep.csv'}, {out / 'sweep.md'} and {out / 'sweep.png'}")
-    return EXIT_OK
+    stopped: SweepInterrupted | SweepIncomplete | None = None
+    try:
+        with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler, warn=_warn) as ex:
+            print(f"sweep {name}: {total} runs -> {csv_path}", file=sys.stderr)
+            rows = run_sweep(spec, executor=ex, out=out, progress=progress, keep_rows=total <= REPORT_ROWS)
+    except (SweepInterrupted, SweepIncomplete) as exc:
+        stopped, rows = exc, exc.rows
+    except KeyboardInterrupt:  # a second Ctrl-C while sweep.csv was being put in index order
+        sys.stderr.write(f"\ninterrupted: {csv_path} keeps the completed runs, perhaps in completion order; "
+                         "sweep.md and sweep.png not written\n")
+        return EXIT_SIGINT
+    if stopped is not None and tty:
+        sys.stderr.write("\n")  # end the progress line
+    if isinstance(stopped, SweepInterrupted):
+        dropped = stopped.dropped
+        shown = ", ".join(map(str, dropped[:8])) + (", …" if len(dropped) > 8 else "")
+        sys.stderr.write(f"interrupted: {stopped.completed} of {total} runs completed, kept in {csv_path}"
+                         + (f"; {len(dropped)} under way dropped, not written (index {shown})" if dropped else "")
+                         + "\n")
+    code = EXIT_OK if stopped is None else EXIT_INCOMPLETE if isinstance(stopped, SweepIncomplete) else EXIT_SIGINT
+    if total > REPORT_ROWS:
+        print(f"wrote {csv_path}; sweep.md and sweep.png not written: {total} runs, over the report limit of "
+              f"{REPORT_ROWS}")
+    elif not rows:
+        print(f"wrote {csv_path} (no run completed: the header only); sweep.md and sweep.png not written")
+    else:
+        note = None
+        if stopped is not None:
+            why = "interrupted" if isinstance(stopped, SweepInterrupted) else "runs lost with a worker"
+            note = f"Incomplete sweep ({why}): {len(rows)} of {total} runs; the table has the completed runs only."
+        try:
+            table = format_markdown(rows, note=note)
+            print(table, end="")
+            atomic_write_bytes(out / "sweep.md", table.encode())
+            plot_sweep(rows, out / "sweep.png", title=f"{name}: measured rate per cycle (× = diverged)")
+        except KeyboardInterrupt:
+            sys.stderr.write(f"interrupted: {csv_path} is written; sweep.md or sweep.png not\n")
+            return EXIT_SIGINT
+        print(f"wrote {csv_path}, {out / 'sweep.md'} and {out / 'sweep.png'}"
+              + (f" ({len(rows)} of {total} runs completed)" if stopped is not None else ""))
+    if isinstance(stopped, SweepIncomplete):
+        sys.stderr.write(f"error: sweep: {stopped}\n")
+    return code
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -224,7 +278,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     def executor_opts(p: argparse.ArgumentParser) -> None:
         p.add_argument("--workers", type=_positive_int, help="local worker processes (default: CPUs; 1 = serial)")
-        p.add_argument("--scheduler", help="run on a Dask cluster: address of its scheduler, tcp://HOST:PORT")
+        p.add_argument("--scheduler", help="run on a Dask cluster: address of its scheduler, tcp://HOST:PORT or "
+                       "tls://HOST:PORT (certificates from Dask's config); loopback only, unless "
+                       "--allow-remote-scheduler")
+        p.add_argument("--allow-remote-scheduler", action="store_true",
+                       help="accept a --scheduler on another machine: it and its workers run code from this process "
+                       "and send back pickles it loads, so they must be trusted (prefer tls://)")
 
     chk = sub.add_parser("check", help="check the slow plan against the URDF limits (no simulation)")
     chk.add_argument("scenario", help="scenario TOML file")

@@ -40,6 +40,11 @@ __all__ = ["corrected_maps", "first_order_end_state"]
 
 _TRIPLE = ("position", "velocity", "acceleration")
 
+#: Largest ``scale`` of the first-order term [1]. With the term scaled by s, the corrected map
+#: is off by |1 − s|·εL⁽¹⁾ to first order; beyond s = 2 that is more than the uncorrected map's
+#: εL⁽¹⁾ (s = 0), so a larger scale can only make the law worse than no correction.
+MAX_SCALE = 2.0
+
 
 class _Interval:
     """Precomputed integrals of λ on one interval of length δ [s]."""
@@ -105,7 +110,8 @@ def corrected_maps(
         cycle: the cycle (points q_k^d [rad], durations δ_k [s]).
         eps: ε of the high-gain loop.
         basis: the control basis (as for :class:`~cyclic_arm.controller.CyclicController`).
-        scale: fraction of the first-order term to apply (1 = the full first-order term).
+        scale: fraction of the first-order term to apply, in [0, :data:`MAX_SCALE`] (1 = the full
+            first-order term).
         form: ``"linear"``: L̃ = L + εL⁽¹⁾, P̃ = P + εP⁽¹⁾ (the truncated series);
             ``"pade"``: the [0/1] Padé resummation of the same first-order term,
             P̃ = P (I − εP⁻¹P⁽¹⁾)⁻¹ and L̃ = (I − εL⁽¹⁾L⁻¹)⁻¹ L, which agrees to first order
@@ -116,15 +122,19 @@ def corrected_maps(
         step: central-difference step.
 
     Raises:
-        ConfigError: a non-positive ε, a negative scale or lag, an unknown form, or a
+        ConfigError: a non-positive ε, a scale outside [0, 2], a negative lag, an unknown form, or a
             robot/cycle mismatch.
     """
     if form not in ("linear", "pade"):
         raise ConfigError(f"unknown form {form!r}; valid: linear, pade", field="controller.options.form")
     if not (np.isfinite(eps) and eps > 0):
         raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
-    if not (np.isfinite(scale) and scale >= 0):
-        raise ConfigError(f"must be finite and >= 0, got {scale}", field="controller.options.scale")
+    if not (np.isfinite(scale) and 0 <= scale <= MAX_SCALE):
+        raise ConfigError(
+            f"must be in [0, {MAX_SCALE:g}] (a fraction of the first-order term: 0 is no correction, "
+            f"1 the full term; beyond {MAX_SCALE:g} the maps are further off than with none), got {scale}",
+            field="controller.options.scale",
+        )
     if not (np.isfinite(accel_lag) and accel_lag >= 0):
         raise ConfigError(f"must be finite and >= 0 s, got {accel_lag}", field="controller.options.accel_lag")
     if cycle.n != robot.nv:

@@ -52,12 +52,12 @@ def block_mask(measured: Sequence[str], blocks: Sequence[str], N: int) -> np.nda
     """0/1 mask (N,) selecting the state blocks named in ``measured``.
 
     Raises:
-        ConfigError: an unknown block name.
+        ConfigError: an unknown block name, or one that is not a string.
     """
     n = N // len(blocks)
     mask = np.zeros(N)
     for name in measured:
-        if name not in blocks:
+        if not isinstance(name, str) or name not in blocks:
             raise ConfigError(
                 f"unknown state block {name!r}; valid: {', '.join(blocks)}", field="controller.options.measured"
             )
@@ -78,9 +78,9 @@ class InternalStateLaw(PaperLaw):
     """
 
     name = "internal-state"
-    description = (
-        "law (5), E = I, planned from measured q and the inner loop's own integrator states (model-free)"
-    )
+    description = "law (5), E = I, planned from measured q and the inner loop's own integrator states (model-free)"
+    #: These laws take their gain from ``[controller.options]`` (they ignore ``[controller] gain``).
+    gain_field = "controller.options.gain"
 
     def __init__(
         self,
@@ -92,6 +92,11 @@ class InternalStateLaw(PaperLaw):
     ) -> None:
         if isinstance(measured, str):
             measured = (measured,)
+        if not isinstance(measured, (list, tuple)):
+            raise ConfigError(
+                f"must be a list of state block names ({', '.join(blocks)}), got {measured!r}",
+                field="controller.options.measured",
+            )
         if design.N % len(blocks):
             raise ConfigError(
                 f"state of size {design.N} does not split into blocks {tuple(blocks)}", field="controller"

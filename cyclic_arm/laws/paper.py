@@ -15,19 +15,34 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..errors import GainError
+from ..errors import ConfigError, GainError
 from .base import Design, UpdateLaw
 
 __all__ = ["PaperLaw", "gain_matrices"]
 
 
-def gain_matrices(gain: float | np.ndarray | Sequence[np.ndarray], r: int, n_state: int) -> list[np.ndarray]:
+def gain_matrices(
+    gain: float | np.ndarray | Sequence[np.ndarray], r: int, n_state: int, *, field: str = "controller.gain"
+) -> list[np.ndarray]:
     """E_1…E_r from a scalar, one N×N matrix, or r matrices; checks ρ(I − E_k) < 1.
 
+    Args:
+        gain: the gain.
+        r: points per cycle.
+        n_state: size N of the slow state.
+        field: the setting the gain came from, named in the errors.
+
     Raises:
-        GainError: wrong shape, non-finite entries, or ρ(I − E_k) ≥ 1 for some k.
+        GainError: not numbers, wrong shape, non-finite entries, or ρ(I − E_k) ≥ 1 for some k.
     """
-    g = np.asarray(gain, dtype=float)
+    if isinstance(gain, (bool, np.bool_, str, bytes)):  # numpy would read True as 1 and "0.5" as 0.5
+        raise GainError(
+            f"gain must be a number or matrices of numbers, got {type(gain).__name__} {gain!r}", field=field
+        )
+    try:
+        g = np.asarray(gain, dtype=float)
+    except (TypeError, ValueError):
+        raise GainError(f"gain must be a number or matrices of numbers, got {gain!r}", field=field) from None
     if g.ndim == 0:
         mats = [float(g) * np.eye(n_state)] * r
     elif g.ndim == 2 and g.shape == (n_state, n_state):
@@ -37,17 +52,17 @@ def gain_matrices(gain: float | np.ndarray | Sequence[np.ndarray], r: int, n_sta
     else:
         raise GainError(
             f"gain must be a scalar, an {n_state}x{n_state} matrix or {r} such matrices; got shape {g.shape}",
-            field="controller.gain",
+            field=field,
         )
     for k, e in enumerate(mats):
         if not np.all(np.isfinite(e)):
-            raise GainError("gain contains NaN or inf", field="controller.gain")
+            raise GainError("gain contains NaN or inf", field=field)
         rho = float(np.max(np.abs(np.linalg.eigvals(np.eye(n_state) - e))))
         if rho >= 1.0:
             raise GainError(
                 f"E_{k + 1} gives spectral radius ρ(I − E) = {rho:.4g} ≥ 1; law (5) needs ρ < 1 "
                 "(for E = gain·I: 0 < gain < 2)",
-                field="controller.gain",
+                field=field,
             )
     return mats
 
@@ -57,10 +72,16 @@ class PaperLaw(UpdateLaw):
 
     name = "paper"
     description = "law (5): one integrator per point, w = P⁻¹(α − L z_start), α += E (z^d − z)"
+    #: Where a scenario sets this law's gain (named in the errors).
+    gain_field = "controller.gain"
 
     def __init__(self, design: Design, *, gain: float | np.ndarray = 0.5, use_start_state: bool = True) -> None:
         super().__init__(design)
-        self.E = gain_matrices(gain, design.r, design.N)
+        self.E = gain_matrices(gain, design.r, design.N, field=self.gain_field)
+        if not isinstance(use_start_state, (bool, np.bool_)):  # bool("no") is True: refuse, do not guess
+            raise ConfigError(
+                f"must be true or false, got {use_start_state!r}", field="controller.options.use_start_state"
+            )
         self.use_start_state = bool(use_start_state)
         self._pinv = [np.linalg.inv(p) for p in design.P]
         self.alpha = design.targets.copy()

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+
+from ..io import atomic_write_bytes
 
 __all__ = ["RATE_CLIP", "amplitude_label", "plot_sweep"]
 
@@ -65,7 +68,6 @@ def plot_sweep(rows: list[dict[str, Any]], path: str | Path, *, title: str = "")
     ax.legend(fontsize=8)
     fig.suptitle(title or "convergence rate per cycle (× = diverged)")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(path)
-    return path
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return atomic_write_bytes(path, buf.getvalue())  # readers see the old figure or the new one, never half

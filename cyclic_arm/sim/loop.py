@@ -6,14 +6,23 @@ runs the interval and reports the measured slow state z at its end; the loop rec
 feeds it back (``observe``), keeps the limit bookkeeping, applies the one divergence rule
 (:class:`DivergenceRule`) after each cycle, and assembles the :class:`~cyclic_arm.results.Results`.
 The loop decides nothing about the law, and a closed loop never knows which law drives it.
+
+Interrupts: Ctrl-C (or SIGTERM, which the CLI turns into the same exception) inside the
+cycles stops the run and keeps the completed cycles. One during the assembly of the recorded
+trajectory drops the trajectory, not the cycles; so does running out of memory there. The
+recording itself is capped (:func:`record_cap`), and :func:`keep_results` hands a caller the
+Results as soon as they exist, so an interrupt in the work that follows a run (its analysis)
+does not lose them either.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -21,9 +30,54 @@ import numpy as np
 
 from ..errors import ConfigError, SimulationError
 from ..results import Results, Trajectory
+from .budget import format_bytes, limits
 
-__all__ = ["ClosedLoop", "CycleLog", "DivergenceRule", "IntervalReport", "RunStopped", "interval_steps",
-           "run_cycles", "run_meta"]
+__all__ = [
+    "ClosedLoop",
+    "CycleLog",
+    "DivergenceRule",
+    "IntervalReport",
+    "RunStopped",
+    "interval_steps",
+    "keep_results",
+    "record_cap",
+    "run_cycles",
+    "run_meta",
+]
+
+#: The list :func:`keep_results` opened in this context, or None outside it.
+_KEPT: contextvars.ContextVar[list[Results] | None] = contextvars.ContextVar("cyclic_arm_kept_results", default=None)
+
+
+@contextlib.contextmanager
+def keep_results() -> Iterator[list[Results]]:
+    """Collect, in a list, the Results of every run assembled inside the block, as soon as they exist.
+
+    A caller that does more work after a run inside one call (``run_scenario`` computes the
+    slow radius and fills ``meta``) still holds the run's Results when an interrupt ends that
+    work early: the same object the run returned, with whatever the work had added to it.
+    The collection is per context (thread or task), so concurrent runs never see each other's.
+    """
+    kept: list[Results] = []
+    token = _KEPT.set(kept)
+    try:
+        yield kept
+    finally:
+        _KEPT.reset(token)
+
+
+def record_cap() -> int:
+    """Bytes the recorded trajectory samples of one run may take: half the memory budget.
+
+    Assembling the trajectory from its per-interval parts copies it once, so a cap of half
+    the budget keeps the parts and their copy within it.
+    """
+    return limits()[0] // 2
+
+
+def _nbytes(parts: list[tuple[np.ndarray, ...]]) -> int:
+    """Bytes held by the recorded parts [B]."""
+    return sum(a.nbytes for part in parts for a in part)
 
 
 def positive_number(val: Any, fld: str) -> float:
@@ -261,13 +315,29 @@ class CycleLog:
 
     def results(self, done: int, *, targets: np.ndarray, blocks: tuple[str, ...], block_columns: dict[str, slice],
                 true_position: bool, **fields: Any) -> Results:
-        """The Results of the first ``done`` cycles; ``fields`` are the other fields of Results."""
+        """The Results of the first ``done`` cycles; ``fields`` are the other fields of Results.
+
+        The Results are also handed to an open :func:`keep_results`.
+        """
         states, torques, controls, true_pos = self.arrays(done)
         dev = np.abs(states - targets[None]) if done else np.zeros((0, self.r, self.nz))
         errors = {b: dev[:, :, block_columns[b]].max(axis=2) for b in blocks}
-        return Results(nv=self.n, r=self.r, blocks=blocks, errors=errors, states=states, targets=targets,
-                       torques=torques, controls=controls, true_position=true_pos if true_position else None,
-                       **fields)
+        res = Results(
+            nv=self.n,
+            r=self.r,
+            blocks=blocks,
+            errors=errors,
+            states=states,
+            targets=targets,
+            torques=torques,
+            controls=controls,
+            true_position=true_pos if true_position else None,
+            **fields,
+        )
+        kept = _KEPT.get()
+        if kept is not None:
+            kept.append(res)
+        return res
 
 
 def run_cycles(
@@ -316,6 +386,8 @@ def run_cycles(
     store = CycleLog(r, nz, plant.n, controller.basis.size)
     viol = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
     parts: list[tuple[np.ndarray, ...]] = []
+    cap = record_cap() if record else 0
+    recorded, recording, traj_note = 0, record, None
     watch = Watch(divergence)
     diverged, interrupted, reason = False, False, None
     done, t_now, step_count = 0, 0.0, 0
@@ -331,9 +403,19 @@ def run_cycles(
                     w = controller.plan(k, z)
                     if guard is not None:
                         w = guard(controller, h, k, z, w)
-                    rep = plant.interval(h, k, w, t_now, step_count, record)
+                    rep = plant.interval(h, k, w, t_now, step_count, recording)
                     if rep.samples is not None:
-                        parts.append(rep.samples)
+                        size = sum(a.nbytes for a in rep.samples)
+                        if recorded + size <= cap:
+                            parts.append(rep.samples)
+                            recorded += size
+                        else:  # the rest of the run is not recorded; the cycles go on
+                            recording = False
+                            traj_note = (
+                                f"truncated at t = {t_now:.6g} s: {format_bytes(recorded)} of samples "
+                                f"were kept, the cap of half the memory budget is {format_bytes(cap)} "
+                                "(set CYCLIC_ARM_MAX_MEMORY [bytes] to raise it, or raise record_every)"
+                            )
                     t_now += float(durations[k])
                     step_count += steps[k]
                     z = rep.z
@@ -369,21 +451,39 @@ def run_cycles(
         diverged, reason = True, exc.message
     wall = time.perf_counter() - wall0
 
-    return store.results(
-        done,
-        targets=targets,
-        blocks=plant.blocks,
-        block_columns=plant.block_columns,
-        true_position=plant.true_position,
-        robot=robot_name,
-        diverged=diverged,
-        interrupted=interrupted,
-        stop_reason=reason,
-        limit_violation=viol,
-        wall_time_s=wall,
-        steps=step_count,
-        meta={**(meta or {}), **plant.meta(), "step": plant.step_name},
-        trajectory=plant.trajectory(parts) if record and parts else None,
-        durations=durations,
-        joint_points=None if joint_points is None else np.asarray(joint_points, float),
-    )
+    # What follows must not lose the completed cycles: an interrupt or a MemoryError while the
+    # trajectory is assembled drops the trajectory (said in meta), and an interrupt while the
+    # per-cycle arrays are stacked (milliseconds) is taken as the run's interrupt.
+    trajectory = None
+    if record and parts:
+        size = _nbytes(parts)
+        try:
+            trajectory = plant.trajectory(parts)
+        except MemoryError:
+            traj_note = f"not kept: assembling its {format_bytes(size)} of samples ran out of memory"
+        except KeyboardInterrupt:
+            interrupted, reason = True, reason if interrupted else "interrupted while the trajectory was assembled"
+            traj_note = "not kept: interrupted while it was assembled"
+        parts.clear()  # the samples are in the trajectory now, or dropped: free them before the Results
+    info = {**(meta or {}), **plant.meta(), "step": plant.step_name}
+    if traj_note is not None:
+        info["trajectory_incomplete"] = traj_note
+    fields: dict[str, Any] = {
+        "targets": targets,
+        "blocks": plant.blocks,
+        "block_columns": plant.block_columns,
+        "true_position": plant.true_position,
+        "robot": robot_name,
+        "diverged": diverged,
+        "limit_violation": viol,
+        "wall_time_s": wall,
+        "steps": step_count,
+        "meta": info,
+        "trajectory": trajectory,
+        "durations": durations,
+        "joint_points": None if joint_points is None else np.asarray(joint_points, float),
+    }
+    try:
+        return store.results(done, interrupted=interrupted, stop_reason=reason, **fields)
+    except KeyboardInterrupt:  # stacking takes milliseconds: this is the run's interrupt, and it is done again
+        return store.results(done, interrupted=True, stop_reason=reason if interrupted else "interrupted", **fields)

@@ -1,42 +1,131 @@
-"""Where a sweep runs: here, on local processes, or on a Dask distributed cluster."""
+"""Where a sweep runs: here, on local processes, or on a Dask distributed cluster.
+
+A Dask scheduler and its workers exchange pickles with the client: whoever runs them, or can
+reach an unauthenticated ``tcp://`` scheduler, can run code on this machine and on every
+worker. :func:`open_executor` therefore connects only to a loopback address unless remote
+ones are allowed explicitly, and ``tls://`` (certificates from Dask's configuration, or a
+``distributed.Security``) is the way to reach another machine: it authenticates both ends
+and encrypts the connection.
+"""
 
 from __future__ import annotations
 
+import ipaddress
 import multiprocessing
+import operator
 import os
 import re
-from collections.abc import Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor
+import signal
+import warnings
+from collections.abc import Callable, Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from contextlib import contextmanager
+from typing import Any
 
 from ..errors import ConfigError
 
-__all__ = ["SCHEDULER_ADDRESS", "SINGLE_THREAD_ENV", "open_executor", "process_pool"]
+__all__ = [
+    "SCHEDULER_ADDRESS",
+    "SINGLE_THREAD_ENV",
+    "SweepPool",
+    "check_scheduler",
+    "executor_slots",
+    "init_worker",
+    "is_loopback",
+    "limit_blas_threads",
+    "open_executor",
+    "process_pool",
+    "tls_security",
+]
 
-#: The scheduler addresses accepted: plain TCP with a host and a port in 1..65535.
+#: The scheduler addresses accepted: TCP or TLS, with a host and a port in 1..65535.
 SCHEDULER_ADDRESS = re.compile(
-    r"tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([1-9][0-9]{0,3}|[1-5][0-9]{4}|6[0-4][0-9]{3}|65[0-4][0-9]{2}"
-    r"|655[0-2][0-9]|6553[0-5])")
+    r"(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([1-9][0-9]{0,3}|[1-5][0-9]{4}|6[0-4][0-9]{3}|65[0-4][0-9]{2}"
+    r"|655[0-2][0-9]|6553[0-5])"
+)
 
 #: Environment of the local worker processes: one BLAS/OpenMP thread each. Each
 #: simulation is single-threaded Python around Pinocchio; threaded BLAS on its small
 #: matrices only burns CPU (about 30 % more CPU time per run, measured), and with one
-#: worker per core it oversubscribes the machine. Dask's nanny sets the same variables.
+#: worker per core it oversubscribes the machine. Dask's nanny sets the same variables
+#: (``distributed.nanny.pre-spawn-environ``).
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+_blas_limited = False
+
+
+def limit_blas_threads() -> bool:
+    """Bound the BLAS/OpenMP thread pools already loaded in this process to one thread.
+
+    Uses ``threadpoolctl`` when it is installed, once per process; without it the bound
+    comes only from :data:`SINGLE_THREAD_ENV`, which a library reads when it is loaded.
+
+    Returns:
+        True if ``threadpoolctl`` applied the limit (now or on an earlier call).
+    """
+    global _blas_limited
+    if _blas_limited:
+        return True
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return False
+    threadpool_limits(limits=1)  # called, not entered: the limit stays for the process's life
+    _blas_limited = True
+    return True
+
+
+def init_worker() -> None:
+    """Initialiser of each local worker process: ignore SIGINT and bound the BLAS threads.
+
+    Ctrl-C at a terminal reaches the whole process group. A worker interrupted mid-run would
+    hand back a partial run (the run loop turns SIGINT into an interrupted result), and an
+    idle one would die and break the pool; instead the parent cancels the pending runs and
+    terminates the workers (:meth:`SweepPool.terminate_workers`).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    limit_blas_threads()
+
+
+class SweepPool(ProcessPoolExecutor):
+    """A pool of spawned processes (:func:`init_worker` in each) that can be stopped at once.
+
+    Args:
+        workers: the number of worker processes.
+    """
+
+    def __init__(self, workers: int) -> None:
+        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=init_worker)
+        self.workers = workers
+
+    def terminate_workers(self) -> None:
+        """Send SIGTERM to every worker process, abandoning the runs they hold.
+
+        The standard library has this only from Python 3.14; ``_processes`` (pid -> Process)
+        has been there since 3.2. A worker ignores SIGINT, but not SIGTERM.
+        """
+        for proc in list((self._processes or {}).values()):
+            if proc.is_alive():
+                proc.terminate()
 
 
 @contextmanager
-def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
-    """A pool of ``workers`` spawned processes, each with :data:`SINGLE_THREAD_ENV`.
+def process_pool(workers: int) -> Iterator[SweepPool]:
+    """A :class:`SweepPool` of ``workers`` processes, each with :data:`SINGLE_THREAD_ENV`.
 
     The variables are set in this process only while the pool exists (workers are
-    spawned lazily, on submit), then restored.
+    spawned lazily, on submit, and inherit them), then restored. On a normal exit the pool
+    waits for its runs; when an exception (e.g. KeyboardInterrupt) leaves the block, the
+    pending runs are cancelled and the workers terminated, so the exit is prompt.
     """
     saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
     os.environ.update(SINGLE_THREAD_ENV)
-    pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=multiprocessing.get_context("spawn"))
+    pool = SweepPool(int(workers))
     try:
         yield pool
+    except BaseException:
+        pool.terminate_workers()
+        raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         for k, v in saved.items():
@@ -46,46 +135,183 @@ def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
                 os.environ[k] = v
 
 
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (an IP address or ``localhost``) is this machine's loopback.
+
+    Any other host name counts as remote: it is not resolved (no DNS query is made), and a
+    name can point anywhere.
+    """
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def check_scheduler(address: Any, *, allow_remote: bool = False) -> str | None:
+    """Check a Dask scheduler address before any connection.
+
+    Args:
+        address: ``tcp://HOST:PORT`` or ``tls://HOST:PORT``.
+        allow_remote: accept a host that is not the loopback (the caller trusts it).
+
+    Returns:
+        None for a loopback address; for an allowed remote one, the one-line warning to show.
+
+    Raises:
+        ConfigError: a malformed address or another protocol, or a remote host without
+            ``allow_remote`` (field ``--scheduler``).
+    """
+    m = SCHEDULER_ADDRESS.fullmatch(address) if isinstance(address, str) else None
+    if m is None:
+        raise ConfigError(
+            f"must be a Dask scheduler address tcp://HOST:PORT or tls://HOST:PORT, got {address!r} "
+            "(other protocols, e.g. ucx://, need a setup the CLI does not make)",
+            field="--scheduler",
+        )
+    protocol, host = m.group(1), m.group(2)
+    if is_loopback(host):
+        return None
+    if not allow_remote:
+        raise ConfigError(
+            f"{address!r} is not a loopback address; a Dask scheduler and its workers exchange pickled "
+            "code with this process, so whoever runs or can reach them can run code here: pass "
+            "--allow-remote-scheduler if the machine and the network are trusted, preferably with "
+            "tls:// (docs/analysis.md, 'On another machine')",
+            field="--scheduler",
+        )
+    if protocol == "tls":
+        return (
+            f"--scheduler {address} is another machine: it and its workers run code this process sends and "
+            "send back pickles it loads, so they must be trusted (TLS authenticates them with your certificates)"
+        )
+    return (
+        f"--scheduler {address} is another machine over tcp://, neither authenticated nor encrypted: the "
+        "scheduler, its workers and the network must be trusted, since anyone on the way can run code here and "
+        "on the workers (tls:// authenticates both ends)"
+    )
+
+
+def tls_security(security: Any = None) -> Any:
+    """The ``distributed.Security`` for a ``tls://`` scheduler: ``security``, else Dask's configuration.
+
+    Dask reads ``distributed.comm.tls.ca-file``, ``distributed.comm.tls.client.cert`` and
+    ``distributed.comm.tls.client.key`` from its config files (``~/.config/dask/*.yaml``) or
+    the environment (``DASK_DISTRIBUTED__COMM__TLS__CA_FILE`` and so on).
+
+    Raises:
+        ConfigError: no CA file or client certificate is configured, or the TLS settings are
+            invalid (field ``--scheduler``).
+    """
+    if security is None:
+        from distributed.security import Security
+
+        try:
+            security = Security()
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"Dask's TLS settings are invalid: {exc}", field="--scheduler") from exc
+    if not (security.tls_ca_file and security.tls_client_cert):
+        raise ConfigError(
+            "tls:// needs Dask's TLS settings distributed.comm.tls.ca-file, .client.cert and "
+            ".client.key (in a Dask config file, or DASK_DISTRIBUTED__COMM__TLS__CA_FILE, "
+            "..._CLIENT__CERT, ..._CLIENT__KEY), or a distributed.Security",
+            field="--scheduler",
+        )
+    return security
+
+
+def executor_slots(executor: Executor | None) -> int:
+    """How many runs ``executor`` runs at once: its workers, or its Dask cluster's threads.
+
+    None (serial) is 1; an executor of unknown kind counts as the number of CPUs.
+    """
+    if executor is None:
+        return 1
+    if isinstance(executor, SweepPool):
+        return executor.workers
+    if isinstance(executor, (ProcessPoolExecutor, ThreadPoolExecutor)):
+        return int(executor._max_workers)  # private but present since Python 3.2; no public accessor
+    client = getattr(executor, "_client", None)  # distributed's ClientExecutor keeps its Client there
+    if client is not None:
+        try:
+            return max(1, sum(client.nthreads().values()))
+        except (OSError, RuntimeError, ValueError):  # a closing client: fall back to the CPUs
+            pass
+    return os.cpu_count() or 1
+
+
+def _dask_executor(
+    scheduler: str, security: Any, warn: Callable[[str], None] | None, allow_remote: bool
+) -> tuple[Any, Executor]:
+    """Connect to ``scheduler`` (checked first); return the client and its executor."""
+    warning = check_scheduler(scheduler, allow_remote=allow_remote)
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise ConfigError("needs dask.distributed: pip install 'cyclic_arm[dask]'", field="--scheduler") from exc
+    if scheduler.startswith("tls://"):
+        security = tls_security(security)
+    if warning is not None:
+        if warn is None:
+            warnings.warn(warning, stacklevel=4)
+        else:
+            warn(warning)
+    try:
+        client = Client(scheduler, timeout="10s", security=security)
+    except (OSError, TimeoutError, ValueError, TypeError, RuntimeError, ImportError) as exc:
+        # ssl.SSLError is an OSError; a refused certificate often surfaces as a timeout
+        msg = f"cannot connect to the Dask scheduler {scheduler!r}: {str(exc).splitlines()[0] if str(exc) else exc!r}"
+        raise ConfigError(msg, field="--scheduler") from exc
+    return client, client.get_executor(pure=False)
+
+
 @contextmanager
-def open_executor(workers: int | None = None, scheduler: str | None = None) -> Iterator[Executor | None]:
+def open_executor(
+    workers: int | None = None,
+    scheduler: str | None = None,
+    *,
+    allow_remote: bool = False,
+    security: Any = None,
+    warn: Callable[[str], None] | None = None,
+) -> Iterator[Executor | None]:
     """An executor for the sweep's simulations, closed on exit.
 
     Args:
         workers: local worker processes (default: the number of CPUs), spawned with one
             BLAS thread each (:func:`process_pool`); 1 runs serially in this process
             (yields None).
-        scheduler: address of a running Dask scheduler (``tcp://HOST:PORT``); then the
-            work goes to that cluster through ``distributed.Client.get_executor()`` and
-            ``workers`` is ignored. Needs the ``dask`` extra.
+        scheduler: address of a running Dask scheduler (``tcp://HOST:PORT`` or
+            ``tls://HOST:PORT``); then the work goes to that cluster through
+            ``distributed.Client.get_executor()`` and ``workers`` is ignored. Needs the
+            ``dask`` extra.
+        allow_remote: accept a scheduler that is not on the loopback (:func:`check_scheduler`).
+        security: a ``distributed.Security`` for ``tls://``; default: Dask's configuration
+            (:func:`tls_security`).
+        warn: called with the one-line trust warning of a remote scheduler; default
+            :func:`warnings.warn`.
 
     Raises:
-        ConfigError: bad ``workers``, missing ``distributed``, or an unreachable scheduler.
+        ConfigError: bad ``workers``, a bad or (without ``allow_remote``) remote scheduler,
+            missing TLS settings, missing ``distributed``, or an unreachable scheduler.
     """
     if scheduler is not None:
-        if not isinstance(scheduler, str) or not SCHEDULER_ADDRESS.fullmatch(scheduler):
-            raise ConfigError(f"must be a Dask scheduler address tcp://HOST:PORT, got {scheduler!r} (other "
-                              "protocols, e.g. tls:// or ucx://, need a security or UCX setup the CLI does not "
-                              "make)", field="--scheduler")
+        client, executor = _dask_executor(scheduler, security, warn, allow_remote)
         try:
-            from distributed import Client
-        except ImportError as exc:
-            raise ConfigError("needs dask.distributed: pip install 'cyclic_arm[dask]'", field="--scheduler") from exc
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError, TypeError, ImportError) as exc:
-            msg = f"cannot connect to the Dask scheduler {scheduler!r}: {exc}"
-            raise ConfigError(msg, field="--scheduler") from exc
-        try:
-            yield client.get_executor(pure=False)
+            yield executor
         finally:
             client.close()
         return
     if workers is None:
         workers = os.cpu_count() or 1
-    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+    try:
+        count = -1 if isinstance(workers, bool) else operator.index(workers)  # any integer type, not 2.5 or "2"
+    except TypeError:
+        count = -1
+    if count < 1:
         raise ConfigError(f"must be a positive integer, got {workers!r}", field="--workers")
-    if workers == 1:
+    if count == 1:
         yield None
         return
-    with process_pool(int(workers)) as pool:
+    with process_pool(count) as pool:
         yield pool

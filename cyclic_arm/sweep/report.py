@@ -9,15 +9,19 @@ from ..plots.sweep import RATE_CLIP, amplitude_label, plot_sweep
 __all__ = ["RATE_CLIP", "format_markdown", "plot_sweep"]
 
 
-def format_markdown(rows: list[dict[str, Any]]) -> str:
+def format_markdown(rows: list[dict[str, Any]], *, note: str | None = None) -> str:
     """Markdown table: ε, gain, basis, [amplitude,] rate, cycles to 1e-6 rad, final errors, diverged.
 
-    The amplitude column is left out when the sweep does not vary it.
+    The amplitude column is left out when the sweep does not vary it. ``note`` (e.g. that
+    the sweep was interrupted and the table has only its completed runs) heads the table.
     """
     amp = any(r["amplitude"] is not None for r in rows)
-    head = ("| ε | gain | basis |" + (" amplitude [N m] |" if amp else "")
-            + " rate / cycle | cycles to 1e-6 rad | final position [rad] | final velocity [rad/s] | diverged |")
-    lines = [head, "|" + "---|" * (9 if amp else 8)]
+    head = (
+        "| ε | gain | basis |"
+        + (" amplitude [N m] |" if amp else "")
+        + " rate / cycle | cycles to 1e-6 rad | final position [rad] | final velocity [rad/s] | diverged |"
+    )
+    lines = ([f"**{note}**", ""] if note else []) + [head, "|" + "---|" * (9 if amp else 8)]
     for r in sorted(rows, key=lambda r: r["index"]):
         c = r["cycles_to_1e-6"]
         lines.append(

@@ -1,38 +1,135 @@
 """Run a sweep on any ``concurrent.futures.Executor``: serial, local processes or Dask.
 
-Each combination is an independent simulation (:func:`run_point`, a top-level function
-so process pools and Dask workers can pickle it). Rows are collected as they complete,
-and ``sweep.csv`` is rewritten atomically after each one, in index order: an interrupted
-sweep keeps every completed row. The rows carry no timings, so the CSV of a parallel run
-equals, byte for byte, the CSV of the serial run.
+Each combination is an independent simulation (:func:`run_point`, a top-level function so
+process pools and Dask workers can pickle it). The combinations are generated lazily and at
+most ``max_in_flight`` runs are submitted and not yet collected at any time, so the memory
+of a sweep does not grow with its number of combinations.
+
+``sweep.csv`` while a sweep runs is its header, then one line per completed run, appended
+in completion order by a single ``write`` (no fsync per row: a killed process keeps the
+lines, a power cut may not). A run that is interrupted, or lost with its worker, is never
+written: every line is a complete run. When the sweep ends (finished, interrupted, or with
+lost runs) the file is published in index order: replaced atomically by a sorted, fsync'd
+copy (or just fsync'd when already in order). The rows carry no timings, so the CSV of a
+parallel run equals, byte for byte, the CSV of the serial run.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Callable
-from concurrent.futures import Executor, as_completed
+import operator
+import os
+import tempfile
+from array import array
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, Executor, Future, wait
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..analysis.rate import convergence_rate
 from ..control.cyclic import CyclicController
-from ..errors import ConfigError, CyclicArmError
+from ..errors import ConfigError, CyclicArmError, SimulationError
 from ..io import atomic_write_bytes
 from ..scenario import Scenario, run_scenario
+from .executors import executor_slots, limit_blas_threads
 from .spec import SweepPoint, SweepSpec
 
-__all__ = ["COLUMNS", "TOL", "format_csv", "run_point", "run_sweep", "validate"]
+__all__ = [
+    "COLUMNS",
+    "IN_FLIGHT_PER_SLOT",
+    "TOL",
+    "RunInterrupted",
+    "SweepIncomplete",
+    "SweepInterrupted",
+    "format_csv",
+    "run_point",
+    "run_point_in_worker",
+    "run_sweep",
+    "validate",
+]
 
 #: Position tolerance of the ``cycles_to_1e-6`` column [rad].
 TOL = 1e-6
 
 #: Columns of ``sweep.csv``.
 COLUMNS = (
-    "index", "eps", "gain", "basis", "amplitude", "rate", "cycles_to_1e-6", "final_position", "final_velocity",
-    "final_acceleration", "diverged", "cycles", "slow_radius",
+    "index",
+    "eps",
+    "gain",
+    "basis",
+    "amplitude",
+    "rate",
+    "cycles_to_1e-6",
+    "final_position",
+    "final_velocity",
+    "final_acceleration",
+    "diverged",
+    "cycles",
+    "slow_radius",
 )
+
+#: Runs in flight per worker slot by default: two keep every worker busy while the parent
+#: collects a result and submits the next.
+IN_FLIGHT_PER_SLOT = 2
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by SIGINT or SIGTERM before its last cycle; it is never written as a row.
+
+    Args:
+        index: the combination's index.
+        cycles: the cycles it completed.
+        planned: the cycles it was to run.
+    """
+
+    def __init__(self, index: int, cycles: int, planned: int) -> None:
+        super().__init__(index, cycles, planned)  # the args rebuild it when a worker pickles it back
+        self.index, self.cycles, self.planned = index, cycles, planned
+
+    def __str__(self) -> str:
+        return f"run {self.index} interrupted after {self.cycles} of {self.planned} cycles"
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """An interrupted sweep; ``sweep.csv`` holds exactly its completed runs, in index order.
+
+    Args:
+        rows: the completed rows kept in memory, sorted by index (empty with ``keep_rows=False``).
+        completed: the number of completed runs (the rows of ``sweep.csv``).
+        dropped: the indices of the runs under way, abandoned and not written.
+        total: the sweep's number of combinations.
+    """
+
+    def __init__(self, rows: list[dict[str, Any]], completed: int, dropped: list[int], total: int) -> None:
+        super().__init__(completed, total)
+        self.rows, self.completed, self.dropped, self.total = rows, completed, dropped, total
+
+    def __str__(self) -> str:
+        return (
+            f"interrupted: {self.completed} of {self.total} runs completed; {len(self.dropped)} under way "
+            "dropped, not written"
+        )
+
+
+class SweepIncomplete(SimulationError):
+    """Runs were lost with a worker (a killed process, a broken pool); the completed rows are kept.
+
+    Args:
+        message: what was lost and where the kept rows are.
+        rows: the completed rows kept in memory, sorted by index (empty with ``keep_rows=False``).
+        completed: the number of completed runs (the rows of ``sweep.csv``).
+        lost: the indices of the runs that failed with their worker.
+        not_started: how many combinations were never submitted.
+    """
+
+    def __init__(
+        self, message: str, *, rows: list[dict[str, Any]], completed: int, lost: list[int], not_started: int
+    ) -> None:
+        super().__init__(message)
+        self.rows, self.completed, self.lost, self.not_started = rows, completed, lost, not_started
 
 
 def run_point(base: Scenario, point: SweepPoint) -> dict[str, Any]:
@@ -43,8 +140,15 @@ def run_point(base: Scenario, point: SweepPoint) -> dict[str, Any]:
         (:func:`cyclic_arm.analysis.rate.convergence_rate`), the first cycle after which
         the position error stays below 1e-6 rad (None if never), the final max errors
         per block, whether the run diverged, the completed cycles and ρ of the slow loop.
+
+    Raises:
+        RunInterrupted: SIGINT or SIGTERM stopped the run (the run loop returns the cycles
+            it completed, which are not a complete run of the point).
     """
-    res = run_scenario(point.scenario(base), record=False)
+    sc = point.scenario(base)
+    res = run_scenario(sc, record=False)
+    if res.interrupted:
+        raise RunInterrupted(point.index, res.cycles, sc.simulation.cycles)
     fin = res.final()
     return {
         "index": point.index,
@@ -63,6 +167,12 @@ def run_point(base: Scenario, point: SweepPoint) -> dict[str, Any]:
     }
 
 
+def run_point_in_worker(base: Scenario, point: SweepPoint) -> dict[str, Any]:
+    """:func:`run_point` on a Dask worker: bound its BLAS threads first (:func:`limit_blas_threads`)."""
+    limit_blas_threads()
+    return run_point(base, point)
+
+
 def validate(spec: SweepSpec) -> None:
     """Check every gain/basis pair and amplitude before any simulation starts.
 
@@ -79,8 +189,9 @@ def validate(spec: SweepSpec) -> None:
                 raise type(exc)(f"{exc.message} (gain {g:g}, basis {b!r})", field=fld) from exc
     for i, a in enumerate(spec.amplitude):
         if isinstance(a, tuple) and len(a) != sc.cycle.n:
-            raise ConfigError(f"must have {sc.cycle.n} entries (one per joint), got {len(a)}",
-                              field=f"sweep.amplitude[{i}]")
+            raise ConfigError(
+                f"must have {sc.cycle.n} entries (one per joint), got {len(a)}", field=f"sweep.amplitude[{i}]"
+            )
 
 
 def _cell(x: Any) -> str:
@@ -95,14 +206,121 @@ def _cell(x: Any) -> str:
     return str(x)
 
 
+def _line(cells: Iterable[str]) -> bytes:
+    """One CSV line, as :func:`format_csv` writes it."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(cells)
+    return buf.getvalue().encode()
+
+
 def format_csv(rows: list[dict[str, Any]]) -> str:
     """CSV text of ``rows`` (sorted by index), floats at full precision."""
-    buf = io.StringIO()
-    wr = csv.writer(buf, lineterminator="\n")
-    wr.writerow(COLUMNS)
-    for row in sorted(rows, key=lambda r: r["index"]):
-        wr.writerow([_cell(row[c]) for c in COLUMNS])
-    return buf.getvalue()
+    lines = [_line(COLUMNS)] + [_line(_cell(r[c]) for c in COLUMNS) for r in sorted(rows, key=lambda r: r["index"])]
+    return b"".join(lines).decode()
+
+
+class _LiveCSV:
+    """``sweep.csv`` of a running sweep: a fresh header, rows appended, published in index order."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        atomic_write_bytes(path, _line(COLUMNS))  # a previous sweep's file is replaced at once, never mixed in
+        self.fd: int | None = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC)
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Append ``row`` with one ``write``: a line is in the file whole or not at all."""
+        view = memoryview(_line(_cell(row[c]) for c in COLUMNS))
+        while view:  # a regular file takes a short line at once; loop anyway on a short write
+            view = view[os.write(self.fd, view) :]
+
+    def publish(self) -> int:
+        """Close the file and put its rows in index order (atomically, fsync'd); return the row count."""
+        if self.fd is not None:
+            fd, self.fd = self.fd, None
+            os.close(fd)
+        return _sort_csv(self.path)
+
+
+def _sort_csv(path: Path) -> int:
+    """Rewrite the CSV at ``path`` with its rows in index order, in bounded memory.
+
+    Only the index, offset and length of each line are held (24 bytes a row); the lines are
+    copied in order into a temporary file that then replaces ``path``. A file already in
+    order is fsync'd in place.
+
+    Returns:
+        The number of rows.
+    """
+    index, offset, length = array("q"), array("q"), array("q")
+    with open(path, "rb") as fh:
+        pos = len(fh.readline())
+        for line in fh:
+            index.append(int(line[: line.index(b",")]))
+            offset.append(pos)
+            length.append(len(line))
+            pos += len(line)
+        keys = np.frombuffer(index, dtype=np.int64) if index else np.zeros(0, np.int64)
+        if np.all(keys[1:] > keys[:-1]):
+            os.fsync(fh.fileno())
+            return len(index)
+        order = np.argsort(keys, kind="stable")
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        try:
+            umask = os.umask(0)
+            os.umask(umask)
+            os.fchmod(fd, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
+            with os.fdopen(fd, "wb") as dst:
+                fh.seek(0)
+                dst.write(fh.readline())
+                for i in order:
+                    fh.seek(offset[i])
+                    dst.write(fh.read(length[i]))
+                dst.flush()
+                os.fsync(dst.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    return len(index)
+
+
+def _lost_run_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions of a run lost with its worker, not of the run itself."""
+    errors: tuple[type[BaseException], ...] = (BrokenExecutor, CancelledError, RunInterrupted)
+    try:
+        from distributed import KilledWorker  # Dask gave up on the run after its workers died
+    except ImportError:
+        return errors
+    return (*errors, KilledWorker)
+
+
+def _succeeded(fut: Future) -> bool:
+    """Whether ``fut`` has finished with a result (without waiting)."""
+    return fut.done() and not fut.cancelled() and fut.exception(timeout=0) is None
+
+
+def _describe(exc: BaseException) -> str:
+    if isinstance(exc, BrokenExecutor):
+        return "a worker process died (killed, or out of memory)"
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _in_flight_bound(executor: Executor | None, max_in_flight: int | None) -> int:
+    if max_in_flight is None:
+        return IN_FLIGHT_PER_SLOT * executor_slots(executor)
+    try:
+        bound = -1 if isinstance(max_in_flight, bool) else operator.index(max_in_flight)
+    except TypeError:
+        bound = -1
+    if bound < 1:
+        raise ConfigError(f"must be a positive integer, got {max_in_flight!r}", field="max_in_flight")
+    return bound
+
+
+def _indices(indices: list[int], most: int = 8) -> str:
+    shown = ", ".join(str(i) for i in sorted(indices)[:most])
+    return shown + (f", … ({len(indices)} in all)" if len(indices) > most else "")
 
 
 def run_sweep(
@@ -111,43 +329,132 @@ def run_sweep(
     executor: Executor | None = None,
     out: str | Path | None = None,
     progress: Callable[[int, int], None] | None = None,
+    max_in_flight: int | None = None,
+    keep_rows: bool = True,
 ) -> list[dict[str, Any]]:
     """Run every combination of ``spec``.
 
     Args:
         spec: the sweep.
         executor: where the simulations run (any ``concurrent.futures.Executor``, e.g. a
-            ``ProcessPoolExecutor`` or ``distributed.Client.get_executor()``); None runs
-            them here, one after the other.
-        out: directory for ``sweep.csv``, rewritten atomically after each completed row.
+            :class:`~cyclic_arm.sweep.executors.SweepPool` or
+            ``distributed.Client.get_executor()``); None runs them here, one after the other.
+        out: directory for ``sweep.csv``: rows appended as runs complete, published in index
+            order at the end (see the module's docstring).
         progress: called as ``progress(done, total)`` after each row.
+        max_in_flight: most runs submitted and not yet collected; default
+            :data:`IN_FLIGHT_PER_SLOT` per worker slot (:func:`executor_slots`).
+        keep_rows: keep the rows in memory to return them; False keeps the memory flat for
+            a huge sweep (read the rows from ``sweep.csv``) and returns an empty list.
 
     Returns:
-        The rows, sorted by index. On KeyboardInterrupt the pending work is cancelled,
-        the completed rows stay in ``sweep.csv`` and the interrupt propagates.
+        The rows, sorted by index.
+
+    Raises:
+        SweepInterrupted: SIGINT or SIGTERM (a KeyboardInterrupt subclass). Pending runs
+            are cancelled, runs under way dropped, and ``sweep.csv`` holds the completed ones.
+        SweepIncomplete: runs lost with a worker (a broken pool stops the sweep; Dask's
+            KilledWorker loses that run only); the completed rows are in ``sweep.csv``.
+        CyclicArmError: a bad value, before any run (:func:`validate`).
     """
     validate(spec)
-    points = spec.points()
-    csv_path = Path(out) / "sweep.csv" if out is not None else None
+    bound = _in_flight_bound(executor, max_in_flight)
+    total = spec.size
+    live = _LiveCSV(Path(out) / "sweep.csv") if out is not None else None
     rows: list[dict[str, Any]] = []
+    state = {"done": 0}
+    running: dict[Future, int] = {}  # the parallel runs submitted and not yet collected
+    current: list[int] = []  # the serial run under way
+    lost: list[int] = []
+    causes: list[BaseException] = []
 
-    def done(row: dict[str, Any]) -> None:
-        rows.append(row)
-        if csv_path is not None:
-            atomic_write_bytes(csv_path, format_csv(rows).encode())
-        if progress is not None:
-            progress(len(rows), len(points))
+    def done(row: dict[str, Any], *, report: bool = True) -> None:
+        if live is not None:
+            live.append(row)
+        state["done"] += 1
+        if keep_rows:
+            rows.append(row)
+        if progress is not None and report:
+            progress(state["done"], total)
 
-    if executor is None:
-        for p in points:
-            done(run_point(spec.scenario, p))
-    else:
-        futures = [executor.submit(run_point, spec.scenario, p) for p in points]
-        try:
-            for fut in as_completed(futures):
-                done(fut.result())
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
-    return sorted(rows, key=lambda r: r["index"])
+    try:
+        if executor is None:
+            for p in spec.iter_points():
+                current[:] = [p.index]
+                row = run_point(spec.scenario, p)
+                current.clear()
+                done(row)
+        else:
+            _run_parallel(spec, executor, bound, running, done, lost, causes)
+    except KeyboardInterrupt as exc:
+        for fut in running:
+            fut.cancel()
+        for fut in sorted((f for f in running if _succeeded(f)), key=running.__getitem__):
+            done(fut.result(), report=False)  # finished before the interrupt, not yet collected: a complete run
+            del running[fut]
+        dropped = sorted([*current, *running.values()])
+        completed = live.publish() if live is not None else state["done"]
+        raise SweepInterrupted(sorted(rows, key=lambda r: r["index"]), completed, dropped, total) from exc
+    except BaseException:
+        for fut in running:
+            fut.cancel()
+        if live is not None:
+            live.publish()
+        raise
+    completed = live.publish() if live is not None else state["done"]
+    rows.sort(key=lambda r: r["index"])
+    if causes:  # runs lost, or a broken executor that refused the next submission
+        not_started = total - completed - len(lost)
+        where = f" in {live.path}" if live is not None else ""
+        parts = [f"{len(lost)} of {total} runs lost (indices {_indices(lost)})"] if lost else []
+        parts += [f"{not_started} not started"] if not_started else []
+        msg = (
+            f"{_describe(causes[0])}: {' and '.join(parts)}; the {completed} completed rows are kept{where}; "
+            "run the sweep again for the rest"
+        )
+        raise SweepIncomplete(msg, rows=rows, completed=completed, lost=sorted(lost), not_started=not_started)
+    return rows
+
+
+def _run_parallel(
+    spec: SweepSpec,
+    executor: Executor,
+    bound: int,
+    running: dict[Future, int],
+    done: Callable[[dict[str, Any]], None],
+    lost: list[int],
+    causes: list[BaseException],
+) -> None:
+    """Keep at most ``bound`` runs in ``running``, collect each as it completes.
+
+    A run lost with its worker goes to ``lost`` (its error to ``causes``); after a broken
+    executor (every later submit would fail) nothing more is submitted.
+    """
+    lost_errors = _lost_run_errors()
+    dask = getattr(executor, "_client", None) is not None  # distributed's ClientExecutor
+    fn = run_point_in_worker if dask else run_point  # a local pool bounds its threads in init_worker
+    points = spec.iter_points()
+    broken = False
+    while True:
+        while not broken and len(running) < bound:
+            p = next(points, None)
+            if p is None:
+                break
+            try:
+                running[executor.submit(fn, spec.scenario, p)] = p.index
+            except BrokenExecutor as exc:
+                causes.append(exc)
+                broken = True
+        if not running:
+            return
+        finished, _ = wait(running, return_when=FIRST_COMPLETED)
+        for fut in sorted(finished, key=running.__getitem__):
+            index = running.pop(fut)
+            try:
+                row = fut.result()
+            except lost_errors as exc:
+                lost.append(index)
+                causes.append(exc)
+                broken = broken or isinstance(exc, BrokenExecutor)
+            else:
+                done(row)

@@ -8,12 +8,15 @@
 
 Every key is optional; a missing key keeps the scenario's value. The combinations are
 the Cartesian product in the order eps, gain, basis, amplitude (the last varies fastest).
+They are generated lazily (:meth:`SweepSpec.iter_points`), so a sweep of 10⁶ combinations
+costs no memory for the ones not yet run; more than :data:`MAX_POINTS` are refused.
 """
 
 from __future__ import annotations
 
 import itertools
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -22,10 +25,15 @@ from ..errors import ConfigError
 from ..scenario import Scenario, parse_scenario, read_text_file
 from ..scenario.fields import check_document
 
-__all__ = ["SWEEP_KEYS", "SweepPoint", "SweepSpec", "load_sweep", "parse_sweep"]
+__all__ = ["MAX_POINTS", "SWEEP_KEYS", "SweepPoint", "SweepSpec", "load_sweep", "parse_sweep"]
 
 #: Keys of the ``[sweep]`` table.
 SWEEP_KEYS = ("eps", "gain", "basis", "amplitude")
+
+#: Most combinations of one sweep. The runs stream (bounded in flight, rows appended), but
+#: publishing ``sweep.csv`` in index order keeps 24 bytes per row (240 MB here), and 10⁷
+#: runs of even 10 ms take 14 hours on 2 cores: a larger product is a typo or needs splitting.
+MAX_POINTS = 10**7
 
 Amplitude = float | tuple[float, ...] | None
 
@@ -59,10 +67,19 @@ class SweepSpec:
     basis: tuple[str, ...]
     amplitude: tuple[Amplitude, ...]
 
-    def points(self) -> list[SweepPoint]:
-        """All combinations, in product order."""
+    @property
+    def size(self) -> int:
+        """The number of combinations (the product of the list lengths)."""
+        return len(self.eps) * len(self.gain) * len(self.basis) * len(self.amplitude)
+
+    def iter_points(self) -> Iterator[SweepPoint]:
+        """The combinations one at a time, in product order (nothing is materialised)."""
         prod = itertools.product(self.eps, self.gain, self.basis, self.amplitude)
-        return [SweepPoint(i, *vals) for i, vals in enumerate(prod)]
+        return (SweepPoint(i, *vals) for i, vals in enumerate(prod))
+
+    def points(self) -> list[SweepPoint]:
+        """All combinations as a list, in product order (use :meth:`iter_points` for a large sweep)."""
+        return list(self.iter_points())
 
 
 def _numbers(val: Any, fld: str, *, positive: bool) -> tuple[float, ...]:
@@ -94,7 +111,8 @@ def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".", s
     """Parse and validate a sweep file's text (scenario tables plus ``[sweep]``).
 
     Raises:
-        ConfigError: on a bad scenario, a missing/unknown ``[sweep]`` key, or bad values.
+        ConfigError: on a bad scenario, a missing/unknown ``[sweep]`` key, bad values, or more
+            than :data:`MAX_POINTS` combinations.
     """
     check_document(text, "sweep", source=source)
     try:
@@ -119,7 +137,15 @@ def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".", s
     else:
         basis = (sc.controller.basis,)
     amp: tuple[Amplitude, ...] = _amplitudes(sw["amplitude"]) if "amplitude" in sw else (None,)
-    return SweepSpec(sc, eps, gain, basis, amp)
+    spec = SweepSpec(sc, eps, gain, basis, amp)
+    if spec.size > MAX_POINTS:
+        sizes = " x ".join(str(len(v)) for v in (eps, gain, basis, amp))
+        raise ConfigError(
+            f"{spec.size} combinations ({sizes} values of eps, gain, basis, amplitude), over the "
+            f"limit of {MAX_POINTS:.0e}: split the sweep into several files",
+            field="sweep",
+        )
+    return spec
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
