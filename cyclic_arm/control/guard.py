@@ -84,7 +84,8 @@ class LimitGuard:
         y = slow_states(slow.A, slow.V, controller.basis, delta, z_start, w, t)
         q, v, a = y[:, :n], y[:, n : 2 * n], y[:, 2 * n : 3 * n]
         lo, hi = self.robot.lower, self.robot.upper
-        mid, half = 0.5 * (hi + lo), 0.5 * (hi - lo) * self.margin
+        with np.errstate(invalid="ignore"):  # a continuous joint: inf − inf, a NaN mid that _excess skips
+            mid, half = 0.5 * (hi + lo), 0.5 * (hi - lo) * self.margin
         worst = _excess(q - mid, half)
         worst = max(worst, _excess(v, self.robot.velocity_limit * self.margin))
         if self.check_effort:
@@ -133,7 +134,7 @@ def _excess(x: np.ndarray, bound: np.ndarray) -> float:
     effort limit: such a joint has no bound to keep, rather than making the excess NaN.
     """
     bound = np.asarray(bound, float)
-    usable = np.isfinite(bound) & (bound > 0)
+    usable = np.isfinite(bound) & (bound > 0) & np.all(np.isfinite(x), axis=0)
     if not usable.any():
         return -np.inf
     return float(np.max(np.abs(x[:, usable]) / bound[usable] - 1.0))

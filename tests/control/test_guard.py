@@ -60,8 +60,7 @@ def test_joints_without_a_bound_are_skipped_not_nan():
     """Kinova's continuous joints have no position limit: the guard still measures the other bounds."""
     robot = ca.load_robot("kinova")
     assert np.isinf(robot.lower).sum() == 3
-    mid = 0.5 * (np.where(np.isfinite(robot.lower), robot.lower, 0) + np.where(np.isfinite(robot.upper),
-                                                                              robot.upper, 0))
+    mid = np.where(np.isfinite(robot.lower), 0.5 * (np.nan_to_num(robot.lower) + np.nan_to_num(robot.upper)), 0.0)
     cycle = ca.Cycle([mid + 0.05, mid - 0.05], [1.0, 1.0])
     ctrl = ca.CyclicController(cycle, gain=0.5)
     z0 = ctrl.targets[-1]
@@ -72,8 +71,8 @@ def test_joints_without_a_bound_are_skipped_not_nan():
     v = np.outer(t**3 / 6, w1) + np.outer(t**4 / 12, w2) + np.outer(t**5 / 20, w3)
     q = z0[:n] + np.outer(t**4 / 24, w1) + np.outer(t**5 / 60, w2) + np.outer(t**6 / 120, w3)
     bounded = np.isfinite(robot.lower)
-    half = 0.5 * (robot.upper - robot.lower)[bounded] * guard.margin
-    centre = 0.5 * (robot.upper + robot.lower)[bounded]
+    half = 0.5 * (robot.upper[bounded] - robot.lower[bounded]) * guard.margin
+    centre = 0.5 * (robot.upper[bounded] + robot.lower[bounded])
     expected = max(np.max(np.abs(q[:, bounded] - centre) / half - 1),
                    np.max(np.abs(v) / (robot.velocity_limit * guard.margin) - 1))
     got = guard.violation(ctrl, 0, z0, w)
