@@ -5,9 +5,9 @@ the wall x = 0.6 m, three heights, 5/10/5 N) runs through the servo API on MuJoC
 and a sphere on the tip (:class:`cyclic_arm.sim.plants.contact.PlaneContact`), the force read
 after each step and fed back one tick later. It is run for contact stiffnesses (``solref``
 time constants 0.005, 0.02 (MuJoCo's default) and 0.1 s), friction 0 and 0.5, ε = 1e-3 and
-1e-2, and for a contact whose impedance d (``solimp``) is 1e-4 (almost no instantaneous
-force response), next to our ideal bilateral plant on the same cycle. The first ticks' force
-readings show the force loop's gain per tick. Writes ``docs/generated/mujoco_contact.md``.
+1e-2, and for a contact whose impedance d (``solimp``) is 1e-4, next to our ideal bilateral
+plant on the same cycle. The first ticks' force readings show the force loop's gain per tick.
+Writes ``docs/generated/mujoco_contact.md``.
 
     python benchmarks/mujoco_contact.py [--cycles 40]
 """
@@ -101,7 +101,9 @@ def main() -> None:
     text = (f"# Law (10) on a real contact (MuJoCo)\n\n`python benchmarks/mujoco_contact.py --cycles {args.cycles}`: "
             "the wall scenario (5/10/5 N, three tip heights), the force fed back one tick late. Target: force error "
             "< 0.05 N and tangent error < 1e-4 after the cycles. The errors are those of the last completed cycle; "
-            "`χ of the first ticks` are the force readings of the first ticks of the cycle (χ₀ = 5 N).\n\n"
+            "`χ of the first ticks` are the force readings of the first ticks of the cycle (χ₀ = 5 N; the first "
+            "is read at the end of the 1 s settle, which with friction may not reach χ₀: the tip sticks against "
+            "the 1/ε joint damping).\n\n"
             f"{head}\n" + "\n".join(rows) + "\n")
     OUT.write_text(text)
     print(text)

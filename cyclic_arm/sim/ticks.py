@@ -214,6 +214,12 @@ def simulate_hybrid_on(
     check_type(robot, Robot, "robot")
     check_type(controller, HybridCycleController, "controller")
     check_type(contact, PlaneContact, "contact")
+    same = (np.allclose(getattr(constraint, "normal", np.nan), contact.normal, atol=1e-12)
+            and abs(getattr(constraint, "offset", np.nan) - contact.offset) < 1e-12)
+    if not same:
+        raise ConfigError(f"the contact's plane (normal {list(contact.normal)}, offset {contact.offset:g} m) is not "
+                          f"the constraint's ({getattr(constraint, 'name', type(constraint).__name__)})",
+                          field="contact")
     eps = positive_number(eps, "controller.eps")
     cycles = check_cycles(cycles)
     n = robot.nv
@@ -234,7 +240,7 @@ def simulate_hybrid_on(
         d0 = disturbance.torque(0.0, q0, np.zeros(n)) if disturbance is not None else np.zeros(n)
         hold = plant.holding_torque(q0) + d0 - constraint.jacobian(q0).T @ chi0
         for _ in range(round(settle / dt)):
-            plant.step(hold, dt)
+            plant.step(hold - d0, dt)  # the plant's input is f − d, as in run_ticks
         servo.start(plant.q, plant.v, hold, t=0.0, force=plant.force())
 
     res = run_ticks(servo, plant, cycles=cycles, q0=q0, disturbance=disturbance, robot_name=robot.name,

@@ -10,6 +10,7 @@ import pytest
 from problems import ROOT
 
 from cyclic_arm.cli.app import main
+from cyclic_arm.disturbance import PeriodicTorque
 from cyclic_arm.errors import ConfigError
 from cyclic_arm.inner.hybrid import HybridHighGainLoop
 from cyclic_arm.scenario import load_scenario
@@ -56,11 +57,11 @@ def test_the_sphere_touches_the_plane_exactly_on_the_surface(wall):
     assert plant.force()[0] == 0.0
 
 
-@pytest.mark.parametrize("push", [3.0, 8.0])
-def test_the_force_sensor_reads_a_static_push(wall, push):
+@pytest.mark.parametrize(("push", "friction"), [(3.0, 0.0), (8.0, 0.0), (5.0, 0.5)])
+def test_the_force_sensor_reads_a_static_push(wall, push, friction):
     """Pressing with J'F under the holding torque: at rest the contact pushes back with F (χ > 0)."""
     robot, ctrl, true = wall
-    plant = make_plant("mujoco", robot, damping=np.full(2, 5.0), dt=1e-3, contact=_contact(true, friction=0.0))
+    plant = make_plant("mujoco", robot, damping=np.full(2, 5.0), dt=1e-3, contact=_contact(true, friction=friction))
     q = ctrl.joint_points[1]
     plant.reset(q, np.zeros(2))
     hold = plant.holding_torque(q) - true.jacobian(q).T @ np.array([push])
@@ -116,17 +117,11 @@ def test_the_servo_needs_the_force(wall):
         HybridServo(ctrl, object(), dt=1e-3)
 
 
-@pytest.mark.parametrize("eps", [1e-3, 1e-2])
-def test_one_tick_late_force_feedback_grows_by_about_d_over_eps_per_tick(wall, eps):
-    """The measured cause of the divergence on MuJoCo's default contact (docs/generated/mujoco_contact.md).
-
-    The contact answers an applied force within the step (impedance d ≈ 0.9–0.95), so a force
-    error e read one tick late comes back as about (d/ε)·e: the readings grow by that factor.
-    """
-    robot, ctrl, true = wall
+def _readings(monkeypatch) -> list[float]:
+    """Every force reading of MuJoCo plants from now on, in order [N]."""
     from cyclic_arm.sim.plants.mujoco import MuJoCoPlant
 
-    readings = []
+    readings: list[float] = []
     original = MuJoCoPlant.force
 
     def recorded(self):
@@ -134,12 +129,38 @@ def test_one_tick_late_force_feedback_grows_by_about_d_over_eps_per_tick(wall, e
         readings.append(float(chi[0]))
         return chi
 
-    MuJoCoPlant.force = recorded
-    try:
-        res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=2,
-                                 eps=eps, dt=1e-3)
-    finally:
-        MuJoCoPlant.force = original
+    monkeypatch.setattr(MuJoCoPlant, "force", recorded)
+    return readings
+
+
+def test_the_arm_settles_at_the_starting_force_under_a_disturbance(wall, monkeypatch):
+    robot, ctrl, true = wall
+    readings = _readings(monkeypatch)
+    disturbance = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
+    simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=1, eps=1e-3,
+                       dt=1e-3, disturbance=disturbance)
+    assert readings[0] == pytest.approx(ctrl.forces[-1][0], rel=1e-3)  # read once, at the end of the settle
+
+
+def test_a_contact_on_another_plane_is_refused(wall):
+    robot, ctrl, true = wall
+    other = PlaneContact("tip", tuple(true.normal), true.offset + 0.01)
+    with pytest.raises(ConfigError) as err:
+        simulate_hybrid_on("mujoco", robot, ctrl, true, contact=other, cycles=1)
+    assert err.value.field == "contact"
+
+
+@pytest.mark.parametrize("eps", [1e-3, 1e-2])
+def test_one_tick_late_force_feedback_grows_by_about_1_over_eps_per_tick(wall, eps, monkeypatch):
+    """The measured cause of the divergence on MuJoCo's default contact (docs/generated/mujoco_contact.md).
+
+    Law (10) feeds the force back with the gain 1/ε and the contact answers an applied force
+    within the step, so a force error e read one tick late comes back as about e/ε.
+    """
+    robot, ctrl, true = wall
+    readings = _readings(monkeypatch)
+    res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=2,
+                             eps=eps, dt=1e-3)
     assert res.diverged and res.errors["tangent"].shape[0] == 0
     chi = np.array(readings[:20])
     errors = np.abs(chi - ctrl.forces[-1][0])
