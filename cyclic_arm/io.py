@@ -23,16 +23,19 @@ from typing import IO, Any
 import numpy as np
 
 __all__ = [
+    "INTERRUPTS",
     "HeldInterrupts",
     "StagedFile",
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_npz",
+    "block_interrupts",
     "held_interrupts",
     "locked_directory",
     "npz_bytes",
     "remove_stale_temporaries",
     "staged_file",
+    "unblock_interrupts",
 ]
 
 
@@ -154,6 +157,10 @@ class HeldInterrupts:
             signal.raise_signal(self.signals[0])
 
 
+#: The signals a save holds: Ctrl-C and a polite kill.
+INTERRUPTS = (signal.SIGINT, signal.SIGTERM)
+
+
 @contextlib.contextmanager
 def held_interrupts(
     *, on_hold: Callable[[int, int], None] | None = None, abort_after: int = 3
@@ -184,17 +191,44 @@ def held_interrupts(
         if on_hold is not None:
             on_hold(signum, len(held.signals))
 
-    # a signal the process ignores stays ignored; None means a handler not set from Python,
-    # which cannot be put back, so the default takes its place
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    previous = {sig: handler for sig, handler in previous.items() if handler != signal.SIG_IGN}
-    for sig in previous:
-        signal.signal(sig, hold)
+    # the handlers change with both signals blocked (a signal then waits in the kernel), so
+    # none can land between two of the changes; a signal the process ignores stays ignored;
+    # None means a handler not set from Python, which cannot be put back, so the default
+    # takes its place
+    signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
+    try:
+        previous = {sig: signal.getsignal(sig) for sig in INTERRUPTS}
+        previous = {sig: handler for sig, handler in previous.items() if handler != signal.SIG_IGN}
+        for sig in previous:
+            signal.signal(sig, hold)
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPTS)  # one queued before the block reaches hold now
     try:
         yield held
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+        signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
+        try:
+            for sig, handler in previous.items():
+                signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+        finally:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPTS)
+
+
+def block_interrupts() -> None:
+    """Queue SIGINT and SIGTERM in the kernel until :func:`held_interrupts` (or :func:`unblock_interrupts`).
+
+    Work finished just before a save cannot be lost to a signal that lands in the few
+    statements before the save's shield is up: the signal waits and reaches the shield.
+    Only the main thread's mask changes (signals go to it).
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
+
+
+def unblock_interrupts() -> None:
+    """Undo :func:`block_interrupts`: a queued signal is delivered now."""
+    if threading.current_thread() is threading.main_thread():
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, INTERRUPTS)
 
 
 @contextlib.contextmanager

@@ -193,6 +193,7 @@ def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | 
     written; during the analysis after the run (the slow radius), the completed run is written,
     marked interrupted; during the save, the save is completed first (see :func:`_report_shielded`).
     """
+    from ..io import block_interrupts, unblock_interrupts
     from ..scenario import load_scenario, run_scenario, scenario_warnings, with_plant
     from ..sim.loop import keep_results
 
@@ -217,6 +218,8 @@ def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | 
         try:
             try:
                 res = run_scenario(sc, cycles=cycles, progress=prog, record=True if view.needs_trajectory else None)
+                if out:  # from here a signal waits for the save's shield instead of losing the run
+                    block_interrupts()
             finally:
                 prog.close()
         except KeyboardInterrupt:
@@ -224,7 +227,10 @@ def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | 
                 print("interrupted before the simulation started: no cycle to write", file=sys.stderr)
                 raise
             res = _interrupted_after_run(kept[-1], sc)
-    code = report(res, None) if not out else _report_shielded(res, Path(out))
+    try:
+        code = report(res, None) if not out else _report_shielded(res, Path(out))
+    finally:
+        unblock_interrupts()  # the shield has unblocked already, unless it was never reached
     if not res.interrupted:
         view.render(res, sc)
     return code

@@ -84,8 +84,9 @@ class LimitGuard:
         y = slow_states(slow.A, slow.V, controller.basis, delta, z_start, w, t)
         q, v, a = y[:, :n], y[:, n : 2 * n], y[:, 2 * n : 3 * n]
         lo, hi = self.robot.lower, self.robot.upper
-        with np.errstate(invalid="ignore"):  # a continuous joint: inf − inf, a NaN mid that _excess skips
-            mid, half = 0.5 * (hi + lo), 0.5 * (hi - lo) * self.margin
+        bounded = np.isfinite(lo) & np.isfinite(hi)  # a continuous joint has no position limit
+        mid = np.where(bounded, 0.5 * (np.where(bounded, hi, 0.0) + np.where(bounded, lo, 0.0)), 0.0)
+        half = np.where(bounded, 0.5 * (hi - np.where(bounded, lo, 0.0)) * self.margin, np.inf)
         worst = _excess(q - mid, half)
         worst = max(worst, _excess(v, self.robot.velocity_limit * self.margin))
         if self.check_effort:
@@ -134,8 +135,9 @@ def _excess(x: np.ndarray, bound: np.ndarray) -> float:
     effort limit: such a joint has no bound to keep, rather than making the excess NaN.
     """
     bound = np.asarray(bound, float)
-    usable = np.isfinite(bound) & (bound > 0) & np.all(np.isfinite(x), axis=0)
+    usable = np.isfinite(bound) & (bound > 0)
     if not usable.any():
         return -np.inf
-    return float(np.max(np.abs(x[:, usable]) / bound[usable] - 1.0))
+    ratio = np.abs(x[:, usable]) / bound[usable] - 1.0
+    return float(np.max(ratio)) if np.all(np.isfinite(ratio)) else np.inf  # a non-finite plan is never safe
 

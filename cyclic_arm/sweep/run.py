@@ -32,7 +32,7 @@ import numpy as np
 from ..analysis.rate import convergence_rate
 from ..control.cyclic import CyclicController
 from ..errors import ConfigError, CyclicArmError, SimulationError
-from ..io import atomic_write_bytes
+from ..io import atomic_write_bytes, block_interrupts, unblock_interrupts
 from ..scenario import Scenario, run_scenario
 from .executors import executor_slots, limit_blas_threads
 from .spec import SweepPoint, SweepSpec
@@ -382,8 +382,12 @@ def run_sweep(
             for p in spec.iter_points():
                 current[:] = [p.index]
                 row = run_point(spec.scenario, p)
-                current.clear()
-                done(row)
+                block_interrupts()  # the finished row is written and counted, or listed as dropped
+                try:
+                    current.clear()
+                    done(row)
+                finally:
+                    unblock_interrupts()
         else:
             _run_parallel(spec, executor, bound, running, done, lost, causes)
     except KeyboardInterrupt as exc:
@@ -449,12 +453,16 @@ def _run_parallel(
             return
         finished, _ = wait(running, return_when=FIRST_COMPLETED)
         for fut in sorted(finished, key=running.__getitem__):
-            index = running.pop(fut)
+            block_interrupts()  # a collected row is written and counted before a Ctrl-C acts
             try:
-                row = fut.result()
-            except lost_errors as exc:
-                lost.append(index)
-                causes.append(exc)
-                broken = broken or isinstance(exc, BrokenExecutor)
-            else:
-                done(row)
+                index = running.pop(fut)
+                try:
+                    row = fut.result()
+                except lost_errors as exc:
+                    lost.append(index)
+                    causes.append(exc)
+                    broken = broken or isinstance(exc, BrokenExecutor)
+                else:
+                    done(row)
+            finally:
+                unblock_interrupts()

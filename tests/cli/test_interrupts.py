@@ -76,6 +76,23 @@ def test_ctrl_c_during_the_save_completes_it_then_exits_130(tmp_path, monkeypatc
     assert _temporaries(out) == []
 
 
+def test_ctrl_c_between_the_run_and_the_save_waits_for_the_save(tmp_path, monkeypatch, capsys):
+    """A signal in the statements after the run, before the save's shield is up, is not lost."""
+    out = tmp_path / "out"
+    real = commands._report_shielded
+
+    def late(res, path):
+        signal.raise_signal(signal.SIGINT)  # lands before the shield is installed
+        return real(res, path)
+
+    monkeypatch.setattr(commands, "_report_shielded", late)
+    assert main(["run", _scenario(tmp_path), "--out", str(out)]) == 130
+    res = Results.load(out)
+    assert res.cycles == CYCLES and not res.interrupted
+    assert _temporaries(out) == []
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])  # nothing left blocked
+
+
 def test_two_ctrl_c_during_the_save_still_complete_it(tmp_path, monkeypatch, capsys):
     out = tmp_path / "out"
     _interrupting_savez(monkeypatch, [signal.SIGINT, signal.SIGINT])
