@@ -37,8 +37,11 @@ EPS, DT = 1e-3, 1e-3
 CYCLES = 10
 FORCES = [5.0, 10.0, 5.0]
 TWO_LINK_POINTS = [[-0.983, 1.885], [-0.106, 1.231], [-0.558, 1.612]]
-PANDA_POINTS = [[0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785], [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
-                [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785]]
+PANDA_POINTS = [
+    [0.3, -0.685, 0.0, -2.256, 0.0, 1.571, 0.785],
+    [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
+    [-0.3, -0.685, 0.1, -2.356, 0.0, 1.671, 0.785],
+]
 
 
 def hybrid_case(robot: ca.Robot, *, tilt_deg: float = 0.0) -> tuple[ca.HybridCycleController, FramePlane, np.ndarray]:
@@ -84,10 +87,15 @@ def main() -> None:
     parser.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs/generated/bench_hybrid.md"))
     args = parser.parse_args()
 
-    cases = [("two_link_paper", "wall x = 0.6 m", 0.0), ("two_link_paper", "wall, controller's wall tilted 2°", 2.0),
-             ("panda", "table z = 0.45 m", 0.0)]
-    robots = {"two_link_paper": ca.load_robot("two_link_paper"),
-              "panda": ca.load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"])}
+    cases = [
+        ("two_link_paper", "wall x = 0.6 m", 0.0),
+        ("two_link_paper", "wall, controller's wall tilted 2°", 2.0),
+        ("panda", "table z = 0.45 m", 0.0),
+    ]
+    robots = {
+        "two_link_paper": ca.load_robot("two_link_paper"),
+        "panda": ca.load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint2"]),
+    }
     native.kernel("steps")  # built (once) before anything is timed
     rows = []
     for name, label, tilt in cases:
@@ -99,16 +107,20 @@ def main() -> None:
                 us, res = hybrid_us(robot, args.cycles, step, tilt_deg=tilt)
                 times[step].append(us)
                 if step == "auto":
-                    default, nsteps = res.meta["hybrid_step"], res.steps
+                    default, nsteps = res.meta["step"], res.steps
             times["bare"].append(bare_aba_us(robot, nsteps))
         med = {step: statistics.median(x) for step, x in times.items()}
         # medians of the per-repeat ratios of numbers measured back to back
-        ratio = {step: statistics.median(x / y for x, y in zip(times[step], times["bare"], strict=True))
-                 for step in steps}
+        ratio = {
+            step: statistics.median(x / y for x, y in zip(times[step], times["bare"], strict=True)) for step in steps
+        }
         rows.append((name, label, robot.nv, nsteps, default, med, ratio))
-        print(f"{name} / {label}: default {default}; " + ", ".join(
-            f"{step} {med[step]:.1f} µs/step ({ratio[step]:.1f}×b)" for step in steps) +
-            f", bare aba {med['bare']:.2f}", flush=True)
+        print(
+            f"{name} / {label}: default {default}; "
+            + ", ".join(f"{step} {med[step]:.1f} µs/step ({ratio[step]:.1f}×b)" for step in steps)
+            + f", bare aba {med['bare']:.2f}",
+            flush=True,
+        )
 
     def cell(table: dict[str, float], step: str, fmt: str) -> str:
         return format(table[step], fmt) if step in table else "n/a"
@@ -135,10 +147,12 @@ def main() -> None:
         "| general [µs/step] | (b) [µs/step] | default/(b) | shared-surface/(b) | general/(b) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    lines += [f"| {n} | {c} | {nv} | {s} | {k} | {m['auto']:.1f} | {cell(m, 'shared-surface', '.1f')} "
-              f"| {m['general']:.1f} | {m['bare']:.2f} | {r['auto']:.1f} | {cell(r, 'shared-surface', '.1f')} "
-              f"| {r['general']:.1f} |"
-              for n, c, nv, s, k, m, r in rows]
+    lines += [
+        f"| {n} | {c} | {nv} | {s} | {k} | {m['auto']:.1f} | {cell(m, 'shared-surface', '.1f')} "
+        f"| {m['general']:.1f} | {m['bare']:.2f} | {r['auto']:.1f} | {cell(r, 'shared-surface', '.1f')} "
+        f"| {r['general']:.1f} |"
+        for n, c, nv, s, k, m, r in rows
+    ]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")

@@ -16,7 +16,10 @@ the cache directories are created 0700. Each build records the module's SHA-256 
 ``manifest.json`` beside it (written atomically), checked right before the import. A cache that
 fails a check is not used: a one-line ``RuntimeWarning`` says why, and the module is rebuilt in
 place (the chain is private but the module or its manifest is not as built) or into a fresh
-private temporary directory (the chain itself is not private).
+private temporary directory (the chain itself is not private). Such a directory serves one
+process: it is removed when the build fails, and when the process exits after a successful one
+(the loaded module stays mapped); those that killed processes left behind are removed by the next
+build (see :func:`remove_stale_builds`).
 
 ABI: Pinocchio's ``Model`` and ``Data`` must have the same layout on both sides. The kernel is
 compiled with the definitions of Pinocchio's CMake export, Eigen 3.4 (the ``pin`` wheels'),
@@ -27,6 +30,7 @@ version and the identity (path, size, mtime) of the linked libraries and Eigen's
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import fcntl
 import functools
@@ -57,13 +61,17 @@ import pinocchio as pin
 
 from ..errors import NativeBuildError
 
-__all__ = ["Toolchain", "build", "cache_root", "load_module", "toolchain"]
+__all__ = ["Toolchain", "build", "cache_root", "load_module", "remove_stale_builds", "toolchain"]
 
 _log = logging.getLogger(__name__)
 
 #: Pinocchio's interface definitions when its CMake export cannot be read (those of pin 3 and 4).
-_DEFAULT_DEFINES = ("BOOST_MPL_LIMIT_LIST_SIZE=30", "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
-                    "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "BOOST_FUSION_INVOKE_MAX_ARITY=12")
+_DEFAULT_DEFINES = (
+    "BOOST_MPL_LIMIT_LIST_SIZE=30",
+    "BOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+    "BOOST_FUSION_INVOKE_MAX_ARITY=12",
+)
 #: Definitions added to Pinocchio's: use libpinocchio_default's instantiations; fix Eigen's alignment.
 _OWN_DEFINES = ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "EIGEN_MAX_STATIC_ALIGN_BYTES=16")
 #: The Eigen version (world, major) the pin wheels are built with.
@@ -74,6 +82,11 @@ COMPILE_TIMEOUT = 1800.0
 PROGRESS_EVERY = 10.0
 #: The file beside a module that records its SHA-256.
 MANIFEST = "manifest.json"
+#: How the private build directories in the temporary folder are named: ``<prefix><kernel>-<random>``.
+FRESH_PREFIX = "cyclic_arm-"
+#: Age after which such a directory that no build has locked was left by a killed process [s]: a build
+#: holds its folder's lock for at most COMPILE_TIMEOUT, and a live process has long loaded its module.
+STALE_AFTER = 2 * COMPILE_TIMEOUT
 
 
 @dataclass(frozen=True)
@@ -102,10 +115,23 @@ class Toolchain:
 
     def command(self, source: Path, output: Path) -> list[str]:
         """The compile-and-link command building ``source`` into the extension module ``output``."""
-        return [*self.compiler, "-std=c++17", "-O2", "-DNDEBUG", "-fPIC", "-shared", "-Wno-deprecated-declarations",
-                *(f"-D{d}" for d in self.defines), *(f"-I{d}" for d in self.include_dirs), str(source),
-                "-o", str(output), f"-L{self.library_dir}", f"-Wl,-rpath,{self.library_dir}",
-                *(f"-l{lib}" for lib in self.libraries)]
+        return [
+            *self.compiler,
+            "-std=c++17",
+            "-O2",
+            "-DNDEBUG",
+            "-fPIC",
+            "-shared",
+            "-Wno-deprecated-declarations",
+            *(f"-D{d}" for d in self.defines),
+            *(f"-I{d}" for d in self.include_dirs),
+            str(source),
+            "-o",
+            str(output),
+            f"-L{self.library_dir}",
+            f"-Wl,-rpath,{self.library_dir}",
+            *(f"-l{lib}" for lib in self.libraries),
+        ]
 
 
 def _pinocchio_prefix() -> Path:
@@ -113,8 +139,11 @@ def _pinocchio_prefix() -> Path:
     for parent in Path(pin.__file__).resolve().parents:
         if (parent / "include" / "pinocchio").is_dir() and (parent / "lib").is_dir():
             return parent
-    raise NativeBuildError(f"Pinocchio's C++ headers were not found above {pin.__file__}; the native step needs "
-                           "the `pin` wheel (or a Pinocchio install with headers)", field="native")
+    raise NativeBuildError(
+        f"Pinocchio's C++ headers were not found above {pin.__file__}; the native step needs "
+        "the `pin` wheel (or a Pinocchio install with headers)",
+        field="native",
+    )
 
 
 def eigen_version(include: Path) -> tuple[int, int, int]:
@@ -134,11 +163,15 @@ def _eigen_include(prefix: Path) -> Path:
             found = eigen_version(path)
             if found[:2] != EIGEN_VERSION:
                 have, want = ".".join(map(str, found)), ".".join(map(str, EIGEN_VERSION))
-                raise NativeBuildError(f"Eigen {have} under {path}, but Pinocchio's wheel is built with {want}: "
-                                       "`pip install 'cmeel-eigen>=3.4,<3.5'`", field="native")
+                raise NativeBuildError(
+                    f"Eigen {have} under {path}, but Pinocchio's wheel is built with {want}: "
+                    "`pip install 'cmeel-eigen>=3.4,<3.5'`",
+                    field="native",
+                )
             return path
-    raise NativeBuildError("Eigen's headers were not found; install them with `pip install 'cmeel-eigen>=3.4,<3.5'`",
-                           field="native")
+    raise NativeBuildError(
+        "Eigen's headers were not found; install them with `pip install 'cmeel-eigen>=3.4,<3.5'`", field="native"
+    )
 
 
 def cmake_defines(prefix: Path) -> tuple[str, ...] | None:
@@ -146,8 +179,9 @@ def cmake_defines(prefix: Path) -> tuple[str, ...] | None:
     targets = prefix / "lib" / "cmake" / "pinocchio" / "pinocchioTargets.cmake"
     if not targets.is_file():
         return None
-    found = re.search(r"pinocchio::pinocchio_headers PROPERTIES\s+INTERFACE_COMPILE_DEFINITIONS \"([^\"]*)\"",
-                      targets.read_text())
+    found = re.search(
+        r"pinocchio::pinocchio_headers PROPERTIES\s+INTERFACE_COMPILE_DEFINITIONS \"([^\"]*)\"", targets.read_text()
+    )
     return tuple(found.group(1).split(";")) if found else None
 
 
@@ -164,8 +198,7 @@ def _compiler_version(compiler: tuple[str, ...]) -> str:
     except (OSError, subprocess.TimeoutExpired) as err:
         raise NativeBuildError(f"cannot run the C++ compiler {' '.join(compiler)!r}: {err}", field="native") from err
     if done.returncode != 0:
-        raise NativeBuildError(f"`{' '.join(compiler)} --version` failed: {done.stderr.strip()[:200]}",
-                               field="native")
+        raise NativeBuildError(f"`{' '.join(compiler)} --version` failed: {done.stderr.strip()[:200]}", field="native")
     return done.stdout.strip().splitlines()[0] if done.stdout.strip() else ""
 
 
@@ -174,8 +207,9 @@ def toolchain() -> Toolchain:
     """The toolchain for this interpreter and Pinocchio; raises :class:`~cyclic_arm.errors.NativeBuildError`."""
     compiler = tuple(shlex.split(os.environ.get("CXX", "c++")))
     if not compiler or shutil.which(compiler[0]) is None:
-        raise NativeBuildError(f"no C++ compiler {compiler[0] if compiler else ''!r} on PATH (set CXX, or install "
-                               "g++)", field="native")
+        raise NativeBuildError(
+            f"no C++ compiler {compiler[0] if compiler else ''!r} on PATH (set CXX, or install g++)", field="native"
+        )
     prefix = _pinocchio_prefix()
     libdir = prefix / "lib"
     libraries = ("pinocchio_default", f"boost_python{sys.version_info.major}{sys.version_info.minor}")
@@ -184,14 +218,26 @@ def toolchain() -> Toolchain:
             raise NativeBuildError(f"lib{lib}.so is not in {libdir}", field="native")
     python_include = Path(sysconfig.get_paths()["include"])
     if not (python_include / "Python.h").is_file():
-        raise NativeBuildError(f"Python's headers are not in {python_include} (install the python3-dev package)",
-                               field="native")
+        raise NativeBuildError(
+            f"Python's headers are not in {python_include} (install the python3-dev package)", field="native"
+        )
     eigen = _eigen_include(prefix)
-    fingerprint = "\0".join([_compiler_version(compiler), *(_identity(libdir / f"lib{lib}.so") for lib in libraries),
-                             _identity(eigen / "Eigen" / "src" / "Core" / "util" / "Macros.h")])
-    return Toolchain(compiler=compiler, include_dirs=(prefix / "include", eigen, python_include), library_dir=libdir,
-                     libraries=libraries, defines=(*(cmake_defines(prefix) or _DEFAULT_DEFINES), *_OWN_DEFINES),
-                     pinocchio_version=pin.__version__, fingerprint=fingerprint)
+    fingerprint = "\0".join(
+        [
+            _compiler_version(compiler),
+            *(_identity(libdir / f"lib{lib}.so") for lib in libraries),
+            _identity(eigen / "Eigen" / "src" / "Core" / "util" / "Macros.h"),
+        ]
+    )
+    return Toolchain(
+        compiler=compiler,
+        include_dirs=(prefix / "include", eigen, python_include),
+        library_dir=libdir,
+        libraries=libraries,
+        defines=(*(cmake_defines(prefix) or _DEFAULT_DEFINES), *_OWN_DEFINES),
+        pinocchio_version=pin.__version__,
+        fingerprint=fingerprint,
+    )
 
 
 def cache_root() -> Path:
@@ -307,39 +353,106 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
 
     Returns:
         the path of the module, ``root/native/<name>-<hash>/_<name><EXT_SUFFIX>`` (or the same
-        file name in a fresh private directory).
+        file name in a fresh private directory under ``$TMPDIR``, removed when this process
+        exits: load it before then).
 
     Raises:
         NativeBuildError: no toolchain, the compiler failed or timed out (the message ends with
             its output), or the cache directory cannot be written.
     """
     tools = tools or toolchain()
+    remove_stale_builds()
     name = source.stem
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
     probe = tools.command(source, Path(f"_{name}{suffix}"))
-    key = hashlib.sha256("\0".join([source.read_text(), *probe, tools.pinocchio_version, tools.fingerprint,
-                                    sys.version]).encode())
+    key = hashlib.sha256(
+        "\0".join([source.read_text(), *probe, tools.pinocchio_version, tools.fingerprint, sys.version]).encode()
+    )
     base = root or cache_root()
     folder = base / "native" / f"{name}-{key.hexdigest()[:16]}"
     module = folder / f"_{name}{suffix}"
+    fresh: Path | None = None
     try:
         why = _private_chain(base, folder)
         if why is None and os.path.lexists(module):
             bad = _untrusted_module(module)
             if bad is None:
                 return module
-            warnings.warn(f"not loading the cached native module: {bad}; rebuilding it", RuntimeWarning,
-                          stacklevel=2)
+            warnings.warn(f"not loading the cached native module: {bad}; rebuilding it", RuntimeWarning, stacklevel=2)
         elif why is not None:
-            fresh = Path(tempfile.mkdtemp(prefix=f"cyclic_arm-{name}-"))  # 0700, a new name: ours alone
-            warnings.warn(f"not using the native cache: {why}; building into the private directory {fresh}",
-                          RuntimeWarning, stacklevel=2)
+            fresh = Path(tempfile.mkdtemp(prefix=f"{FRESH_PREFIX}{name}-"))  # 0700, a new name: ours alone
+            warnings.warn(
+                f"not using the native cache: {why}; building into the private directory {fresh}",
+                RuntimeWarning,
+                stacklevel=2,
+            )
             folder, module = fresh, fresh / module.name
-        _compile(tools, source, folder, module)
+        try:
+            _compile(tools, source, folder, module)
+        except BaseException:
+            if fresh is not None:  # nothing in it is of use to anyone
+                shutil.rmtree(fresh, ignore_errors=True)
+            raise
+        if fresh is not None:  # no other process ever looks there; ours keeps the module mapped once loaded
+            atexit.register(shutil.rmtree, fresh, ignore_errors=True)
     except OSError as err:
-        raise NativeBuildError(f"cannot build into {folder}: {err} (set CYCLIC_ARM_CACHE to a writable directory)",
-                               field="native") from err
+        raise NativeBuildError(
+            f"cannot build into {folder}: {err} (set CYCLIC_ARM_CACHE to a writable directory)", field="native"
+        ) from err
     return module
+
+
+def remove_stale_builds() -> list[Path]:
+    """Remove the private build directories that killed processes left in the temporary folder.
+
+    A directory of ``tempfile.gettempdir()`` goes when its name starts with
+    :data:`FRESH_PREFIX`, it is a directory (not a link) owned by the user with mode 0700 (as
+    ``mkdtemp`` made it), it was last modified more than :data:`STALE_AFTER` seconds ago, and
+    no build holds its lock. Anything else is left alone; errors are ignored (another process
+    may be removing the same directory).
+
+    Returns:
+        the directories removed.
+    """
+    removed = []
+    cutoff = time.time() - STALE_AFTER
+    try:
+        entries = [e for e in os.scandir(tempfile.gettempdir()) if e.name.startswith(FRESH_PREFIX)]
+    except OSError:
+        return removed
+    for entry in entries:
+        try:
+            st = entry.stat(follow_symlinks=False)
+            if (
+                not stat.S_ISDIR(st.st_mode)
+                or st.st_uid != os.getuid()
+                or stat.S_IMODE(st.st_mode) != 0o700
+                or st.st_mtime > cutoff
+                or _build_running(Path(entry.path))
+            ):
+                continue
+            shutil.rmtree(entry.path)
+            removed.append(Path(entry.path))
+        except OSError:
+            continue
+    return removed
+
+
+def _build_running(folder: Path) -> bool:
+    """Whether a build holds ``folder``'s lock (True also when that cannot be told)."""
+    try:
+        fd = os.open(folder / ".lock", os.O_RDONLY | os.O_NOFOLLOW)
+    except FileNotFoundError:
+        return False
+    except OSError:
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(fd)  # releases the lock taken just to test it
+    return False
 
 
 def _write_manifest(module: Path, digest: str) -> None:
@@ -397,23 +510,37 @@ def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None
         fcntl.flock(lock, fcntl.LOCK_EX)
         if os.path.lexists(module) and _untrusted_module(module) is None:  # another process built it meanwhile
             return
+        # under the lock, a temporary here is one that a killed build left
+        for leftover in [*folder.glob(f".{name}-*"), *folder.glob(".manifest-*.tmp")]:
+            leftover.unlink(missing_ok=True)
         # steps.cpp took 162 s on a 2-core machine running other jobs (about 110 s idle)
-        _log.warning("compiling the native kernel %s against Pinocchio %s (once; 2 to 3 minutes) into %s",
-                     source.name, tools.pinocchio_version, folder)
+        _log.warning(
+            "compiling the native kernel %s against Pinocchio %s (once; 2 to 3 minutes) into %s",
+            source.name,
+            tools.pinocchio_version,
+            folder,
+        )
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}-", suffix=suffix)
         os.close(fd)
         try:
             try:
                 with compile_progress(source.name):
-                    done = subprocess.run(tools.command(source, Path(tmp)), capture_output=True, text=True,
-                                          check=False, timeout=COMPILE_TIMEOUT)
+                    done = subprocess.run(
+                        tools.command(source, Path(tmp)),
+                        capture_output=True,
+                        text=True,
+                        check=False,
+                        timeout=COMPILE_TIMEOUT,
+                    )
             except subprocess.TimeoutExpired as err:
-                raise NativeBuildError(f"compiling {source.name} took over {COMPILE_TIMEOUT:g} s",
-                                       field="native") from err
+                raise NativeBuildError(
+                    f"compiling {source.name} took over {COMPILE_TIMEOUT:g} s", field="native"
+                ) from err
             if done.returncode != 0:
                 tail = "\n".join(done.stderr.strip().splitlines()[-15:])
-                raise NativeBuildError(f"compiling {source.name} failed (exit {done.returncode}):\n{tail}",
-                                       field="native")
+                raise NativeBuildError(
+                    f"compiling {source.name} failed (exit {done.returncode}):\n{tail}", field="native"
+                )
             os.chmod(tmp, 0o755)  # readable and executable; writable by the owner only
             digest = _sha256(Path(tmp))
             os.replace(tmp, module)
