@@ -59,6 +59,19 @@ class HighGainLoop(InnerLoop):
         self.eta_dot = self.eta_dot + i0_end @ w
         return eta / self.eps
 
+    def feedforward_terms(self, basis: Basis, delta: float, w: np.ndarray,
+                          t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(η0, η̇0, I₁) with b(t_j) = (η0 + η̇0 t_j + I₁[j] w)/ε, I₁ (len(t), n, p); advances to δ.
+
+        The terms of :meth:`feedforward` without evaluating the grid, for a caller that needs
+        b one tick at a time (the servo: no interval-sized product at the interval's start).
+        """
+        i1, i1_end, i0_end = self._integrals(basis, delta, t)
+        eta0, eta_dot0 = self.eta.copy(), self.eta_dot.copy()
+        self.eta = self.eta + delta * self.eta_dot + i1_end @ w
+        self.eta_dot = self.eta_dot + i0_end @ w
+        return eta0, eta_dot0, i1.reshape(t.size, self.n, -1)
+
     def measure(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Z = [q; q̇; q̈] as measured on the robot."""
         return np.concatenate([q, v, a])

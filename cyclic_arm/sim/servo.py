@@ -110,8 +110,13 @@ class Servo:
                     divergence=divergence, on_fault=on_fault, limit_tolerance=limit_tolerance,
                     accel_window=accel_window)
         self.damping = np.asarray(inner.damping, float)
-        self._b = {ns: np.zeros((ns + 1, self.n)) for ns in set(self.steps)}  # b at j·dt, j = 0…ns
+        # an inner loop that gives its feed-forward's terms is evaluated one tick at a time: the
+        # interval's start then costs no interval-sized product (under 1 ms per tick at 1 kHz)
+        self._by_tick = hasattr(inner, "feedforward_terms")
+        self._b = {} if self._by_tick else {ns: np.zeros((ns + 1, self.n)) for ns in set(self.steps)}
         self._b_start = np.zeros(self.n)
+        self._terms: tuple[np.ndarray, ...] = ()
+        self._rows = np.zeros((2, self.n))
 
     def _setup(self, controller, inner, *, dt: float, n: int, points: np.ndarray, effort_limit, position_limits,
                damping_in_plant: bool, divergence: DivergenceRule | None, on_fault: str, limit_tolerance: float,
@@ -184,12 +189,30 @@ class Servo:
         self.log.events.append(ServoEvent(t0, "plan", f"cycle {self.cycle + 1}, interval {k + 1}"))
 
     def _feedforward(self, k: int, w: np.ndarray) -> None:
-        """The feed-forward b of interval k on its grid, from the plan w."""
+        """The feed-forward b of interval k on its grid t_j = j·dt (j = 0…ns), from the plan w."""
         ns = self.steps[k]
+        if self._by_tick:
+            eta0, eta_dot0, i1 = self.inner.feedforward_terms(self.controller.basis, float(self.durations[k]), w,
+                                                              self._grid[ns])
+            self._terms = (self._b_start.copy(), eta0, eta_dot0, i1, np.asarray(w, float), 1.0 / self.inner.eps)
+            self._b_start = self._row(ns, np.zeros(self.n))
+            return
         b = self._b[ns]
         b[0] = self._b_start
         b[1:] = self.inner.feedforward(self.controller.basis, float(self.durations[k]), w, self._grid[ns])
         self._b_start = b[-1].copy()
+
+    def _row(self, j: int, out: np.ndarray) -> np.ndarray:
+        """b(t_j) of the current interval into ``out``: b(0) is where the last interval ended."""
+        start, eta0, eta_dot0, i1, w, gain = self._terms
+        if j == 0:
+            out[:] = start
+            return out
+        np.dot(i1[j - 1], w, out=out)
+        out += eta0
+        out += eta_dot0 * (j * self.dt)
+        out *= gain
+        return out
 
     def _measure(self, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> np.ndarray:
         """The slow state z at an interval end, from the tick's measurements."""
@@ -290,7 +313,16 @@ class Servo:
     def _command(self, t: float, q: np.ndarray, qdot: np.ndarray, finite: bool) -> None:
         """f = b(t + dt) − D q̇ into the output buffer (b alone when the plant damps); held after a fault."""
         out, tmp = self._out, self._tmp
-        if self.fault is None:
+        if self.fault is None and self._by_tick:
+            j, frac = self._grid_position(t, self.steps[self.interval] + 1)
+            lo = self._row(j, self._rows[0])
+            if frac:
+                np.subtract(self._row(j + 1, self._rows[1]), lo, out=tmp)
+                tmp *= frac
+                np.add(tmp, lo, out=self._hold)
+            else:
+                self._hold[:] = lo
+        elif self.fault is None:
             b = self._b[self.steps[self.interval]]
             j, frac = self._grid_position(t, b.shape[0])
             np.subtract(b[j + 1], b[j], out=tmp)

@@ -110,3 +110,21 @@ def test_bad_servo_arguments():
         Servo(ctrl(), inner, dt=1e-3).torque(0.0, np.zeros(2), np.zeros(2))
     with pytest.raises(ca.ConfigError, match="sampled position loop"):
         Servo(ctrl(), ca.PDLoop([1.0, 1.0], [1.0, 1.0], dt=1e-3), dt=1e-3)
+
+
+def test_the_feed_forward_by_tick_equals_the_interval_grid():
+    """b(t_j) from the terms (η0, η̇0, I₁) equals the grid :meth:`HighGainLoop.feedforward` evaluates."""
+    from cyclic_arm.inner import HighGainLoop
+    from cyclic_arm.slow import make_basis
+
+    basis, delta, t = make_basis("poly3", 3), 0.7, 1e-3 * np.arange(1, 701)
+    w = np.random.default_rng(3).normal(size=basis.size)
+    a, b = HighGainLoop(1e-3, 3), HighGainLoop(1e-3, 3)
+    for loop in (a, b):
+        loop.reset(np.zeros(3), np.array([0.1, -0.2, 0.3]), np.array([1.0, 2.0, -1.0]))
+    grid = a.feedforward(basis, delta, w, t)
+    eta0, eta_dot0, i1 = b.feedforward_terms(basis, delta, w, t)
+    rows = (eta0 + np.outer(t, eta_dot0) + np.einsum("tij,j->ti", i1, w)) / 1e-3
+    np.testing.assert_allclose(rows, grid, rtol=1e-13, atol=1e-12)
+    np.testing.assert_array_equal(a.eta, b.eta)  # both advance to δ alike
+    np.testing.assert_array_equal(a.eta_dot, b.eta_dot)
