@@ -232,17 +232,25 @@ def unblock_interrupts() -> None:
 
 
 @contextlib.contextmanager
-def locked_directory(path: str | Path) -> Iterator[Path]:
+def locked_directory(path: str | Path, *, wait: bool = True) -> Iterator[Path]:
     """Hold an exclusive lock on the directory ``path`` (created if needed) for the block.
 
     The lock is taken on the directory itself (``flock`` on its descriptor), so no lock file
     is left beside the results; writers that hold it see each other's files only complete.
+
+    Args:
+        path: the directory.
+        wait: wait for another holder to finish (a save takes seconds); False refuses at once
+            (a sweep may hold it for hours).
+
+    Raises:
+        BlockingIOError: ``wait`` is False and another process holds the lock.
     """
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+        fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
         yield path
     finally:
         os.close(fd)  # closing releases the lock

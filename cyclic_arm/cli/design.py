@@ -224,6 +224,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     tty = sys.stderr.isatty()
 
     def progress(done: int, n: int) -> None:
+        if done == 0:  # the sweep has started: its checks passed and the directory is ours
+            print(f"sweep {name}: {total} runs -> {csv_path}", file=sys.stderr)
+            return
         if tty or done == n:
             sys.stderr.write(f"\rsweep {name}: {done}/{n} runs" + ("\n" if done == n else ""))
             sys.stderr.flush()
@@ -231,7 +234,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     stopped: SweepInterrupted | SweepIncomplete | None = None
     try:
         with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler, warn=_warn) as ex:
-            print(f"sweep {name}: {total} runs -> {csv_path}", file=sys.stderr)
             rows = run_sweep(spec, executor=ex, out=out, progress=progress, keep_rows=total <= REPORT_ROWS)
     except (SweepInterrupted, SweepIncomplete) as exc:
         stopped, rows = exc, exc.rows

@@ -16,6 +16,7 @@ parallel run equals, byte for byte, the CSV of the serial run.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import operator
@@ -32,7 +33,7 @@ import numpy as np
 from ..analysis.rate import convergence_rate
 from ..control.cyclic import CyclicController
 from ..errors import ConfigError, CyclicArmError, SimulationError
-from ..io import atomic_write_bytes, block_interrupts, unblock_interrupts
+from ..io import atomic_write_bytes, block_interrupts, locked_directory, unblock_interrupts
 from ..scenario import Scenario, run_scenario
 from .executors import executor_slots, limit_blas_threads
 from .spec import SweepPoint, SweepSpec
@@ -332,6 +333,35 @@ def run_sweep(
     max_in_flight: int | None = None,
     keep_rows: bool = True,
 ) -> list[dict[str, Any]]:
+    """Run every combination of ``spec``; ``out`` is locked for the sweep (see :func:`_run_sweep`).
+
+    ``progress(0, total)`` is called once the sweep has started (its checks passed, ``out`` locked).
+
+    Raises:
+        ConfigError: another sweep or save is writing into ``out`` (field ``--out``); and as
+            :func:`_run_sweep`.
+    """
+    kwargs = {"executor": executor, "progress": progress, "max_in_flight": max_in_flight, "keep_rows": keep_rows}
+    validate(spec)  # a bad value is refused before the directory is touched
+    with contextlib.ExitStack() as stack:
+        if out is not None:
+            try:
+                stack.enter_context(locked_directory(out, wait=False))
+            except BlockingIOError as exc:
+                raise ConfigError(f"another process is writing into {out} (a sweep or a save); wait for it or "
+                                  "choose another directory", field="--out") from exc
+        return _run_sweep(spec, out=out, **kwargs)
+
+
+def _run_sweep(
+    spec: SweepSpec,
+    *,
+    executor: Executor | None = None,
+    out: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    max_in_flight: int | None = None,
+    keep_rows: bool = True,
+) -> list[dict[str, Any]]:
     """Run every combination of ``spec``.
 
     Args:
@@ -361,6 +391,8 @@ def run_sweep(
     bound = _in_flight_bound(executor, max_in_flight)
     total = spec.size
     live = _LiveCSV(Path(out) / "sweep.csv") if out is not None else None
+    if progress is not None:
+        progress(0, total)  # the sweep has started: its checks passed, its sweep.csv is fresh
     rows: list[dict[str, Any]] = []
     state = {"done": 0}
     running: dict[Future, int] = {}  # the parallel runs submitted and not yet collected

@@ -129,3 +129,22 @@ def test_killed_worker_keeps_the_completed_runs_and_exits_nonzero_with_one_line(
     assert (path.parent / "sweep.png").stat().st_size > 1000
     assert out.strip().endswith(f"({len(rows)} of 8 runs completed)"), out
     assert group_gone(proc.pid), "worker processes left behind"
+
+
+def test_a_second_sweep_into_the_same_directory_is_refused(tmp_path, capsys):
+    """The first sweep's rows are never replaced under it: the directory is locked for the sweep."""
+    from problems import TINY
+
+    from cyclic_arm.cli.app import main
+    from cyclic_arm.io import locked_directory
+
+    (tmp_path / "s.toml").write_text(TINY)
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "sweep.csv").write_text("a sweep's rows\n")
+    with locked_directory(out):  # another sweep (or a save) is writing there
+        code = main(["sweep", str(tmp_path / "s.toml"), "--out", str(out), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and err.startswith("error: --out: another process is writing"), err
+    assert (out / "sweep.csv").read_text() == "a sweep's rows\n"
+    assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(out), "--workers", "1"]) == 0  # free again

@@ -144,7 +144,8 @@ def test_rows_are_appended_to_one_file_each_complete(tmp_path):
 
     rows = run_sweep(spec, out=tmp_path, progress=look)
     assert len({ino for ino, _, _ in seen}) == 1, "the file was replaced, not appended to"
-    assert [(n, whole) for _, n, whole in seen] == [(1, True), (2, True), (3, True), (4, True)]
+    # progress(0) when the sweep starts: the stale rows are gone, the fresh header is there
+    assert [(n, whole) for _, n, whole in seen] == [(0, True), (1, True), (2, True), (3, True), (4, True)]
     assert (tmp_path / "sweep.csv").read_text() == format_csv(rows)
 
 
