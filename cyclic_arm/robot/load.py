@@ -10,44 +10,18 @@ neutral value.
 
 from __future__ import annotations
 
-import os
-import sys
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotModelError, RobotNotFound
+from .capture import native_output
 from .catalog import BUNDLED_ROBOTS, _bundled_urdf, _example_kind, _example_robot_names
 from .joints import Mimic, joint_coordinates, mimic_group, pinocchio_configuration, urdf_mimics
 from .model import Robot
 
 __all__ = ["load_robot"]
-
-
-@contextmanager
-def _native_stderr(sink: list[str]) -> Iterator[None]:
-    """Capture what C++ code writes on file descriptor 2 during the block, into ``sink``.
-
-    urdfdom reports a malformed joint with several ``Error: ... at line N in joint.cpp``
-    lines written straight to the process's stderr, before Pinocchio raises; the caller
-    then raises one error of ours instead. The descriptor is restored however the block ends.
-    """
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield
-        finally:
-            sys.stderr.flush()
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            sink.append(tmp.read().decode(errors="replace"))
 
 
 def _native_reason(text: str) -> str:
@@ -69,7 +43,7 @@ def _build_model(urdf: Path) -> pin.Model:
         raise RobotNotFound(f"URDF file {str(urdf)!r} does not exist", field="robot.urdf")
     printed: list[str] = []
     try:
-        with _native_stderr(printed):
+        with native_output(2, printed):
             return pin.buildModelFromUrdf(str(urdf))
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ text
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
@@ -135,7 +109,7 @@ def load_robot(
             )
         printed: list[str] = []
         try:
-            with _native_stderr(printed):
+            with native_output(2, printed):
                 wrapper = erd.load(src)
         except Exception as exc:  # ImportError for SDF, ValueError/RuntimeError from the C++ parsers
             reason = _native_reason("".join(printed)) or (str(exc).strip().splitlines() or [""])[0]

@@ -10,16 +10,12 @@ which would search the ROS package paths for them (see :mod:`~cyclic_arm.robot.m
 
 from __future__ import annotations
 
-import os
-import sys
-import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
+from .capture import native_output
 from .meshes import survey_meshes
 
 __all__ = ["DRAWN", "MeshFallbackWarning", "kinematic_shapes", "visual_geometry"]
@@ -153,34 +149,13 @@ def kinematic_shapes(model: pin.Model) -> pin.GeometryModel:
     return geom
 
 
-@contextmanager
-def _native_stdout(sink: list[str]) -> Iterator[None]:
-    """Capture what C++ code writes on file descriptor 1 during the block, into ``sink``.
-
-    Pinocchio reports a mesh it cannot load with several ``Caught: ... message: ...`` lines
-    on stdout before raising a generic error; the reason goes into the one warning instead.
-    """
-    sys.stdout.flush()
-    saved = os.dup(1)
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 1)
-        try:
-            yield
-        finally:
-            sys.stdout.flush()
-            os.dup2(saved, 1)
-            os.close(saved)
-            tmp.seek(0)
-            sink.append(tmp.read().decode(errors="replace"))
-
-
 def _load(
     model: pin.Model, urdf: Path, kind: pin.GeometryType, dirs: list[str]
 ) -> tuple[pin.GeometryModel | None, str]:
     """The URDF's geometry of ``kind``, or None and why it does not load (its meshes are all found)."""
     printed: list[str] = []
     try:
-        with _native_stdout(printed):
+        with native_output(1, printed):
             return pin.buildGeomFromUrdf(model, str(urdf), kind, package_dirs=dirs), ""
     except Exception as exc:  # coal's text, printed or raised, has a "message:" line naming the mesh
         text = str(exc).strip()

@@ -21,7 +21,6 @@ import csv
 import io
 import operator
 import os
-import tempfile
 from array import array
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, Executor, Future, wait
@@ -33,7 +32,7 @@ import numpy as np
 from ..analysis.rate import convergence_rate
 from ..control.cyclic import CyclicController
 from ..errors import ConfigError, CyclicArmError, SimulationError
-from ..io import atomic_write_bytes, block_interrupts, locked_directory, unblock_interrupts
+from ..io import atomic_write_bytes, block_interrupts, locked_directory, staged_file, unblock_interrupts
 from ..scenario import Scenario, run_scenario
 from .executors import executor_slots, limit_blas_threads
 from .spec import SweepPoint, SweepSpec
@@ -225,8 +224,22 @@ class _LiveCSV:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        atomic_write_bytes(path, _line(COLUMNS))  # a previous sweep's file is replaced at once, never mixed in
-        self.fd: int | None = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC)
+        # the directory is this sweep's until publish: another sweep would replace its rows
+        self._lock = contextlib.ExitStack()
+        try:
+            self._lock.enter_context(locked_directory(path.parent, wait=False))
+        except BlockingIOError as exc:
+            raise ConfigError(
+                f"another process is writing into {path.parent} (a sweep or a save); wait for it "
+                "or choose another directory",
+                field="--out",
+            ) from exc
+        try:
+            atomic_write_bytes(path, _line(COLUMNS))  # a previous sweep's file is replaced at once, never mixed in
+            self.fd: int | None = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC)
+        except BaseException:
+            self._lock.close()
+            raise
 
     def append(self, row: dict[str, Any]) -> None:
         """Append ``row`` with one ``write``: a line is in the file whole or not at all."""
@@ -236,10 +249,13 @@ class _LiveCSV:
 
     def publish(self) -> int:
         """Close the file and put its rows in index order (atomically, fsync'd); return the row count."""
-        if self.fd is not None:
-            fd, self.fd = self.fd, None
-            os.close(fd)
-        return _sort_csv(self.path)
+        try:
+            if self.fd is not None:
+                fd, self.fd = self.fd, None
+                os.close(fd)
+            return _sort_csv(self.path)
+        finally:
+            self._lock.close()
 
 
 def _sort_csv(path: Path) -> int:
@@ -265,23 +281,13 @@ def _sort_csv(path: Path) -> int:
             os.fsync(fh.fileno())
             return len(index)
         order = np.argsort(keys, kind="stable")
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            umask = os.umask(0)
-            os.umask(umask)
-            os.fchmod(fd, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
-            with os.fdopen(fd, "wb") as dst:
-                fh.seek(0)
-                dst.write(fh.readline())
-                for i in order:
-                    fh.seek(offset[i])
-                    dst.write(fh.read(length[i]))
-                dst.flush()
-                os.fsync(dst.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with staged_file(path) as staged:
+            fh.seek(0)
+            staged.file.write(fh.readline())
+            for i in order:
+                fh.seek(offset[i])
+                staged.file.write(fh.read(length[i]))
+            staged.commit()
     return len(index)
 
 
@@ -333,36 +339,9 @@ def run_sweep(
     max_in_flight: int | None = None,
     keep_rows: bool = True,
 ) -> list[dict[str, Any]]:
-    """Run every combination of ``spec``; ``out`` is locked for the sweep (see :func:`_run_sweep`).
+    """Run every combination of ``spec``; ``out`` is this sweep's until its ``sweep.csv`` is published.
 
     ``progress(0, total)`` is called once the sweep has started (its checks passed, ``out`` locked).
-
-    Raises:
-        ConfigError: another sweep or save is writing into ``out`` (field ``--out``); and as
-            :func:`_run_sweep`.
-    """
-    kwargs = {"executor": executor, "progress": progress, "max_in_flight": max_in_flight, "keep_rows": keep_rows}
-    validate(spec)  # a bad value is refused before the directory is touched
-    with contextlib.ExitStack() as stack:
-        if out is not None:
-            try:
-                stack.enter_context(locked_directory(out, wait=False))
-            except BlockingIOError as exc:
-                raise ConfigError(f"another process is writing into {out} (a sweep or a save); wait for it or "
-                                  "choose another directory", field="--out") from exc
-        return _run_sweep(spec, out=out, **kwargs)
-
-
-def _run_sweep(
-    spec: SweepSpec,
-    *,
-    executor: Executor | None = None,
-    out: str | Path | None = None,
-    progress: Callable[[int, int], None] | None = None,
-    max_in_flight: int | None = None,
-    keep_rows: bool = True,
-) -> list[dict[str, Any]]:
-    """Run every combination of ``spec``.
 
     Args:
         spec: the sweep.
@@ -385,14 +364,13 @@ def _run_sweep(
             are cancelled, runs under way dropped, and ``sweep.csv`` holds the completed ones.
         SweepIncomplete: runs lost with a worker (a broken pool stops the sweep; Dask's
             KilledWorker loses that run only); the completed rows are in ``sweep.csv``.
-        CyclicArmError: a bad value, before any run (:func:`validate`).
+        CyclicArmError: a bad value, before any run (:func:`validate`); ``ConfigError`` (field
+            ``--out``) when another sweep or save is writing into ``out``.
     """
     validate(spec)
     bound = _in_flight_bound(executor, max_in_flight)
     total = spec.size
     live = _LiveCSV(Path(out) / "sweep.csv") if out is not None else None
-    if progress is not None:
-        progress(0, total)  # the sweep has started: its checks passed, its sweep.csv is fresh
     rows: list[dict[str, Any]] = []
     state = {"done": 0}
     running: dict[Future, int] = {}  # the parallel runs submitted and not yet collected
@@ -410,6 +388,8 @@ def _run_sweep(
             progress(state["done"], total)
 
     try:
+        if progress is not None:
+            progress(0, total)  # the sweep has started: its checks passed, its sweep.csv is fresh
         if executor is None:
             for p in spec.iter_points():
                 current[:] = [p.index]
