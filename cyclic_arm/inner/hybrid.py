@@ -52,8 +52,12 @@ class HybridHighGainLoop:
         gt = np.hstack([S, Jt.T])
         zd = np.zeros(self.p) if zeta_dot0 is None else np.asarray(zeta_dot0, float)
         sol = np.linalg.solve(gt, self.eps * np.asarray(f_hold, float) + Jt.T @ chi0 + S @ zd)
-        self.u_zeta = sol[: self.p]
-        self.u_chi = sol[self.p :]
+        self.start_at(sol[: self.p], sol[self.p :])
+
+    def start_at(self, u_zeta: np.ndarray, u_chi: np.ndarray) -> None:
+        """Set the integrators to u_ζ [rad/s] and u_χ [N], at rest (u̇_ζ = 0)."""
+        self.u_zeta = np.array(u_zeta, float).reshape(self.p)
+        self.u_chi = np.array(u_chi, float).reshape(self.m)
         self.u_zeta_dot = np.zeros(self.p)
 
     def _integrals(self, basis: Basis, delta: float, t: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -23,6 +23,7 @@ from ..control.hybrid import HybridCycleController
 from ..disturbance import PeriodicTorque
 from ..errors import ConfigError
 from ..inner import EncoderMeasurement, HighGainLoop
+from ..inner.contact import check_force_law
 from ..results import Results
 from ..robot import Robot, load_robot
 from ..sensors import Encoder
@@ -174,12 +175,24 @@ def step_field() -> Iterator[None]:
         raise ConfigError(err.message, field="simulation.step") from err
 
 
+#: The ``[plant]`` keys that choose the servo's tick form of law (10), not the contact.
+FORCE_KEYS = ("force_law", "force_gain")
+
+
 def contact_of(sc: Scenario):
     """The :class:`~cyclic_arm.sim.plants.contact.PlaneContact` of a ``[constraint]`` plane on MuJoCo."""
-    geo, settings = sc.constraint.geometry, dict(sc.contact or {})
+    geo = sc.constraint.geometry
+    settings = {k: v for k, v in (sc.contact or {}).items() if k not in FORCE_KEYS}
     radius = settings.pop("contact_radius", 0.01)
     return PlaneContact(sc.constraint.frame, tuple(geo["normal"]), float(geo.get("offset", 0.0)), radius=radius,
                         **settings)
+
+
+def force_law_of(sc: Scenario) -> dict[str, Any]:
+    """``force_law`` and ``force_gain`` of the servo on a real contact, checked (default the compliant law, k = 0)."""
+    settings = sc.contact or {}
+    name, k = check_force_law(settings.get("force_law", "compliant"), settings.get("force_gain", 0.0))
+    return {"force_law": name, "force_gain": k}
 
 
 def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[[int, int], None] | None = None,
@@ -196,7 +209,7 @@ def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[
     if sc.plant != "pinocchio" and hybrid:
         keep = ("cycles", "eps", "dt", "disturbance", "initial_offset", "divergence_bound")
         res = simulate_hybrid_on(sc.plant, robot, ctrl, kwargs["constraint"], contact=contact_of(sc),
-                                 progress=progress, **{k: kwargs[k] for k in keep})
+                                 progress=progress, **force_law_of(sc), **{k: kwargs[k] for k in keep})
     elif sc.plant != "pinocchio":
         kwargs = {k: v for k, v in kwargs.items() if k not in ("inner", "step")}
         res = simulate_on(sc.plant, robot, ctrl, progress=progress, **kwargs)

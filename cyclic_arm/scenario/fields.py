@@ -26,7 +26,7 @@ TABLES = {
     "disturbance": {"amplitude", "offset", "phase", "period"},
     "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound", "step"},
     "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
-    "plant": {"engine", "solref", "solimp", "friction", "contact_radius"},
+    "plant": {"engine", "solref", "solimp", "friction", "contact_radius", "force_law", "force_gain"},
     "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
                    "independent"},
     "viz": {"frames"},

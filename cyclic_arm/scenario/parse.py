@@ -224,9 +224,10 @@ def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario
             if sc.constraint.friction:
                 raise ConfigError(f"constraint.friction is our plant's viscous friction; on {engine} set "
                                   "[plant] friction (the contact's sliding friction)", field=field)
-            from .build import contact_of
+            from .build import contact_of, force_law_of
 
             contact_of(sc)  # its values are checked here, before any run
+            force_law_of(sc)
         elif sc.contact is not None:
             raise ConfigError("[plant] contact settings need a [constraint] plane", field="plant")
         if sc.sensors is not None:

@@ -2,19 +2,16 @@ r"""The per-tick API of Section 3: law (10) for an arm on a surface, with a meas
 
 :class:`HybridServo` is :class:`~.servo.Servo` for the hybrid controller
 (:class:`~cyclic_arm.control.HybridCycleController`): every tick the user's loop passes the
-joint state and the force sensor's reading χ [N], and gets law (10),
+joint state and the force sensor's reading χ [N], and gets law (10) in one of its tick forms
+(:mod:`cyclic_arm.inner.contact`): ``"paper"``,
 
     f = −(1/ε) [ S̃ (ζ̇ − u_ζ) + J̃'(χ − u_χ) ],
 
-with J̃ = ∂ṽ/∂q and S̃ = ∂s̃/∂ζ of the controller's surface model at the tick's q, and
-u_ζ, u_χ the integrators of the interval's feed-forward (``HybridHighGainLoop``) taken at
-t + dt. On a real arm χ is one tick old: it was measured under the previous torque,
-whereas the ideal simulator solves the force loop together with the step.
-
-The damping (1/ε) S̃ E_I q̇ of law (10) is not diagonal, so a plant cannot realise it as
-joint damping. With ``damping_in_plant`` the plant damps every joint by (1/ε) q̇ (implicitly,
-as MuJoCo's joint damping does) and the servo returns the rest, (1/ε)(q̇ − S̃ q̇_I) =
-(1/ε) E_D' J̃_D⁻¹ J̃ q̇: zero on the surface (J̃ q̇ = 0), so law (10) is unchanged there.
+or ``"compliant"``, its form for a compliant contact read one tick late, with J̃ = ∂ṽ/∂q and
+S̃ = ∂s̃/∂ζ of the controller's surface model at the tick's q, and u_ζ, u_χ the integrators of
+the interval's feed-forward (``HybridHighGainLoop``) taken at t + dt. On a real arm χ is one
+tick old: it was measured under the previous torque, whereas the ideal simulator solves the
+force loop together with the step.
 
 At an interval end the slow state is y = [ζ; ζ̇; ζ̈; χ] from the tick's q, q̇, the q̈ of the
 last ticks' velocities and the force reading.
@@ -22,12 +19,14 @@ last ticks' velocities and the force reading.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from ..control.hybrid import HybridCycleController
 from ..errors import ConfigError
+from ..inner.contact import make_force_law
 from ..inner.hybrid import HybridHighGainLoop
 from ..results import Results
 from .loop import DivergenceRule, run_meta
@@ -45,12 +44,18 @@ class HybridServo(Servo):
         dt: the nominal tick [s]; it must divide every δ_k.
         effort_limit, position_limits, divergence, on_fault, limit_tolerance, accel_window: as
             for :class:`~.servo.Servo`.
-        damping_in_plant: the plant damps every joint by (1/ε) q̇; the servo returns the rest of law (10).
+        force_law: ``"paper"`` (law (10) as written) or ``"compliant"`` (:mod:`cyclic_arm.inner.contact`).
+        force_gain: k in [0, 1) of the compliant law.
+        inertia: B(q) [kg m²] of the arm, which the compliant law needs (e.g. ``Robot.mass_matrix``).
+        damping_in_plant: the plant damps every joint by (1/ε) q̇ and the servo returns the rest of
+            law (10) (None: yes for the paper's law; the compliant law damps the tangent itself).
     """
 
     def __init__(self, controller: HybridCycleController, inner: HybridHighGainLoop, *, dt: float,
                  effort_limit: np.ndarray | None = None,
-                 position_limits: tuple[np.ndarray, np.ndarray] | None = None, damping_in_plant: bool = True,
+                 position_limits: tuple[np.ndarray, np.ndarray] | None = None, force_law: str = "paper",
+                 force_gain: float = 0.0,
+                 inertia: Callable[[np.ndarray], np.ndarray] | None = None, damping_in_plant: bool | None = None,
                  divergence: DivergenceRule | None = None, on_fault: str = "hold",
                  limit_tolerance: float = 1e-3, accel_window: int = 2) -> None:
         if not isinstance(controller, HybridCycleController):
@@ -59,13 +64,14 @@ class HybridServo(Servo):
         if not isinstance(inner, HybridHighGainLoop):
             raise ConfigError(f"must be a HybridHighGainLoop, got {type(inner).__name__}", field="inner")
         p = controller.n - controller.m
+        law = make_force_law(force_law, controller.constraint, controller.chart, eps=inner.eps, dt=dt,
+                             damping_in_plant=damping_in_plant, inertia=inertia, force_gain=force_gain)
         self._setup(controller, inner, dt=dt, n=controller.n, points=controller.joint_points,
-                    effort_limit=effort_limit, position_limits=position_limits, damping_in_plant=damping_in_plant,
+                    effort_limit=effort_limit, position_limits=position_limits, damping_in_plant=law.plant_damps,
                     divergence=divergence, on_fault=on_fault, limit_tolerance=limit_tolerance,
                     accel_window=accel_window, positions=slice(0, p))
         self.m, self.p = controller.m, p
-        self.surface, self.chart = controller.constraint, controller.chart
-        self.gain = 1.0 / inner.eps
+        self.law = law
         self._uz = {ns: np.zeros((ns + 1, p)) for ns in set(self.steps)}  # u_ζ at j·dt, j = 0…ns
         self._uc = {ns: np.zeros((ns + 1, self.m)) for ns in set(self.steps)}  # u_χ at j·dt
         self._chi = np.zeros(self.m)
@@ -93,9 +99,7 @@ class HybridServo(Servo):
             if x.shape != (self.n,) or not np.all(np.isfinite(x)):
                 raise ConfigError(f"must be {self.n} finite values", field=name)
         self._sense(force)
-        jt = self.surface.jacobian(q)
-        self.inner.reset(f_hold, self.chart.tangent_from_jacobian(jt), jt, self._chi.copy(),
-                         zeta_dot0=qdot[self.chart.independent])
+        self.inner.start_at(*self.law.start(q, qdot, f_hold, self._chi))
         y = self.inner.measure(q, qdot, np.zeros(self.n), self._chi.copy())
         self.controller.reset(y)
         self._uz_start, self._uc_start = self.inner.u_zeta.copy(), self.inner.u_chi.copy()
@@ -124,13 +128,7 @@ class HybridServo(Servo):
         j, frac = self._grid_position(t, ns + 1)
         uz = self._uz[ns][j] + frac * (self._uz[ns][j + 1] - self._uz[ns][j])
         uc = self._uc[ns][j] + frac * (self._uc[ns][j + 1] - self._uc[ns][j])
-        jt = self.surface.jacobian(q)
-        s = self.chart.tangent_from_jacobian(jt)
-        ind = self.chart.independent
-        f = s @ (uz - qdot[ind]) + jt.T @ (uc - self._chi)
-        if self.damping_in_plant:
-            f += qdot
-        np.multiply(f, self.gain, out=out)
+        out[:] = self.law.torque(q, qdot, uz, uc, self._chi)
         self._hold[:] = out
 
     # ------------------------------------------------------------------ results
@@ -149,6 +147,7 @@ class HybridServo(Servo):
             limit_violation=limit_violation or {"position": 0.0, "velocity": 0.0, "effort": 0.0},
             wall_time_s=wall_time_s, steps=steps,
             meta={**info, "servo": self.log.summary(), "independent_joints": ctrl.independent.tolist(),
+                  "force_law": self.law.name, **({"force_gain": self.law.k} if hasattr(self.law, "k") else {}),
                   **(meta or {})},
             durations=self.durations, joint_points=ctrl.joint_points,
         )

@@ -179,7 +179,9 @@ def simulate_hybrid_on(
     divergence_bound: float = 50.0,
     divergence_growth: float = 10.0,
     settle: float = SETTLE_TIME,
-    damping_in_plant: bool = True,
+    force_law: str = "compliant",
+    force_gain: float = 0.0,
+    damping_in_plant: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Results:
     """:func:`~cyclic_arm.simulate_hybrid` on a real contact (``engine = "mujoco"``), through the servo API.
@@ -204,7 +206,10 @@ def simulate_hybrid_on(
         divergence_bound: ``bound`` of the divergence rule on the ζ error [rad].
         divergence_growth: its ``growth``.
         settle: time [s] under the holding torque before the cycle starts.
-        damping_in_plant: the plant damps every joint by (1/ε) q̇ (see :mod:`.servo_hybrid`).
+        force_law: the tick form of law (10), ``"compliant"`` or ``"paper"`` (:mod:`cyclic_arm.inner.contact`).
+        force_gain: k in [0, 1) of the compliant law.
+        damping_in_plant: the plant damps every joint by (1/ε) q̇ (None: as the law needs; see
+            :mod:`.servo_hybrid`).
         progress: called as ``progress(done, cycles)`` after each cycle.
     """
     from ..constraint.base import project
@@ -225,10 +230,11 @@ def simulate_hybrid_on(
     n = robot.nv
     rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
     inner = HybridHighGainLoop(eps, controller.chart.independent, n, controller.m)
-    damping = np.full(n, 1.0 / eps) if damping_in_plant else np.zeros(n)
-    plant = make_plant(engine, robot, damping=damping, dt=dt, contact=contact)
-    servo = HybridServo(controller, inner, dt=dt, damping_in_plant=damping_in_plant, divergence=rule,
+    servo = HybridServo(controller, inner, dt=dt, force_law=force_law, force_gain=force_gain,
+                        inertia=robot.mass_matrix, damping_in_plant=damping_in_plant, divergence=rule,
                         position_limits=(robot.lower, robot.upper))
+    damping = np.full(n, 1.0 / eps) if servo.damping_in_plant else np.zeros(n)
+    plant = make_plant(engine, robot, damping=damping, dt=dt, contact=contact)
     q0 = project(constraint, start_configuration(None, initial_offset, controller.joint_points[-1]),
                  field="simulation.q0")
     chi0 = controller.forces[-1].copy() if initial_force is None else np.asarray(initial_force, float)
@@ -248,6 +254,6 @@ def simulate_hybrid_on(
                     limits=(robot.lower, robot.upper, robot.velocity_limit, robot.effort_limit),
                     meta={"contact": {"solref": list(contact.solref), "solimp": list(contact.solimp),
                                       "friction": contact.friction, "radius": contact.radius,
-                                      "settle_s": float(settle)},
+                                      "settle_s": float(settle), "plant_damps": servo.damping_in_plant},
                           "constraint": getattr(constraint, "name", type(constraint).__name__)})
     return res

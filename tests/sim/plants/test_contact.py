@@ -81,6 +81,15 @@ def test_bad_contact_settings_raise_our_error(wall):
         assert err.value.field == field
 
 
+def _partition(ctrl, jac):
+    """S̃ by coordinate partitioning, built here from J̃ (2 joints, 1 row): S̃_I = 1, J̃ S̃ = 0."""
+    ind, dep = ctrl.chart.independent, np.setdiff1d([0, 1], ctrl.chart.independent)
+    s = np.zeros((2, 1))
+    s[ind, 0] = 1.0
+    s[dep, 0] = -jac[0, ind] / jac[0, dep]
+    return s
+
+
 def test_the_servo_returns_law_10_and_the_plants_damping_share(wall):
     """f (damping in the plant) − f (the servo's own) = (1/ε) q̇; f (own) is law (10) built independently."""
     robot, ctrl, true = wall
@@ -91,20 +100,49 @@ def test_the_servo_returns_law_10_and_the_plants_damping_share(wall):
     out = {}
     for plant_damps in (True, False):
         inner = HybridHighGainLoop(eps, ctrl.chart.independent, 2, 1)
-        servo = HybridServo(ctrl, inner, dt=dt, damping_in_plant=plant_damps)
+        servo = HybridServo(ctrl, inner, dt=dt, force_law="paper", damping_in_plant=plant_damps)
         servo.start(q, np.zeros(2), hold, force=ctrl.forces[-1])
         u_zeta, u_chi = servo._uz[1000][1], servo._uc[1000][1]  # the grid value at t + dt = dt
         qdot, chi = np.array([0.3, -0.2]), np.array([4.0])
         out[plant_damps] = servo.torque(0.0, q, qdot, force=chi).copy()
     jac = true.jacobian(q)
-    ind, dep = ctrl.chart.independent, np.setdiff1d([0, 1], ctrl.chart.independent)
-    s = np.zeros((2, 1))
-    s[ind, 0] = 1.0
-    s[dep, 0] = -jac[0, ind] / jac[0, dep]  # coordinate partitioning: J S = 0
+    ind = ctrl.chart.independent
+    s = _partition(ctrl, jac)
     law = -(1.0 / eps) * (s @ (qdot[ind] - u_zeta) + jac.T @ (chi - u_chi))
     np.testing.assert_allclose(out[False], law, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(out[True] - out[False], qdot / eps, rtol=1e-12)
     assert abs((jac @ s)[0, 0]) < 1e-14
+
+
+def test_the_force_law_refusals(wall):
+    robot, ctrl, _ = wall
+    inner = HybridHighGainLoop(1e-3, ctrl.chart.independent, 2, 1)
+    cases = [
+        ({"force_law": "stiff"}, "plant.force_law"),
+        ({"force_law": "compliant", "inertia": robot.mass_matrix, "force_gain": 1.0}, "plant.force_gain"),
+        ({"force_law": "compliant", "inertia": robot.mass_matrix, "force_gain": -0.1}, "plant.force_gain"),
+        ({"force_law": "compliant", "inertia": robot.mass_matrix, "force_gain": True}, "plant.force_gain"),
+        ({"force_law": "compliant"}, "inertia"),
+        ({"force_law": "compliant", "inertia": robot.mass_matrix, "damping_in_plant": True}, "damping_in_plant"),
+        ({"force_law": "paper", "force_gain": 0.5}, "plant.force_gain"),
+    ]
+    for kwargs, field in cases:
+        with pytest.raises(ConfigError) as err:
+            HybridServo(ctrl, inner, dt=1e-3, **kwargs)
+        assert err.value.field == field, kwargs
+
+
+@pytest.mark.parametrize("solref", [(0.005, 1.0), (0.02, 1.0)])
+def test_the_compliant_law_converges_on_a_frictionless_contact(wall, solref):
+    """The wall cycle on MuJoCo's soft contact, the force read one tick late: measured errors fall to rounding."""
+    robot, ctrl, true = wall
+    disturbance = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
+    res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0, solref=solref),
+                             cycles=20, eps=1e-3, dt=1e-3, disturbance=disturbance)
+    assert not res.diverged and res.meta["force_law"] == "compliant"
+    tangent, force = res.errors["tangent"].max(axis=1), res.errors["force"].max(axis=1)
+    assert tangent[0] > 1e-2 and force[0] > 0.1  # it starts off the cycle (0.05 rad from the last point)
+    assert tangent[-1] < 1e-5 and force[-1] < 1e-4  # [rad], [N]; the issue's target is 1e-4 rad and 0.05 N
 
 
 def test_the_servo_needs_the_force(wall):
@@ -160,7 +198,7 @@ def test_one_tick_late_force_feedback_grows_by_about_1_over_eps_per_tick(wall, e
     robot, ctrl, true = wall
     readings = _readings(monkeypatch)
     res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=2,
-                             eps=eps, dt=1e-3)
+                             eps=eps, dt=1e-3, force_law="paper")
     assert res.diverged and res.errors["tangent"].shape[0] == 0
     chi = np.array(readings[:20])
     errors = np.abs(chi - ctrl.forces[-1][0])
@@ -179,6 +217,7 @@ def test_a_scenario_on_the_mujoco_contact_records_its_settings(tmp_path):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["plant"] == "mujoco"
     assert json.dumps(summary).count("0.05") >= 1 and '"friction": 0.5' in json.dumps(summary)
+    assert '"force_law": "compliant"' in json.dumps(summary) and '"force_gain": 0.0' in json.dumps(summary)
 
 
 @pytest.mark.parametrize(("extra", "line"), [
@@ -186,6 +225,13 @@ def test_a_scenario_on_the_mujoco_contact_records_its_settings(tmp_path):
                                        'is rigid (set [plant] engine = "mujoco")'),
     ('[plant]\nengine = "mujoco"\nsolimp = [0.9, 0.95]\n', "error: plant.solimp: must be 5 finite numbers, got "
                                                           "(0.9, 0.95)"),
+    ('[plant]\nengine = "mujoco"\nforce_law = "stiff"\n', "error: plant.force_law: unknown force law 'stiff'; "
+                                                           "valid: paper, compliant"),
+    ('[plant]\nengine = "mujoco"\nforce_gain = 1.5\n', "error: plant.force_gain: must be a number in [0, 1), got "
+                                                      "1.5 (from 1 on, a force error read one tick late grows)"),
+    ('[plant]\nengine = "mujoco"\nforce_law = "paper"\nforce_gain = 0.5\n', "error: plant.force_gain: the "
+                                                                          "paper's law (10) has no force gain (its "
+                                                                          "gain on χ is 1/ε)"),
     ('[plant]\nengine = "mujoco"\nfriction = "lots"\n', "error: plant.friction: must be a number in [0, 10], got "
                                                         "'lots'"),
 ])
