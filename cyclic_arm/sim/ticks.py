@@ -253,7 +253,8 @@ def simulate_hybrid_on(
                     progress=progress, start=start,
                     limits=(robot.lower, robot.upper, robot.velocity_limit, robot.effort_limit),
                     meta={"contact": {"solref": list(contact.solref), "solimp": list(contact.solimp),
-                                      "friction": contact.friction, "radius": contact.radius,
+                                      "friction": contact.friction, "radius": contact.radius, "cone": contact.cone,
+                                      "impratio": contact.impratio, "solreffriction": list(contact.solreffriction),
                                       "settle_s": float(settle), "plant_damps": servo.damping_in_plant},
                           "constraint": getattr(constraint, "name", type(constraint).__name__)})
     return res

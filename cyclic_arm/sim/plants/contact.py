@@ -8,7 +8,11 @@ plane geom at n'x = offset − r facing the arm (its normal n), so that the sphe
 the plane exactly when the frame is on the surface, v(q) = 0. MuJoCo's soft-contact
 parameters ``solref`` (time constant [s], damping ratio) and ``solimp`` (impedance
 d_min, d_max, width [m], midpoint, power) set the stiffness; ``friction`` is the sliding
-coefficient (0: a frictionless contact, ``condim = 1``).
+coefficient (0: a frictionless contact, ``condim = 1``). ``cone``, ``impratio`` and
+``solreffriction`` are MuJoCo's friction-cone options: with sliding friction, the pyramidal
+cone and a friction reference as damped as the normal one (``solreffriction`` (0, 0), MuJoCo's
+"as solref") make a sliding tip leave the surface (docs/servo.md); an elliptic cone with a
+weakly damped friction reference does not.
 
 The normal force χ [N] is read after each step with ``mj_contactForce`` as a force sensor
 would read it: the component along n of the force the plane exerts on the arm, so that
@@ -24,12 +28,14 @@ import numpy as np
 
 from ...errors import ConfigError
 
-__all__ = ["DEFAULT_FRICTION", "DEFAULT_SOLIMP", "DEFAULT_SOLREF", "PlaneContact"]
+__all__ = ["CONES", "DEFAULT_FRICTION", "DEFAULT_SOLIMP", "DEFAULT_SOLREF", "DEFAULT_SOLREFFRICTION", "PlaneContact"]
 
-#: MuJoCo's default soft-contact parameters (its ``<geom>`` defaults).
+#: MuJoCo's default soft-contact parameters (its ``<geom>``, ``<pair>`` and ``<option>`` defaults).
 DEFAULT_SOLREF = (0.02, 1.0)
 DEFAULT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 DEFAULT_FRICTION = 1.0
+DEFAULT_SOLREFFRICTION = (0.0, 0.0)  # (0, 0): the friction dimensions take solref
+CONES = ("pyramidal", "elliptic")
 
 
 def _finite(values, count: int, field: str) -> tuple[float, ...]:
@@ -40,6 +46,15 @@ def _finite(values, count: int, field: str) -> tuple[float, ...]:
     if len(out) != count or not all(math.isfinite(x) for x in out):
         raise ConfigError(f"must be {count} finite numbers, got {values!r}", field=field)
     return out
+
+
+def _reference(values, field: str) -> tuple[float, float]:
+    """A MuJoCo solref: (time constant > 0 s, damping ratio > 0) or (−stiffness, −damping)."""
+    ref = _finite(values, 2, field)
+    if not ((ref[0] > 0 and ref[1] > 0) or (ref[0] < 0 and ref[1] <= 0)):
+        raise ConfigError(f"must be (time constant > 0 s, damping ratio > 0) or (−stiffness, −damping), "
+                          f"got {list(ref)}", field=field)
+    return ref
 
 
 @dataclass(frozen=True)
@@ -54,6 +69,9 @@ class PlaneContact:
         solref: (time constant [s] > 0, damping ratio > 0), or two negatives (−stiffness, −damping).
         solimp: (d_min, d_max, width [m], midpoint, power), impedances in (0, 1).
         friction: sliding friction coefficient ≥ 0 (0: frictionless).
+        cone: MuJoCo's friction cone, ``"pyramidal"`` (its default) or ``"elliptic"``.
+        impratio: ratio of the friction to the normal impedance (> 0; MuJoCo's default 1).
+        solreffriction: the friction dimensions' reference, as ``solref``; (0, 0) takes ``solref``.
     """
 
     frame: str
@@ -63,6 +81,9 @@ class PlaneContact:
     solref: tuple[float, float] = DEFAULT_SOLREF
     solimp: tuple[float, float, float, float, float] = DEFAULT_SOLIMP
     friction: float = DEFAULT_FRICTION
+    cone: str = "pyramidal"
+    impratio: float = 1.0
+    solreffriction: tuple[float, float] = DEFAULT_SOLREFFRICTION
 
     def __post_init__(self) -> None:
         n = np.asarray(_finite(self.normal, 3, "constraint.normal"))
@@ -71,10 +92,15 @@ class PlaneContact:
         object.__setattr__(self, "normal", tuple(float(x) for x in n / np.linalg.norm(n)))
         if not (isinstance(self.radius, (int, float)) and math.isfinite(self.radius) and 0 < self.radius <= 1):
             raise ConfigError(f"must be in (0, 1] m, got {self.radius!r}", field="plant.contact_radius")
-        ref = _finite(self.solref, 2, "plant.solref")
-        if not ((ref[0] > 0 and ref[1] > 0) or (ref[0] < 0 and ref[1] <= 0)):
-            raise ConfigError(f"must be (time constant > 0 s, damping ratio > 0) or (−stiffness, −damping), "
-                              f"got {list(ref)}", field="plant.solref")
+        ref = _reference(self.solref, "plant.solref")
+        fref = (0.0, 0.0) if tuple(np.ravel(self.solreffriction)) == (0, 0) else \
+            _reference(self.solreffriction, "plant.solreffriction")
+        if self.cone not in CONES:
+            raise ConfigError(f"must be one of {', '.join(CONES)}, got {self.cone!r}", field="plant.cone")
+        imp_ratio = self.impratio
+        if isinstance(imp_ratio, bool) or not isinstance(imp_ratio, (int, float)) or not (
+                math.isfinite(imp_ratio) and 0 < imp_ratio <= 1e6):
+            raise ConfigError(f"must be a number in (0, 1e6], got {imp_ratio!r}", field="plant.impratio")
         imp = _finite(self.solimp, 5, "plant.solimp")
         if not (0 < imp[0] < 1 and 0 < imp[1] < 1 and imp[2] > 0 and 0 < imp[3] < 1 and imp[4] >= 1):
             raise ConfigError(f"must be (d_min, d_max in (0, 1), width > 0 m, midpoint in (0, 1), power >= 1), "
@@ -84,6 +110,8 @@ class PlaneContact:
             raise ConfigError(f"must be a number in [0, 10], got {fr!r}", field="plant.friction")
         object.__setattr__(self, "solref", ref)
         object.__setattr__(self, "solimp", imp)
+        object.__setattr__(self, "solreffriction", fref)
+        object.__setattr__(self, "impratio", float(imp_ratio))
 
     def plane_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position [m] and quaternion (w, x, y, z) of the MuJoCo plane geom: its z axis is n."""

@@ -153,15 +153,20 @@ class MuJoCoPlant(Plant):
         body = spec.body(link)
         if body is None:
             raise ConfigError(f"MuJoCo's model has no body {link!r}", field="constraint.frame")
-        friction = [contact.friction, 0.005, 0.0001]
-        condim = 1 if contact.friction == 0 else 3
-        common = {"solref": list(contact.solref), "solimp": list(contact.solimp), "friction": friction,
-                  "condim": condim, "contype": 1, "conaffinity": 1}
+        # the two geoms collide only through an explicit pair, which alone takes solreffriction
+        quiet = {"contype": 0, "conaffinity": 0}
         self._sphere = body.add_geom(type=mj.mjtGeom.mjGEOM_SPHERE, size=[contact.radius, 0, 0],
-                                     pos=np.array(frame.placement.translation), name="cyclic_arm_tip", **common)
+                                     pos=np.array(frame.placement.translation), name="cyclic_arm_tip", **quiet)
         pos, quat = contact.plane_pose()
         spec.worldbody.add_geom(type=mj.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=pos, quat=quat,
-                                name="cyclic_arm_surface", **common)
+                                name="cyclic_arm_surface", **quiet)
+        pair = spec.add_pair(geomname1="cyclic_arm_tip", geomname2="cyclic_arm_surface")
+        pair.condim = 1 if contact.friction == 0 else 3
+        pair.friction = [contact.friction, contact.friction, 0.005, 0.0001, 0.0001]  # MuJoCo's spin, roll
+        pair.solref, pair.solimp = list(contact.solref), list(contact.solimp)
+        pair.solreffriction = list(contact.solreffriction)
+        spec.option.cone = mj.mjtCone.mjCONE_ELLIPTIC if contact.cone == "elliptic" else mj.mjtCone.mjCONE_PYRAMIDAL
+        spec.option.impratio = contact.impratio
         model = spec.compile()
         self._tip_geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "cyclic_arm_tip")
         self._plane_geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "cyclic_arm_surface")

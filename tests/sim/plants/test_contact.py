@@ -90,6 +90,63 @@ def _partition(ctrl, jac):
     return s
 
 
+def test_the_contact_settings_reach_mujoco(wall):
+    robot, _, true = wall
+    c = _contact(true, friction=0.7, cone="elliptic", impratio=4.0, solreffriction=(-1e-9, -0.01))
+    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=c)
+    m = plant.model
+    assert m.npair == 1 and m.pair_dim[0] == 3 and m.opt.cone == plant.mj.mjtCone.mjCONE_ELLIPTIC
+    np.testing.assert_array_equal(m.pair_friction[0], [0.7, 0.7, 0.005, 0.0001, 0.0001])
+    np.testing.assert_array_equal(m.pair_solreffriction[0], [-1e-9, -0.01])
+    assert m.opt.impratio == 4.0 and np.all(m.geom_contype == 0)  # the pair alone makes the contact
+    frictionless = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, friction=0.0))
+    assert frictionless.model.pair_dim[0] == 1 and frictionless.model.opt.cone == plant.mj.mjtCone.mjCONE_PYRAMIDAL
+
+
+def _slide(wall, **contact) -> tuple[float, float]:
+    """The tip pushed on the wall with 5 N and slid down by a low-gain joint-velocity loop for 0.6 s.
+
+    Returns the share of ticks without contact and the mean |friction| / normal force, over the last 0.4 s.
+    """
+    robot, ctrl, true = wall
+    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, **contact))
+    q0 = ctrl.joint_points[-1]
+    plant.reset(q0, np.zeros(2))
+    push = np.array([5.0])
+    for _ in range(500):
+        plant.step(plant.holding_torque(q0) - true.jacobian(q0).T @ push, 1e-3)
+    normal, tangent, f6 = [], [], np.zeros(6)
+    for i in range(600):
+        q, v = plant.q, plant.v
+        jac = true.jacobian(q)
+        s = _partition(ctrl, jac)
+        plant.step(plant.holding_torque(q) - jac.T @ push + s @ (5.0 * (np.array([-0.3]) - v[[0]])), 1e-3)
+        if i >= 200:
+            normal.append(plant.force()[0])
+            ft = 0.0
+            for c in range(plant.data.ncon):
+                plant.mj.mj_contactForce(plant.model, plant.data, c, f6)
+                ft += float(np.hypot(f6[1], f6[2]))
+            tangent.append(ft)
+    normal = np.array(normal)
+    return float(np.mean(normal == 0.0)), float(np.sum(tangent) / np.sum(normal))
+
+
+def test_a_sliding_tip_leaves_the_wall_under_mujocos_default_friction_reference(wall):
+    """The measured cause of the friction runs' divergence: an engine property, not the law's.
+
+    Sliding at about 7.5 cm/s with μ = 0.5, the convex soft contact gives more normal force
+    than the push needs and the tip leaves the wall on about a third of the ticks; without
+    friction, or with an elliptic cone and a weakly damped friction reference, it stays on.
+    Sliding friction is μχ in both.
+    """
+    off, ratio = _slide(wall, friction=0.5)
+    assert off > 0.2 and ratio == pytest.approx(0.5, abs=0.01)
+    assert _slide(wall, friction=0.0)[0] == 0.0
+    off, ratio = _slide(wall, friction=0.5, cone="elliptic", solreffriction=(-1e-9, -0.01))
+    assert off < 0.02 and ratio == pytest.approx(0.5, abs=0.06)
+
+
 def test_the_servo_returns_law_10_and_the_plants_damping_share(wall):
     """f (damping in the plant) − f (the servo's own) = (1/ε) q̇; f (own) is law (10) built independently."""
     robot, ctrl, true = wall
@@ -225,6 +282,14 @@ def test_a_scenario_on_the_mujoco_contact_records_its_settings(tmp_path):
                                        'is rigid (set [plant] engine = "mujoco")'),
     ('[plant]\nengine = "mujoco"\nsolimp = [0.9, 0.95]\n', "error: plant.solimp: must be 5 finite numbers, got "
                                                           "(0.9, 0.95)"),
+    ('[plant]\nengine = "mujoco"\ncone = "round"\n', "error: plant.cone: must be one of pyramidal, elliptic, got "
+                                                   "'round'"),
+    ('[plant]\nengine = "mujoco"\nimpratio = 0\n', "error: plant.impratio: must be a number in (0, 1e6], got 0"),
+    ('[plant]\nengine = "mujoco"\nsolreffriction = [0.02]\n', "error: plant.solreffriction: must be 2 finite "
+                                                             "numbers, got (0.02,)"),
+    ('[plant]\nengine = "mujoco"\nsolreffriction = [0.02, -1.0]\n', "error: plant.solreffriction: must be (time "
+                                                                   "constant > 0 s, damping ratio > 0) or "
+                                                                   "(−stiffness, −damping), got [0.02, -1.0]"),
     ('[plant]\nengine = "mujoco"\nforce_law = "stiff"\n', "error: plant.force_law: unknown force law 'stiff'; "
                                                            "valid: paper, compliant"),
     ('[plant]\nengine = "mujoco"\nforce_gain = 1.5\n', "error: plant.force_gain: must be a number in [0, 1), got "
