@@ -32,8 +32,8 @@ n repeats with the cycle, and the integrators of the update law take it out at t
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import Protocol
 
 import numpy as np
 
@@ -42,7 +42,7 @@ from ..errors import ConfigError
 __all__ = ["FORCE_LAWS", "CompliantLaw", "PaperLaw", "TickLaw", "check_force_law", "make_force_law"]
 
 
-class TickLaw(Protocol):
+class TickLaw(ABC):
     """One tick of law (10): the torque from the joint state, the force reading and u_ζ, u_χ.
 
     Attributes:
@@ -53,18 +53,18 @@ class TickLaw(Protocol):
     name: str
     plant_damps: bool
 
+    @abstractmethod
     def start(self, q: np.ndarray, qdot: np.ndarray, f_hold: np.ndarray,
               chi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(u_ζ [rad/s], u_χ [N]) such that the law delivers ``f_hold`` [N m] at (q, q̇) with force χ [N]."""
-        ...
 
+    @abstractmethod
     def torque(self, q: np.ndarray, qdot: np.ndarray, u_zeta: np.ndarray, u_chi: np.ndarray,
                chi: np.ndarray) -> np.ndarray:
         """The joint torque f [N m] of the tick (n,)."""
-        ...
 
 
-class PaperLaw:
+class PaperLaw(TickLaw):
     """Law (10) as written, with the measured force.
 
     Args:
@@ -102,7 +102,7 @@ class PaperLaw:
         return f
 
 
-class CompliantLaw:
+class CompliantLaw(TickLaw):
     """Law (10) for a compliant contact read one tick late (see the module docstring).
 
     Args:
@@ -146,7 +146,7 @@ class CompliantLaw:
 
 
 #: The tick laws by name: ``[plant] force_law``.
-FORCE_LAWS: dict[str, type] = {"paper": PaperLaw, "compliant": CompliantLaw}
+FORCE_LAWS: dict[str, type[TickLaw]] = {"paper": PaperLaw, "compliant": CompliantLaw}
 
 
 def _force_gain(k) -> float:

@@ -133,12 +133,13 @@ def _slide(wall, **contact) -> tuple[float, float]:
 
 
 def test_a_sliding_tip_leaves_the_wall_under_mujocos_default_friction_reference(wall):
-    """The measured cause of the friction runs' divergence: an engine property, not the law's.
+    """A measured cause of the friction runs' divergence: an engine property, not the law's.
 
     Sliding at about 7.5 cm/s with μ = 0.5, the convex soft contact gives more normal force
     than the push needs and the tip leaves the wall on about a third of the ticks; without
-    friction, or with an elliptic cone and a weakly damped friction reference, it stays on.
-    Sliding friction is μχ in both.
+    friction it stays on. An elliptic cone with a weakly damped friction reference keeps it on
+    under this plain loop, with |friction| = μχ, but that friction resists the tip's
+    acceleration rather than its velocity (docs/servo.md), so it is no cure.
     """
     off, ratio = _slide(wall, friction=0.5)
     assert off > 0.2 and ratio == pytest.approx(0.5, abs=0.01)
@@ -198,7 +199,7 @@ def test_the_compliant_law_converges_on_a_frictionless_contact(wall, solref):
                              cycles=20, eps=1e-3, dt=1e-3, disturbance=disturbance)
     assert not res.diverged and res.meta["force_law"] == "compliant"
     tangent, force = res.errors["tangent"].max(axis=1), res.errors["force"].max(axis=1)
-    assert tangent[0] > 1e-2 and force[0] > 0.1  # it starts off the cycle (0.05 rad from the last point)
+    assert tangent[0] > 1e-2 and force[0] > 0.1  # the first plan, from rest at the last point, misses
     assert tangent[-1] < 1e-5 and force[-1] < 1e-4  # [rad], [N]; the issue's target is 1e-4 rad and 0.05 N
 
 
@@ -304,3 +305,24 @@ def test_bad_contact_settings_exit_2_with_one_line(tmp_path, capsys, extra, line
     (tmp_path / "s.toml").write_text(WALL.read_text() + "\n" + extra)
     assert main(["run", str(tmp_path / "s.toml"), "--cycles", "1"]) == 2
     assert capsys.readouterr().err.strip().splitlines() == [line]
+
+
+@pytest.mark.slow
+def test_the_wall_example_loop_and_the_cli_give_the_same_errors(tmp_path):
+    """examples/mujoco_wall_servo.py (a plain loop over mj_step) against the bundled MuJoCo wall scenario."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "mujoco_wall_servo.py"), "--cycles", "4"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = proc.stdout.strip().splitlines()
+    assert lines[-1].startswith("final tangent error ")
+    example = np.array([[float(line.split(f"{what} error ")[1].split()[0]) for what in ("tangent", "force")]
+                        for line in lines[:-1]])
+    scenario = ROOT / "examples" / "scenarios" / "wall_two_link_mujoco.toml"
+    assert main(["run", str(scenario), "--cycles", "4", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    cli = np.c_[np.array(summary["errors"]["tangent"]).max(axis=1), np.array(summary["errors"]["force"]).max(axis=1)]
+    np.testing.assert_allclose(example, cli, rtol=1e-3, atol=1e-12)  # the example prints 4 digits
+    assert example[-1, 0] < example[0, 0] / 2 and summary["plant"] == "mujoco"
