@@ -18,6 +18,9 @@ interval (measure, observe, plan, feed-forward) and whether a garbage collection
 * back to back: the ticks run without waiting, as fast as the plant steps (the loop of the
   earlier versions of this benchmark), with the garbage collector on and, alternating repeat by
   repeat, off (``gc.disable()``);
+* control: a call of the same shape that does no work, timed in the same loop for as many
+  ticks, alternating with the runs above: what this machine adds to any call, the floor
+  under the servo's worst ticks;
 * paced at 1 kHz: each tick starts at its 1 ms deadline and the loop sleeps in between, as a
   servo loop on hardware does; then the same under ``SCHED_FIFO`` (a real-time thread, which
   is how such loops avoid being descheduled), where the system permits it.
@@ -53,6 +56,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DT, EPS = 1e-3, 1e-3
 #: The tick budget at 1 kHz [ns].
 BUDGET_NS = 1_000_000
+#: The control variant: a call of servo.torque's shape doing no work, timed in the same loop.
+NULL = "control: a null call, back to back"
 ARMS = {
     "two_link_paper": ({}, [[0.785, -0.785], [0.785, 0.0], [0.0, 0.0]]),
     "ur5": (
@@ -148,13 +153,15 @@ def steal_ms() -> float:
         return float("nan")
 
 
-def tick_run(robot, points, cycles: int, *, gc_off: bool = False, paced: bool = False) -> Ticks:
+def tick_run(robot, points, cycles: int, *, gc_off: bool = False, paced: bool = False, null: bool = False) -> Ticks:
     """Run ``cycles`` cycles of the servo on the MuJoCo plant and time every ``servo.torque`` call.
 
     Args:
         gc_off: run with the garbage collector disabled (after one full collection).
         paced: start tick i at i·dt after the first one [s], sleeping in between (a 1 kHz loop);
             otherwise the ticks run back to back.
+        null: time a call of the same shape that does no work (it returns the holding torque)
+            instead of ``servo.torque``, for as many ticks: the machine's own floor for one call.
     """
     inner = ca.HighGainLoop(EPS, robot.nv)
     servo = Servo(_ctrl(points), inner, dt=DT, damping_in_plant=True)
@@ -164,6 +171,13 @@ def tick_run(robot, points, cycles: int, *, gc_off: bool = False, paced: bool = 
     servo.start(plant.q, plant.v, plant.holding_torque(q0))
     steps = round(1.0 / DT)
     size = cycles * 3 * steps + 2
+    hold, buf = plant.holding_torque(q0), np.zeros(robot.nv)
+
+    def null_call(t: float, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        np.copyto(buf, hold)
+        return buf
+
+    call = null_call if null else servo.torque
     wall, cpu, late = (np.zeros(size, np.int64) for _ in range(3))
     boundary, collected = np.zeros(size, bool), np.zeros(size, bool)
     state = {"in_tick": False, "hit": False}
@@ -183,7 +197,7 @@ def tick_run(robot, points, cycles: int, *, gc_off: bool = False, paced: bool = 
     steal0 = steal_ms()
     start = perf()
     try:
-        while servo.done < cycles:
+        while (i < size - 2) if null else (servo.done < cycles):
             if paced:
                 deadline = start + i * period
                 ahead = deadline - perf()
@@ -194,7 +208,7 @@ def tick_run(robot, points, cycles: int, *, gc_off: bool = False, paced: bool = 
             state["hit"], state["in_tick"] = False, True
             c0 = thread()
             t0 = perf()
-            tau = servo.torque(t, plant.q, plant.v)
+            tau = call(t, plant.q, plant.v)
             t1 = perf()
             c1 = thread()
             state["in_tick"] = False
@@ -240,6 +254,10 @@ def us(ns: float) -> str:
     return f"{ns / 1e3:.1f}"
 
 
+def _worst(ns: np.ndarray) -> str:
+    return us(ns.max()) if ns.size else "–"
+
+
 def tick_rows(label: str, x: Ticks, runs: list[Ticks]) -> tuple[str, str]:
     """(the wall/CPU statistics row, the row on the ticks over budget) of one variant."""
     over = x.wall > BUDGET_NS
@@ -256,7 +274,7 @@ def tick_rows(label: str, x: Ticks, runs: list[Ticks]) -> tuple[str, str]:
     late = f"{us(np.percentile(x.late, 99))} / {us(x.late.max())}" if x.late.any() else "–"
     budget = (
         f"| {label} | {over.sum()} | {(over & x.boundary).sum()} | {deschedule.sum()} | {(over & x.gc).sum()} "
-        f"| {x.gc.sum()} | {us(x.wall[x.boundary].max())} / {us(x.cpu[x.boundary].max())} "
+        f"| {x.gc.sum()} | {_worst(x.wall[x.boundary])} / {_worst(x.cpu[x.boundary])} "
         f"| {us(x.wall[~x.boundary].max())} / {us(x.cpu[~x.boundary].max())} | {shown or '–'} | {late} |"
     )
     return stats, budget
@@ -356,10 +374,11 @@ def main() -> int:
 
     panda, points = robots["panda"], ARMS["panda"][1]
     tick_run(panda, points, 1)  # warm-up: first calls pay for imports and caches
-    runs: dict[str, list[Ticks]] = {"back to back, gc on": [], "back to back, gc off": []}
+    runs: dict[str, list[Ticks]] = {"back to back, gc on": [], "back to back, gc off": [], NULL: []}
     for _ in range(args.tick_repeats):
         runs["back to back, gc on"].append(tick_run(panda, points, args.tick_cycles))
         runs["back to back, gc off"].append(tick_run(panda, points, args.tick_cycles, gc_off=True))
+        runs[NULL].append(tick_run(panda, points, args.tick_cycles, null=True))
     runs["paced 1 kHz, gc on"] = [tick_run(panda, points, args.paced_cycles, paced=True)]
     no_rt = realtime_possible()
     if no_rt is None:
@@ -407,19 +426,24 @@ def main() -> int:
     ]
     for label, x in pooled.items():
         lines += worst_ticks(label, x, 5)
+    control = pooled.pop(NULL)
     cpu_worst = max(x.cpu.max() for x in pooled.values())
     cpu_inside = max(x.cpu[~x.boundary].max() for x in pooled.values())
     wall_worst = {label: x.wall.max() for label, x in pooled.items()}
     cpu_boundary = {label: x.cpu[x.boundary] for label, x in pooled.items()}
+    floor = (f"The null call of the control runs, timed the same way between the same plant steps: median "
+             f"{us(np.median(control.wall))} µs, p99.9 {us(np.percentile(control.wall, 99.9))} µs, worst "
+             f"{us(control.wall.max())} µs wall and {us(control.cpu.max())} µs CPU over {control.wall.size} calls: "
+             "what the machine alone adds to a call. ")
     over_boundary = [label for label, c in cpu_boundary.items() if c.max() > BUDGET_NS]
     lines += [
         "",
         f"Worst CPU time of any call: {us(cpu_worst)} µs ({'inside' if cpu_worst <= BUDGET_NS else 'OUTSIDE'} "
         f"the 1000 µs budget); of a call within an interval: {us(cpu_inside)} µs. Worst wall time: "
         + ", ".join(f"{label} {us(w)} µs" for label, w in wall_worst.items())
-        + ". The servo's own work is the CPU time (as the guest kernel counts it: on a virtual machine it can "
-        "include time the host took, the steal column); the wall time adds whatever the operating system ran "
-        "meanwhile on this shared, non-real-time machine. "
+        + ". " + floor + "The servo's own work is the CPU time (as the guest kernel counts it: on a virtual "
+        "machine it can include time the host took, the steal column); the wall time adds whatever the operating "
+        "system ran meanwhile on this shared, non-real-time machine. "
         + (
             "The boundary ticks' CPU time exceeded the budget in: "
             + ", ".join(

@@ -10,8 +10,9 @@ back one tick later. Three tables:
    0.005, 0.02 (MuJoCo's default) and 0.1 s, friction 0 and 0.5, ε = 1e-3 and 1e-2, a low
    impedance, and friction 0.5 and 1 (MuJoCo's default) on an elliptic cone with a weakly damped
    friction reference, next to our ideal bilateral plant on the same cycle;
-2. its force gain k at MuJoCo's default contact: 0, 0.5, 0.9, and 1.2 beyond the bound k < 1
-   (run here past the check that refuses it);
+2. at MuJoCo's default contact: its force gain k = 0, 0.5, 0.9, and 1.2 beyond the bound k < 1
+   (a :class:`~cyclic_arm.inner.contact.CompliantLaw` built directly, past the configuration's
+   check), and its tangential damping taken explicitly (``dt = 0`` in the law);
 3. the paper's law (10) as written, with the force readings of its first ticks.
 
 Writes ``docs/generated/mujoco_contact.md``.
@@ -29,6 +30,7 @@ from unittest import mock
 
 import numpy as np
 
+from cyclic_arm.inner.contact import CompliantLaw
 from cyclic_arm.scenario import load_scenario
 from cyclic_arm.scenario.build import build_hybrid
 from cyclic_arm.sim.hybrid import simulate_hybrid
@@ -53,7 +55,7 @@ def _setup():
 
 
 def run(eps: float, cycles: int, *, tc: float = 0.02, friction: float = 0.0, solimp=DEFAULT_SOLIMP,
-        force_law: str = "compliant", force_gain: float = 0.0, **contact) -> dict:
+        force_law: str = "compliant", force_gain: float = 0.0, explicit: bool = False, **contact) -> dict:
     """One MuJoCo run; every force reading is kept (the first one ends the settle phase)."""
     robot, ctrl, kw = _setup()
     true = kw["constraint"]
@@ -67,8 +69,10 @@ def run(eps: float, cycles: int, *, tc: float = 0.02, friction: float = 0.0, sol
         readings.append(float(chi[0]))
         return chi
 
-    with mock.patch.object(MuJoCoPlant, "force", recorded), \
-            mock.patch("cyclic_arm.inner.contact._force_gain", float):  # table 2 runs k beyond the bound
+    if force_law == "compliant" and (force_gain >= 1 or explicit):  # table 2: past the configuration's checks
+        force_law = CompliantLaw(true, ctrl.chart, eps=eps, dt=0.0 if explicit else kw["dt"],
+                                 inertia=robot.mass_matrix, force_gain=force_gain)
+    with mock.patch.object(MuJoCoPlant, "force", recorded):
         t0 = time.perf_counter()
         res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=plane, cycles=cycles, eps=eps, dt=kw["dt"],
                                  disturbance=kw.get("disturbance"), initial_offset=kw.get("initial_offset"),
@@ -129,7 +133,8 @@ def main() -> None:
         for fr in (0.5, 1.0):
             compliant.append(_row(["MuJoCo", "0.02", f"{fr:g}", "elliptic, solreffriction (−1e-9, −0.01)",
                                    f"{eps:g}"], run(eps, n, friction=fr, **ELLIPTIC)))
-    gains = [_row([f"{k:g}"], run(1e-3, n, force_gain=k)) for k in (0.0, 0.5, 0.9, 1.2)]
+    gains = [_row([f"{k:g}", "at the tick's end"], run(1e-3, n, force_gain=k)) for k in (0.0, 0.5, 0.9, 1.2)]
+    gains.append(_row(["0", "explicit"], run(1e-3, n, explicit=True)))
     paper = []
     for eps in EPSILONS:
         out = run(eps, n, force_law="paper")
@@ -149,9 +154,12 @@ def main() -> None:
         "## 1. The compliant tick form of law (10) (`[plant] force_law = \"compliant\"`, the default; k = 0)\n\n"
         "| plant | solref time constant [s] | friction | cone | ε | " + HEAD + "\n"
         "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---|---|\n" + "\n".join(compliant) + "\n\n"
-        "## 2. Its force gain k (ε = 1e-3, MuJoCo's default solref and solimp, no friction)\n\n"
-        "k = 1.2 is refused by the servo (k must be < 1); it runs here past that check.\n\n"
-        "| k | " + HEAD + "\n|---:|---:|---:|---:|---:|---:|---|---|\n" + "\n".join(gains) + "\n\n"
+        "## 2. Its force gain k and its tangential damping (ε = 1e-3, MuJoCo's default solref and solimp, no "
+        "friction)\n\n"
+        "k = 1.2 is refused by the configuration (k must be < 1); it runs here past that check. `explicit`: the "
+        "tangential damping (1/ε) S̃ ζ̇ at the tick's start instead of its end.\n\n"
+        "| k | tangential damping | " + HEAD + "\n|---:|---|---:|---:|---:|---:|---:|---|---|\n" + "\n".join(gains)
+        + "\n\n"
         "## 3. The paper's law (10) as written (`force_law = \"paper\"`), MuJoCo's default contact, no friction\n\n"
         "`χ of the first ticks`: the first reading ends the 1 s settle under the holding torque (χ₀ = 5 N); "
         "`growth`: |χ − χ₀| of a tick over that of the tick before, while the tip touches.\n\n"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from problems import PANDA_FINGERS, PAPER_POINTS
+from problems import PANDA_FINGERS, PAPER_POINTS, SCENARIOS
 
 import cyclic_arm as ca
 
@@ -42,6 +42,16 @@ def wall(two_link):
     from cyclic_arm.constraint import FramePlane
 
     return FramePlane(two_link, "tip", [-1.0, 0.0, 0.0], -0.6)
+
+
+@pytest.fixture(scope="session")
+def wall_scene():
+    """(robot, hybrid controller, true surface) of the bundled wall scenario, examples/scenarios/wall_two_link.toml."""
+    from cyclic_arm.scenario import load_scenario
+    from cyclic_arm.scenario.build import build_hybrid
+
+    robot, ctrl, kw = build_hybrid(load_scenario(SCENARIOS / "wall_two_link.toml"))
+    return robot, ctrl, kw["constraint"]
 
 
 @pytest.fixture()

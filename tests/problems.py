@@ -93,3 +93,12 @@ cycles = 40
 dt = 1e-3
 initial_offset = [0.05, -0.05]   # rad from the last point, then projected onto the wall
 """
+
+
+def partition(ctrl, jac: np.ndarray) -> np.ndarray:
+    """S̃ by coordinate partitioning, built here from J̃ (2 joints, 1 row): S̃_I = 1, J̃ S̃ = 0."""
+    ind, dep = ctrl.chart.independent, np.setdiff1d([0, 1], ctrl.chart.independent)
+    s = np.zeros((2, 1))
+    s[ind, 0] = 1.0
+    s[dep, 0] = -jac[0, ind] / jac[0, dep]
+    return s

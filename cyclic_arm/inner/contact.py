@@ -20,7 +20,8 @@ with 0 ≤ k < 1 the force gain (``force_gain``). Two changes, each measured to 
 - the force term pushes with u_χ and corrects it by k(u_χ − χ): the one-tick-late loop then
   multiplies a force error by k < 1 per tick instead of 1/ε;
 - the tangential damping (1/ε) S̃ ζ̇ is taken at the end of the tick (backward Euler, with
-  the arm's inertia B(q)): x solves the tick's own effect of the torque on ζ̇. At ε = 1e-3 and
+  the arm's inertia B(q)): x accounts for the tangential torque's own effect on ζ̇ within the
+  tick (not for that of the other torques). At ε = 1e-3 and
   dt = 1e-3 s, (dt/ε) E_I B⁻¹ S̃ is about 3 on the two-link arm, beyond explicit stability (2).
   MuJoCo's joint damping is implicit but diagonal and S̃ E_I is not.
 
@@ -28,6 +29,10 @@ Both change only what the slow level does not see. As dt → 0, x → u_ζ − �
 term is law (10)'s; the slow system is still ζ̇ = u_ζ. On a rigid surface the normal force is
 χ = u_χ + n/(1 + k), with n the normal load of the arm's own motion, gravity and disturbance;
 n repeats with the cycle, and the integrators of the update law take it out at the points.
+
+After a fault the servo holds its last torque and adds :meth:`TickLaw.brake`, the damping the
+law's plant lacks: (1/ε) q̇ where the plant does not damp, taken at the tick's end for the
+compliant law (explicit at ε = dt it would be unstable, as above).
 """
 
 from __future__ import annotations
@@ -62,6 +67,10 @@ class TickLaw(ABC):
     def torque(self, q: np.ndarray, qdot: np.ndarray, u_zeta: np.ndarray, u_chi: np.ndarray,
                chi: np.ndarray) -> np.ndarray:
         """The joint torque f [N m] of the tick (n,)."""
+
+    def brake(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """The damping torque [N m] added to a held torque after a fault: −(1/ε) q̇ unless the plant damps."""
+        return np.zeros_like(qdot) if self.plant_damps else -self.gain * qdot
 
 
 class PaperLaw(TickLaw):
@@ -108,9 +117,10 @@ class CompliantLaw(TickLaw):
     Args:
         surface, chart: as for :class:`PaperLaw`.
         eps: ε of law (10).
-        dt: the tick [s] over which the tangential damping is taken at the tick's end.
+        dt: the tick [s] over which the tangential damping is taken at the tick's end (0: explicit).
         inertia: B(q) [kg m²], the arm's inertia matrix (e.g. ``Robot.mass_matrix``).
-        force_gain: k in [0, 1), the correction of the pushed force by the reading.
+        force_gain: k ≥ 0, the correction of the pushed force by the reading; stable below 1
+            (the servo's configuration refuses 1 and more, see :func:`check_force_law`).
     """
 
     name = "compliant"
@@ -120,8 +130,11 @@ class CompliantLaw(TickLaw):
                  inertia: Callable[[np.ndarray], np.ndarray] | None, force_gain: float = 0.0) -> None:
         if not callable(inertia):
             raise ConfigError("the compliant law needs the arm's inertia B(q), a callable of q", field="inertia")
+        k = force_gain
+        if isinstance(k, bool) or not isinstance(k, (int, float)) or not (np.isfinite(k) and k >= 0):
+            raise ConfigError(f"must be a number >= 0, got {k!r}", field="plant.force_gain")
         self.surface, self.chart = surface, chart
-        self.gain, self.dt, self.k = 1.0 / float(eps), float(dt), _force_gain(force_gain)
+        self.gain, self.dt, self.k = 1.0 / float(eps), float(dt), float(k)
         self.inertia = inertia
 
     def _tangent(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -143,6 +156,11 @@ class CompliantLaw(TickLaw):
         jt, s, mat = self._tangent(q)
         x = np.linalg.solve(mat, u_zeta - qdot[self.chart.independent])
         return self.gain * (s @ x) - jt.T @ (u_chi + self.k * (u_chi - chi))
+
+    def brake(self, q, qdot):
+        """−(1/ε) q̇⁺ with q̇⁺ = (I + (dt/ε) B⁻¹)⁻¹ q̇, the velocity at the tick's end under that damping alone."""
+        b = self.inertia(q)
+        return -self.gain * np.linalg.solve(b + (self.dt * self.gain) * np.eye(b.shape[0]), b @ qdot)
 
 
 #: The tick laws by name: ``[plant] force_law``.
@@ -171,6 +189,8 @@ def make_force_law(name: str, surface, chart, *, eps: float, dt: float, damping_
     """The tick law ``name`` of :data:`FORCE_LAWS`; ``damping_in_plant`` None takes the law's own choice."""
     name, k = check_force_law(name, force_gain)
     if name == "paper":
+        if inertia is not None:
+            raise ConfigError("the paper's law (10) uses no inertia", field="inertia")
         return PaperLaw(surface, chart, eps=eps, damping_in_plant=True if damping_in_plant is None
                         else damping_in_plant)
     if damping_in_plant:

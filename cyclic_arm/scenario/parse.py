@@ -214,8 +214,8 @@ def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario
     if engine not in ENGINES:
         raise ConfigError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}", field=field)
     if engine == "pinocchio" and sc.contact is not None:
-        raise ConfigError(f"[plant] {', '.join(sorted(sc.contact))} set(s) a MuJoCo contact; our plant's surface is "
-                          "rigid (set [plant] engine = \"mujoco\")", field="plant")
+        raise ConfigError(f"[plant] {', '.join(sorted(sc.contact))} set(s) a MuJoCo contact or its servo's law; our "
+                          "plant's surface is rigid (set [plant] engine = \"mujoco\")", field="plant")
     if engine != "pinocchio":
         if sc.constraint is not None:
             if sc.constraint.kind != "plane":

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..control.hybrid import HybridCycleController
 from ..errors import ConfigError
-from ..inner.contact import make_force_law
+from ..inner.contact import TickLaw, make_force_law
 from ..inner.hybrid import HybridHighGainLoop
 from ..results import Results
 from .loop import DivergenceRule, run_meta
@@ -44,7 +44,9 @@ class HybridServo(Servo):
         dt: the nominal tick [s]; it must divide every δ_k.
         effort_limit, position_limits, divergence, on_fault, limit_tolerance, accel_window: as
             for :class:`~.servo.Servo`.
-        force_law: ``"paper"`` (law (10) as written) or ``"compliant"`` (:mod:`cyclic_arm.inner.contact`).
+        force_law: ``"compliant"`` (law (10) for a compliant contact read one tick late, the form a
+            real arm needs) or ``"paper"`` (law (10) as written), by name of
+            :data:`~cyclic_arm.inner.contact.FORCE_LAWS`, or a :class:`~cyclic_arm.inner.contact.TickLaw`.
         force_gain: k in [0, 1) of the compliant law.
         inertia: B(q) [kg m²] of the arm, which the compliant law needs (e.g. ``Robot.mass_matrix``).
         damping_in_plant: the plant damps every joint by (1/ε) q̇ and the servo returns the rest of
@@ -53,7 +55,8 @@ class HybridServo(Servo):
 
     def __init__(self, controller: HybridCycleController, inner: HybridHighGainLoop, *, dt: float,
                  effort_limit: np.ndarray | None = None,
-                 position_limits: tuple[np.ndarray, np.ndarray] | None = None, force_law: str = "paper",
+                 position_limits: tuple[np.ndarray, np.ndarray] | None = None,
+                 force_law: str | TickLaw = "compliant",
                  force_gain: float = 0.0,
                  inertia: Callable[[np.ndarray], np.ndarray] | None = None, damping_in_plant: bool | None = None,
                  divergence: DivergenceRule | None = None, on_fault: str = "hold",
@@ -64,8 +67,9 @@ class HybridServo(Servo):
         if not isinstance(inner, HybridHighGainLoop):
             raise ConfigError(f"must be a HybridHighGainLoop, got {type(inner).__name__}", field="inner")
         p = controller.n - controller.m
-        law = make_force_law(force_law, controller.constraint, controller.chart, eps=inner.eps, dt=dt,
-                             damping_in_plant=damping_in_plant, inertia=inertia, force_gain=force_gain)
+        law = force_law if isinstance(force_law, TickLaw) else make_force_law(
+            force_law, controller.constraint, controller.chart, eps=inner.eps, dt=dt,
+            damping_in_plant=damping_in_plant, inertia=inertia, force_gain=force_gain)
         self._setup(controller, inner, dt=dt, n=controller.n, points=controller.joint_points,
                     effort_limit=effort_limit, position_limits=position_limits, damping_in_plant=law.plant_damps,
                     divergence=divergence, on_fault=on_fault, limit_tolerance=limit_tolerance,
@@ -119,10 +123,12 @@ class HybridServo(Servo):
         return self.inner.measure(q.copy(), qdot.copy(), qddot, self._chi.copy())
 
     def _command(self, t: float, q: np.ndarray, qdot: np.ndarray, finite: bool) -> None:
-        """Law (10) at the tick's q, q̇ and force reading; the last torque is held after a fault."""
+        """Law (10) at the tick's q, q̇ and force reading; after a fault, the last torque and the law's brake."""
         out = self._out
         if self.fault is not None or not finite:
             out[:] = self._hold
+            if finite:
+                out += self.law.brake(q, qdot)
             return
         ns = self.steps[self.interval]
         j, frac = self._grid_position(t, ns + 1)

@@ -24,6 +24,7 @@ from ..control.hybrid import HybridCycleController
 from ..disturbance import Disturbance, PeriodicTorque
 from ..errors import ConfigError
 from ..inner import HighGainLoop
+from ..inner.contact import TickLaw
 from ..inner.hybrid import HybridHighGainLoop
 from ..results import Results, Trajectory
 from ..robot import Robot
@@ -179,7 +180,7 @@ def simulate_hybrid_on(
     divergence_bound: float = 50.0,
     divergence_growth: float = 10.0,
     settle: float = SETTLE_TIME,
-    force_law: str = "compliant",
+    force_law: str | TickLaw = "compliant",
     force_gain: float = 0.0,
     damping_in_plant: bool | None = None,
     progress: Callable[[int, int], None] | None = None,
@@ -206,7 +207,8 @@ def simulate_hybrid_on(
         divergence_bound: ``bound`` of the divergence rule on the ζ error [rad].
         divergence_growth: its ``growth``.
         settle: time [s] under the holding torque before the cycle starts.
-        force_law: the tick form of law (10), ``"compliant"`` or ``"paper"`` (:mod:`cyclic_arm.inner.contact`).
+        force_law: the tick form of law (10), ``"compliant"`` or ``"paper"``, or a
+            :class:`~cyclic_arm.inner.contact.TickLaw` (:mod:`cyclic_arm.inner.contact`).
         force_gain: k in [0, 1) of the compliant law.
         damping_in_plant: the plant damps every joint by (1/ε) q̇ (None: as the law needs; see
             :mod:`.servo_hybrid`).
@@ -231,7 +233,8 @@ def simulate_hybrid_on(
     rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
     inner = HybridHighGainLoop(eps, controller.chart.independent, n, controller.m)
     servo = HybridServo(controller, inner, dt=dt, force_law=force_law, force_gain=force_gain,
-                        inertia=robot.mass_matrix, damping_in_plant=damping_in_plant, divergence=rule,
+                        inertia=robot.mass_matrix if force_law == "compliant" else None,
+                        damping_in_plant=damping_in_plant, divergence=rule,
                         position_limits=(robot.lower, robot.upper))
     damping = np.full(n, 1.0 / eps) if servo.damping_in_plant else np.zeros(n)
     plant = make_plant(engine, robot, damping=damping, dt=dt, contact=contact)

@@ -5,34 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from problems import ROOT
+from problems import partition
 
 from cyclic_arm.errors import ConfigError
-from cyclic_arm.inner.contact import FORCE_LAWS, CompliantLaw, PaperLaw, check_force_law
-from cyclic_arm.scenario import load_scenario
-from cyclic_arm.scenario.build import build_hybrid
-
-WALL = ROOT / "examples" / "scenarios" / "wall_two_link.toml"
+from cyclic_arm.inner.contact import FORCE_LAWS, CompliantLaw, check_force_law
 
 
-@pytest.fixture(scope="module")
-def wall():
-    robot, ctrl, kw = build_hybrid(load_scenario(WALL))
-    return robot, ctrl, kw["constraint"]
-
-
-def _partition(ctrl, jac):
-    """S̃ by coordinate partitioning, built here from J̃ (2 joints, 1 row): S̃_I = 1, J̃ S̃ = 0."""
-    ind, dep = ctrl.chart.independent, np.setdiff1d([0, 1], ctrl.chart.independent)
-    s = np.zeros((2, 1))
-    s[ind, 0] = 1.0
-    s[dep, 0] = -jac[0, ind] / jac[0, dep]
-    return s
-
-
-def test_the_compliant_law_is_its_formula_built_independently(wall):
+def test_the_compliant_law_is_its_formula_built_independently(wall_scene):
     """f = (1/ε) S̃ x − J̃'[u_χ + k(u_χ − χ)] with (I + (dt/ε) E_I B⁻¹ S̃) x = u_ζ − ζ̇, B from CRBA here."""
-    robot, ctrl, true = wall
+    robot, ctrl, true = wall_scene
     eps, dt, k = 1e-3, 1e-3, 0.4
     data = robot.model.createData()
     inertia = robot.mass_matrix
@@ -40,7 +21,7 @@ def test_the_compliant_law_is_its_formula_built_independently(wall):
     q, qdot = ctrl.joint_points[1] + np.array([0.01, -0.02]), np.array([0.3, -0.2])
     u_zeta, u_chi, chi = np.array([0.25]), np.array([7.0]), np.array([6.5])
     jac = true.jacobian(q)
-    s = _partition(ctrl, jac)
+    s = partition(ctrl, jac)
     b = pin.crba(robot.model, data, q)
     b = np.triu(b) + np.triu(b, 1).T
     ind = ctrl.chart.independent
@@ -51,20 +32,7 @@ def test_the_compliant_law_is_its_formula_built_independently(wall):
     fine = CompliantLaw(true, ctrl.chart, eps=eps, dt=1e-12, inertia=inertia, force_gain=k)
     tangent = fine.torque(q, qdot, u_zeta, u_chi, chi) + jac.T @ (u_chi + k * (u_chi - chi))
     np.testing.assert_allclose(tangent, s @ (u_zeta - qdot[ind]) / eps, rtol=1e-8)
-    # its start values make it deliver the holding torque at the start's state and force
-    f_hold = np.array([-2.0, 3.5])
-    np.testing.assert_allclose(law.torque(q, qdot, *law.start(q, qdot, f_hold, chi), chi), f_hold, rtol=1e-10)
 
-
-@pytest.mark.parametrize("plant_damps", [True, False])
-def test_the_paper_law_starts_where_it_delivers_the_holding_torque(wall, plant_damps):
-    """Law (10) on the arm (the plant's (1/ε) q̇ taken off) equals f_hold at the start's state and force."""
-    _, ctrl, true = wall
-    eps = 1e-3
-    law = PaperLaw(true, ctrl.chart, eps=eps, damping_in_plant=plant_damps)
-    q, qdot, chi, f_hold = ctrl.joint_points[0], np.array([0.1, 0.05]), np.array([5.0]), np.array([1.5, -0.7])
-    on_arm = law.torque(q, qdot, *law.start(q, qdot, f_hold, chi), chi) - (qdot / eps if plant_damps else 0.0)
-    np.testing.assert_allclose(on_arm, f_hold, rtol=1e-9)
 
 
 def test_the_registry_and_its_checks():
@@ -76,3 +44,17 @@ def test_the_registry_and_its_checks():
         with pytest.raises(ConfigError) as err:
             check_force_law(name, k)
         assert err.value.field == field
+
+
+def test_the_compliant_brake_is_backward_euler_damping(wall_scene):
+    """brake = −(1/ε) q̇⁺ with B (q̇⁺ − q̇)/dt = −(1/ε) q̇⁺: the velocity after one tick of that damping alone."""
+    robot, ctrl, true = wall_scene
+    eps, dt = 1e-3, 1e-3
+    law = CompliantLaw(true, ctrl.chart, eps=eps, dt=dt, inertia=robot.mass_matrix)
+    q, qdot = ctrl.joint_points[0], np.array([2.0, -3.0])
+    b = pin.crba(robot.model, robot.model.createData(), q)
+    b = np.triu(b) + np.triu(b, 1).T
+    after = -law.brake(q, qdot) * eps  # q̇⁺
+    np.testing.assert_allclose(b @ (after - qdot) / dt, -after / eps, rtol=1e-10)
+    assert np.linalg.norm(after) < np.linalg.norm(qdot) / 2  # it brakes hard, and without overshoot
+    assert after @ qdot > 0

@@ -93,8 +93,9 @@ class PlaneContact:
         if not (isinstance(self.radius, (int, float)) and math.isfinite(self.radius) and 0 < self.radius <= 1):
             raise ConfigError(f"must be in (0, 1] m, got {self.radius!r}", field="plant.contact_radius")
         ref = _reference(self.solref, "plant.solref")
-        fref = (0.0, 0.0) if tuple(np.ravel(self.solreffriction)) == (0, 0) else \
-            _reference(self.solreffriction, "plant.solreffriction")
+        fref = _finite(self.solreffriction, 2, "plant.solreffriction")
+        if fref != (0.0, 0.0):
+            fref = _reference(fref, "plant.solreffriction")
         if self.cone not in CONES:
             raise ConfigError(f"must be one of {', '.join(CONES)}, got {self.cone!r}", field="plant.cone")
         imp_ratio = self.impratio

@@ -16,9 +16,10 @@ MuJoCo's ``data.qacc`` after ``mj_step`` is the explicit acceleration, not the i
 velocity increment; the servo measures q̈ from the velocities of the last ticks instead.
 
 With a :class:`~.contact.PlaneContact` the scene gets the contact of a constrained arm: a
-sphere on the constrained frame's link and a plane geom, the only geoms of the model, with
-contacts on (between those two only) and the contact's ``solref``, ``solimp`` and friction.
-:meth:`MuJoCoPlant.force` reads the normal force χ [N] after each step.
+sphere on the constrained frame's link and a plane geom, the only geoms of the model, which
+touch through one explicit contact pair (the geoms themselves collide with nothing) carrying
+the contact's ``solref``, ``solimp``, friction and ``solreffriction``; ``cone`` and ``impratio``
+are the model's options. :meth:`MuJoCoPlant.force` reads the normal force χ [N] after each step.
 """
 
 from __future__ import annotations

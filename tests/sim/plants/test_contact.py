@@ -7,14 +7,12 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
-from problems import ROOT
+from problems import ROOT, partition
 
 from cyclic_arm.cli.app import main
 from cyclic_arm.disturbance import PeriodicTorque
 from cyclic_arm.errors import ConfigError
 from cyclic_arm.inner.hybrid import HybridHighGainLoop
-from cyclic_arm.scenario import load_scenario
-from cyclic_arm.scenario.build import build_hybrid
 from cyclic_arm.sim.plants import make_plant
 from cyclic_arm.sim.plants.contact import PlaneContact
 from cyclic_arm.sim.servo_hybrid import HybridServo
@@ -25,18 +23,12 @@ pytest.importorskip("mujoco")
 WALL = ROOT / "examples" / "scenarios" / "wall_two_link.toml"
 
 
-@pytest.fixture(scope="module")
-def wall():
-    robot, ctrl, kw = build_hybrid(load_scenario(WALL))
-    return robot, ctrl, kw["constraint"]
-
-
 def _contact(true, **kw) -> PlaneContact:
     return PlaneContact("tip", tuple(true.normal), true.offset, **kw)
 
 
-def test_the_sphere_touches_the_plane_exactly_on_the_surface(wall):
-    robot, ctrl, true = wall
+def test_the_sphere_touches_the_plane_exactly_on_the_surface(wall_scene):
+    robot, ctrl, true = wall_scene
     plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, radius=0.02))
     mj = plant.mj
     n = np.asarray(true.normal)
@@ -58,9 +50,9 @@ def test_the_sphere_touches_the_plane_exactly_on_the_surface(wall):
 
 
 @pytest.mark.parametrize(("push", "friction"), [(3.0, 0.0), (8.0, 0.0), (5.0, 0.5)])
-def test_the_force_sensor_reads_a_static_push(wall, push, friction):
+def test_the_force_sensor_reads_a_static_push(wall_scene, push, friction):
     """Pressing with J'F under the holding torque: at rest the contact pushes back with F (χ > 0)."""
-    robot, ctrl, true = wall
+    robot, ctrl, true = wall_scene
     plant = make_plant("mujoco", robot, damping=np.full(2, 5.0), dt=1e-3, contact=_contact(true, friction=friction))
     q = ctrl.joint_points[1]
     plant.reset(q, np.zeros(2))
@@ -71,8 +63,8 @@ def test_the_force_sensor_reads_a_static_push(wall, push, friction):
     assert np.abs(plant.v).max() < 1e-4
 
 
-def test_bad_contact_settings_raise_our_error(wall):
-    _, _, true = wall
+def test_bad_contact_settings_raise_our_error(wall_scene):
+    _, _, true = wall_scene
     for kw, field in (({"solref": (0.02,)}, "plant.solref"), ({"solref": (0.02, -1.0)}, "plant.solref"),
                       ({"solimp": (0.9, 1.5, 0.001, 0.5, 2.0)}, "plant.solimp"), ({"friction": -1.0}, "plant.friction"),
                       ({"friction": "x"}, "plant.friction"), ({"radius": 0.0}, "plant.contact_radius")):
@@ -81,17 +73,8 @@ def test_bad_contact_settings_raise_our_error(wall):
         assert err.value.field == field
 
 
-def _partition(ctrl, jac):
-    """S̃ by coordinate partitioning, built here from J̃ (2 joints, 1 row): S̃_I = 1, J̃ S̃ = 0."""
-    ind, dep = ctrl.chart.independent, np.setdiff1d([0, 1], ctrl.chart.independent)
-    s = np.zeros((2, 1))
-    s[ind, 0] = 1.0
-    s[dep, 0] = -jac[0, ind] / jac[0, dep]
-    return s
-
-
-def test_the_contact_settings_reach_mujoco(wall):
-    robot, _, true = wall
+def test_the_contact_settings_reach_mujoco(wall_scene):
+    robot, _, true = wall_scene
     c = _contact(true, friction=0.7, cone="elliptic", impratio=4.0, solreffriction=(-1e-9, -0.01))
     plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=c)
     m = plant.model
@@ -103,24 +86,48 @@ def test_the_contact_settings_reach_mujoco(wall):
     assert frictionless.model.pair_dim[0] == 1 and frictionless.model.opt.cone == plant.mj.mjtCone.mjCONE_PYRAMIDAL
 
 
-def _slide(wall, **contact) -> tuple[float, float]:
+def _coulomb_force(robot, true, q, v, tau, mu) -> float:
+    """χ [N] a rigid wall with Coulomb sliding friction μχ would give at (q, q̇) under the torque τ.
+
+    The wall pushes χ n + μχ t on the tip (t opposes the sliding); χ makes the tip's acceleration
+    along n zero: n'(J B⁻¹ (τ − c + J'(n + μ t) χ) + J̇ q̇) = 0, with Pinocchio's model.
+    """
+    model, data = robot.model, robot.model.createData()
+    frame = model.getFrameId("tip")
+    n = np.asarray(true.normal)
+    pin.forwardKinematics(model, data, q, v, np.zeros(2))
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    jac = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+    drift = pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED).linear
+    slide = jac @ v - (n @ jac @ v) * n
+    t = -slide / np.linalg.norm(slide)
+    b = robot.mass_matrix(q)
+    free = n @ (jac @ np.linalg.solve(b, tau - robot.nonlinear_effects(q, v)) + drift)
+    return float(-free / (n @ jac @ np.linalg.solve(b, jac.T @ (n + mu * t))))
+
+
+def _slide(wall_scene, mu: float, **contact) -> tuple[float, float, float, float]:
     """The tip pushed on the wall with 5 N and slid down by a low-gain joint-velocity loop for 0.6 s.
 
-    Returns the share of ticks without contact and the mean |friction| / normal force, over the last 0.4 s.
+    Returns, over the last 0.4 s: the share of ticks without contact, the mean |friction| / normal
+    force, and the mean normal force of the ticks in contact against the Coulomb contact's [N].
     """
-    robot, ctrl, true = wall
-    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, **contact))
+    robot, ctrl, true = wall_scene
+    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, friction=mu, **contact))
     q0 = ctrl.joint_points[-1]
     plant.reset(q0, np.zeros(2))
     push = np.array([5.0])
     for _ in range(500):
         plant.step(plant.holding_torque(q0) - true.jacobian(q0).T @ push, 1e-3)
-    normal, tangent, f6 = [], [], np.zeros(6)
+    normal, tangent, coulomb, f6 = [], [], [], np.zeros(6)
     for i in range(600):
         q, v = plant.q, plant.v
         jac = true.jacobian(q)
-        s = _partition(ctrl, jac)
-        plant.step(plant.holding_torque(q) - jac.T @ push + s @ (5.0 * (np.array([-0.3]) - v[[0]])), 1e-3)
+        tau = plant.holding_torque(q) - jac.T @ push + partition(ctrl, jac) @ (5.0 * (np.array([-0.3]) - v[[0]]))
+        if i >= 200:
+            coulomb.append(_coulomb_force(robot, true, q, v, tau, mu))
+        plant.step(tau, 1e-3)
         if i >= 200:
             normal.append(plant.force()[0])
             ft = 0.0
@@ -128,29 +135,33 @@ def _slide(wall, **contact) -> tuple[float, float]:
                 plant.mj.mj_contactForce(plant.model, plant.data, c, f6)
                 ft += float(np.hypot(f6[1], f6[2]))
             tangent.append(ft)
-    normal = np.array(normal)
-    return float(np.mean(normal == 0.0)), float(np.sum(tangent) / np.sum(normal))
+    normal, coulomb = np.array(normal), np.array(coulomb)
+    touching = normal > 0
+    return (float(np.mean(~touching)), float(np.sum(tangent) / np.sum(normal)), float(normal[touching].mean()),
+            float(coulomb[touching].mean()))
 
 
-def test_a_sliding_tip_leaves_the_wall_under_mujocos_default_friction_reference(wall):
+def test_a_sliding_tip_leaves_the_wall_under_mujocos_default_friction_reference(wall_scene):
     """A measured cause of the friction runs' divergence: an engine property, not the law's.
 
-    Sliding at about 7.5 cm/s with μ = 0.5, the convex soft contact gives more normal force
-    than the push needs and the tip leaves the wall on about a third of the ticks; without
-    friction it stays on. An elliptic cone with a weakly damped friction reference keeps it on
-    under this plain loop, with |friction| = μχ, but that friction resists the tip's
-    acceleration rather than its velocity (docs/servo.md), so it is no cure.
+    Sliding at about 7.5 cm/s with μ = 0.5, MuJoCo's convex soft contact pushes harder than a
+    rigid wall with Coulomb friction would (the push and the tip's state the same, the Coulomb
+    force from Pinocchio's model), and the tip leaves the wall on about a third of the ticks;
+    without friction it stays on, and the two forces agree. An elliptic cone with a weakly
+    damped friction reference keeps it on under this plain loop, with |friction| = μχ.
     """
-    off, ratio = _slide(wall, friction=0.5)
+    off, ratio, pushed, coulomb = _slide(wall_scene, 0.5)
     assert off > 0.2 and ratio == pytest.approx(0.5, abs=0.01)
-    assert _slide(wall, friction=0.0)[0] == 0.0
-    off, ratio = _slide(wall, friction=0.5, cone="elliptic", solreffriction=(-1e-9, -0.01))
+    assert 3.0 < coulomb < 4.0 and pushed > coulomb + 1.5  # [N]: about 5.5 against 3.5
+    off, _, pushed, coulomb = _slide(wall_scene, 0.0)
+    assert off == 0.0 and pushed == pytest.approx(coulomb, rel=1e-4)  # the two models agree without friction
+    off, ratio, _, _ = _slide(wall_scene, 0.5, cone="elliptic", solreffriction=(-1e-9, -0.01))
     assert off < 0.02 and ratio == pytest.approx(0.5, abs=0.06)
 
 
-def test_the_servo_returns_law_10_and_the_plants_damping_share(wall):
+def test_the_servo_returns_law_10_and_the_plants_damping_share(wall_scene):
     """f (damping in the plant) − f (the servo's own) = (1/ε) q̇; f (own) is law (10) built independently."""
-    robot, ctrl, true = wall
+    robot, ctrl, true = wall_scene
     eps, dt = 1e-3, 1e-3
     q = ctrl.joint_points[-1]
     hold = np.array(pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q)) \
@@ -165,15 +176,15 @@ def test_the_servo_returns_law_10_and_the_plants_damping_share(wall):
         out[plant_damps] = servo.torque(0.0, q, qdot, force=chi).copy()
     jac = true.jacobian(q)
     ind = ctrl.chart.independent
-    s = _partition(ctrl, jac)
+    s = partition(ctrl, jac)
     law = -(1.0 / eps) * (s @ (qdot[ind] - u_zeta) + jac.T @ (chi - u_chi))
     np.testing.assert_allclose(out[False], law, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(out[True] - out[False], qdot / eps, rtol=1e-12)
     assert abs((jac @ s)[0, 0]) < 1e-14
 
 
-def test_the_force_law_refusals(wall):
-    robot, ctrl, _ = wall
+def test_the_force_law_refusals(wall_scene):
+    robot, ctrl, _ = wall_scene
     inner = HybridHighGainLoop(1e-3, ctrl.chart.independent, 2, 1)
     cases = [
         ({"force_law": "stiff"}, "plant.force_law"),
@@ -183,6 +194,7 @@ def test_the_force_law_refusals(wall):
         ({"force_law": "compliant"}, "inertia"),
         ({"force_law": "compliant", "inertia": robot.mass_matrix, "damping_in_plant": True}, "damping_in_plant"),
         ({"force_law": "paper", "force_gain": 0.5}, "plant.force_gain"),
+        ({"force_law": "paper", "inertia": robot.mass_matrix}, "inertia"),
     ]
     for kwargs, field in cases:
         with pytest.raises(ConfigError) as err:
@@ -191,9 +203,9 @@ def test_the_force_law_refusals(wall):
 
 
 @pytest.mark.parametrize("solref", [(0.005, 1.0), (0.02, 1.0)])
-def test_the_compliant_law_converges_on_a_frictionless_contact(wall, solref):
+def test_the_compliant_law_converges_on_a_frictionless_contact(wall_scene, solref):
     """The wall cycle on MuJoCo's soft contact, the force read one tick late: measured errors fall to rounding."""
-    robot, ctrl, true = wall
+    robot, ctrl, true = wall_scene
     disturbance = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
     res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0, solref=solref),
                              cycles=20, eps=1e-3, dt=1e-3, disturbance=disturbance)
@@ -203,9 +215,40 @@ def test_the_compliant_law_converges_on_a_frictionless_contact(wall, solref):
     assert tangent[-1] < 1e-5 and force[-1] < 1e-4  # [rad], [N]; the issue's target is 1e-4 rad and 0.05 N
 
 
-def test_the_servo_needs_the_force(wall):
-    ctrl = wall[1]
-    servo = HybridServo(ctrl, HybridHighGainLoop(1e-3, ctrl.chart.independent, 2, 1), dt=1e-3)
+def test_after_a_fault_the_compliant_servo_brakes_the_arm_to_rest(wall_scene):
+    """The held torque plus the law's brake: the undamped plant slows to a creep instead of running away."""
+    robot, ctrl, true = wall_scene
+    eps, dt = 1e-3, 1e-3
+    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=dt, contact=_contact(true, friction=0.0))
+    q0 = ctrl.joint_points[-1]
+    hold = plant.holding_torque(q0) - true.jacobian(q0).T @ ctrl.forces[-1]
+    plant.reset(q0, np.zeros(2))
+    servo = HybridServo(ctrl, HybridHighGainLoop(eps, ctrl.chart.independent, 2, 1), dt=dt, inertia=robot.mass_matrix,
+                        position_limits=(q0 - 0.02, q0 + 0.02))  # the first interval leaves them
+    servo.start(plant.q, plant.v, hold, force=plant.force())
+    t, speed = 0.0, []
+    for _ in range(2000):
+        plant.step(servo.torque(t, plant.q, plant.v, force=plant.force()), dt)
+        t += dt
+        speed.append(np.abs(plant.v).max())
+    assert servo.fault is not None and servo.fault.startswith("outside the position limits")
+    tripped = next(e.t for e in servo.log.events if e.kind == "fault")
+    assert tripped < 1.0 and max(speed[:int(tripped / dt)]) > 0.05  # it was moving when it tripped
+    assert max(speed[-200:]) < 1e-2  # [rad/s] 1 s after the trip: the held torque's excess over (1/ε) q̇
+
+
+def test_the_paper_law_is_chosen_from_the_scenario(tmp_path):
+    scenario = ROOT / "examples" / "scenarios" / "wall_two_link_mujoco.toml"
+    (tmp_path / "s.toml").write_text(scenario.read_text().replace('force_law = "compliant"', 'force_law = "paper"'))
+    code = main(["run", str(tmp_path / "s.toml"), "--cycles", "1", "--out", str(tmp_path / "out")])
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert code == 3 and summary["force_law"] == "paper" and summary["contact"]["plant_damps"]
+    assert "force_gain" not in summary
+
+
+def test_the_servo_needs_the_force(wall_scene):
+    ctrl = wall_scene[1]
+    servo = HybridServo(ctrl, HybridHighGainLoop(1e-3, ctrl.chart.independent, 2, 1), dt=1e-3, force_law="paper")
     with pytest.raises(ConfigError) as err:
         servo.start(ctrl.joint_points[-1], np.zeros(2), np.zeros(2))
     assert err.value.field == "force"
@@ -229,8 +272,8 @@ def _readings(monkeypatch) -> list[float]:
     return readings
 
 
-def test_the_arm_settles_at_the_starting_force_under_a_disturbance(wall, monkeypatch):
-    robot, ctrl, true = wall
+def test_the_arm_settles_at_the_starting_force_under_a_disturbance(wall_scene, monkeypatch):
+    robot, ctrl, true = wall_scene
     readings = _readings(monkeypatch)
     disturbance = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
     simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=1, eps=1e-3,
@@ -238,8 +281,8 @@ def test_the_arm_settles_at_the_starting_force_under_a_disturbance(wall, monkeyp
     assert readings[0] == pytest.approx(ctrl.forces[-1][0], rel=1e-3)  # read once, at the end of the settle
 
 
-def test_a_contact_on_another_plane_is_refused(wall):
-    robot, ctrl, true = wall
+def test_a_contact_on_another_plane_is_refused(wall_scene):
+    robot, ctrl, true = wall_scene
     other = PlaneContact("tip", tuple(true.normal), true.offset + 0.01)
     with pytest.raises(ConfigError) as err:
         simulate_hybrid_on("mujoco", robot, ctrl, true, contact=other, cycles=1)
@@ -247,13 +290,13 @@ def test_a_contact_on_another_plane_is_refused(wall):
 
 
 @pytest.mark.parametrize("eps", [1e-3, 1e-2])
-def test_one_tick_late_force_feedback_grows_by_about_1_over_eps_per_tick(wall, eps, monkeypatch):
+def test_one_tick_late_force_feedback_grows_by_about_1_over_eps_per_tick(wall_scene, eps, monkeypatch):
     """The measured cause of the divergence on MuJoCo's default contact (docs/generated/mujoco_contact.md).
 
     Law (10) feeds the force back with the gain 1/ε and the contact answers an applied force
     within the step, so a force error e read one tick late comes back as about e/ε.
     """
-    robot, ctrl, true = wall
+    robot, ctrl, true = wall_scene
     readings = _readings(monkeypatch)
     res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=2,
                              eps=eps, dt=1e-3, force_law="paper")
@@ -279,8 +322,8 @@ def test_a_scenario_on_the_mujoco_contact_records_its_settings(tmp_path):
 
 
 @pytest.mark.parametrize(("extra", "line"), [
-    ('[plant]\nsolref = [0.02, 1.0]\n', "error: plant: [plant] solref set(s) a MuJoCo contact; our plant's surface "
-                                       'is rigid (set [plant] engine = "mujoco")'),
+    ('[plant]\nsolref = [0.02, 1.0]\n', "error: plant: [plant] solref set(s) a MuJoCo contact or its servo's law; "
+                                       'our plant\'s surface is rigid (set [plant] engine = "mujoco")'),
     ('[plant]\nengine = "mujoco"\nsolimp = [0.9, 0.95]\n', "error: plant.solimp: must be 5 finite numbers, got "
                                                           "(0.9, 0.95)"),
     ('[plant]\nengine = "mujoco"\ncone = "round"\n', "error: plant.cone: must be one of pyramidal, elliptic, got "
@@ -291,6 +334,8 @@ def test_a_scenario_on_the_mujoco_contact_records_its_settings(tmp_path):
     ('[plant]\nengine = "mujoco"\nsolreffriction = [0.02, -1.0]\n', "error: plant.solreffriction: must be (time "
                                                                    "constant > 0 s, damping ratio > 0) or "
                                                                    "(−stiffness, −damping), got [0.02, -1.0]"),
+    ('[plant]\nengine = "mujoco"\nsolreffriction = [[0], [0]]\n', "error: plant.solreffriction: must be 2 numbers, "
+                                                                "got ([0], [0])"),
     ('[plant]\nengine = "mujoco"\nforce_law = "stiff"\n', "error: plant.force_law: unknown force law 'stiff'; "
                                                            "valid: paper, compliant"),
     ('[plant]\nengine = "mujoco"\nforce_gain = 1.5\n', "error: plant.force_gain: must be a number in [0, 1), got "
