@@ -19,8 +19,8 @@ interval (measure, observe, plan, feed-forward) and whether a garbage collection
   earlier versions of this benchmark), with the garbage collector on and, alternating repeat by
   repeat, off (``gc.disable()``);
 * control: a call of the same shape that does no work, timed in the same loop for as many
-  ticks, alternating with the runs above: what this machine adds to any call, the floor
-  under the servo's worst ticks;
+  ticks, back to back (alternating with the runs above) and paced: what this machine adds to
+  any call, the floor under the servo's worst ticks;
 * paced at 1 kHz: each tick starts at its 1 ms deadline and the loop sleeps in between, as a
   servo loop on hardware does; then the same under ``SCHED_FIFO`` (a real-time thread, which
   is how such loops avoid being descheduled), where the system permits it.
@@ -58,6 +58,7 @@ DT, EPS = 1e-3, 1e-3
 BUDGET_NS = 1_000_000
 #: The control variant: a call of servo.torque's shape doing no work, timed in the same loop.
 NULL = "control: a null call, back to back"
+NULL_PACED = "control: a null call, paced 1 kHz"
 ARMS = {
     "two_link_paper": ({}, [[0.785, -0.785], [0.785, 0.0], [0.0, 0.0]]),
     "ur5": (
@@ -380,6 +381,7 @@ def main() -> int:
         runs["back to back, gc off"].append(tick_run(panda, points, args.tick_cycles, gc_off=True))
         runs[NULL].append(tick_run(panda, points, args.tick_cycles, null=True))
     runs["paced 1 kHz, gc on"] = [tick_run(panda, points, args.paced_cycles, paced=True)]
+    runs[NULL_PACED] = [tick_run(panda, points, args.paced_cycles, paced=True, null=True)]
     no_rt = realtime_possible()
     if no_rt is None:
         runs["paced 1 kHz, SCHED_FIFO"] = [realtime_run(panda, points, args.paced_cycles)]
@@ -426,15 +428,17 @@ def main() -> int:
     ]
     for label, x in pooled.items():
         lines += worst_ticks(label, x, 5)
-    control = pooled.pop(NULL)
+    control, control_paced = pooled.pop(NULL), pooled.pop(NULL_PACED)
     cpu_worst = max(x.cpu.max() for x in pooled.values())
     cpu_inside = max(x.cpu[~x.boundary].max() for x in pooled.values())
     wall_worst = {label: x.wall.max() for label, x in pooled.items()}
     cpu_boundary = {label: x.cpu[x.boundary] for label, x in pooled.items()}
-    floor = (f"The null call of the control runs, timed the same way between the same plant steps: median "
-             f"{us(np.median(control.wall))} µs, p99.9 {us(np.percentile(control.wall, 99.9))} µs, worst "
-             f"{us(control.wall.max())} µs wall and {us(control.cpu.max())} µs CPU over {control.wall.size} calls: "
-             "what the machine alone adds to a call. ")
+    floor = "".join(
+        f"The null call {how}, timed the same way between the same plant steps: median {us(np.median(x.wall))} µs, "
+        f"p99.9 {us(np.percentile(x.wall, 99.9))} µs, worst {us(x.wall.max())} µs wall and {us(x.cpu.max())} µs "
+        f"CPU over {x.wall.size} calls. "
+        for how, x in (("back to back", control), ("paced at 1 kHz", control_paced)))
+    floor += "That is what the machine alone adds to a call that does nothing. "
     over_boundary = [label for label, c in cpu_boundary.items() if c.max() > BUDGET_NS]
     lines += [
         "",
