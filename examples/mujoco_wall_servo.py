@@ -1,7 +1,7 @@
 """A hardware user's loop for an arm on a surface: the servo of Section 3 around MuJoCo's contact.
 
-The paper's two-link arm presses its tip on the wall x = 0.6 m (``wall_two_link.toml``: three
-heights, 5/10/5 N, a T-periodic disturbance). Every tick the loop reads q, q̇ and the normal
+The paper's two-link arm presses its tip on the wall x = 0.6 m (``wall_two_link_mujoco.toml``:
+three heights, 5/10/5 N, a T-periodic disturbance; it needs the extra ``cyclic_arm[mujoco]``). Every tick the loop reads q, q̇ and the normal
 force χ, as a force sensor would, one tick old; calls ``servo.torque(t, q, qdot, force=chi)``;
 and applies the torque. The servo uses the compliant tick form of law (10), which needs the
 arm's inertia B(q); the plant does no damping of its own. Around a real arm, replace the three
@@ -29,12 +29,12 @@ parser.add_argument("--cycles", type=int, default=40, help="cycles to run (defau
 parser.add_argument("--friction", type=float, default=0.0, help="the wall's sliding friction (default 0)")
 args = parser.parse_args()
 
-robot, controller, kw = build_hybrid(load_scenario(Path(__file__).parent / "scenarios" / "wall_two_link.toml"))
+robot, controller, kw = build_hybrid(load_scenario(Path(__file__).parent / "scenarios" / "wall_two_link_mujoco.toml"))
 wall, dt, eps = kw["constraint"], kw["dt"], kw["eps"]  # the plane n'p = offset; s; the high-gain parameter
 disturbance = kw["disturbance"].with_period(float(np.sum(controller.durations)))  # N m
 n = robot.nv
 
-contact = PlaneContact("tip", tuple(wall.normal), wall.offset, friction=args.friction)
+contact = PlaneContact("tip", tuple(wall.normal), wall.offset, friction=args.friction)  # the scenario's: 0
 sim = MuJoCoPlant(robot, damping=np.zeros(n), dt=dt, contact=contact)  # MuJoCo's soft contact
 model, data, qi, vi = sim.model, sim.data, sim.qi, sim.vi
 
