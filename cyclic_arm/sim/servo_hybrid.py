@@ -134,7 +134,13 @@ class HybridServo(Servo):
         j, frac = self._grid_position(t, ns + 1)
         uz = self._uz[ns][j] + frac * (self._uz[ns][j + 1] - self._uz[ns][j])
         uc = self._uc[ns][j] + frac * (self._uc[ns][j + 1] - self._uc[ns][j])
-        out[:] = self.law.torque(q, qdot, uz, uc, self._chi)
+        with np.errstate(divide="ignore", invalid="ignore"):  # a singular chart is reported below
+            f = self.law.torque(q, qdot, uz, uc, self._chi)
+        if not np.all(np.isfinite(f)):  # J̃_D singular at q, or a non-finite force reading
+            self._trip(t, f"non-finite torque at t = {t:.4g} s (the surface's chart is singular, or χ is not finite)")
+            out[:] = self._hold + self.law.brake(q, qdot)
+            return
+        out[:] = f
         self._hold[:] = out
 
     # ------------------------------------------------------------------ results

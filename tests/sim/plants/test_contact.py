@@ -237,6 +237,25 @@ def test_after_a_fault_the_compliant_servo_brakes_the_arm_to_rest(wall_scene):
     assert max(speed[-200:]) < 1e-2  # [rad/s] 1 s after the trip: the held torque's excess over (1/ε) q̇
 
 
+@pytest.mark.parametrize(("q", "chi"), [([0.3, -0.3], 5.0), (None, float("nan"))])
+def test_a_singular_chart_or_a_bad_reading_trips_the_watchdog_without_warnings(wall_scene, q, chi):
+    """J̃_D = 0 (link 2 along the wall's normal: q₀ + q₁ = 0) or a NaN force: the servo holds, and says why."""
+    import warnings
+
+    robot, ctrl, true = wall_scene
+    q0 = ctrl.joint_points[-1]
+    hold = robot.nonlinear_effects(q0, np.zeros(2)) - true.jacobian(q0).T @ ctrl.forces[-1]
+    inner = HybridHighGainLoop(1e-3, ctrl.chart.independent, 2, 1)
+    servo = HybridServo(ctrl, inner, dt=1e-3, inertia=robot.mass_matrix)
+    servo.start(q0, np.zeros(2), hold, force=ctrl.forces[-1])
+    first = servo.torque(0.0, q0, np.zeros(2), force=ctrl.forces[-1]).copy()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tau = servo.torque(1e-3, q0 if q is None else np.array(q), np.zeros(2), force=[chi])
+    assert servo.fault.startswith("non-finite torque") and np.all(np.isfinite(tau))
+    np.testing.assert_allclose(tau, first)  # the last torque, and no brake at rest
+
+
 def test_the_paper_law_is_chosen_from_the_scenario(tmp_path):
     scenario = ROOT / "examples" / "scenarios" / "wall_two_link_mujoco.toml"
     (tmp_path / "s.toml").write_text(scenario.read_text().replace('force_law = "compliant"', 'force_law = "paper"'))
