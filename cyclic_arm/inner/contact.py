@@ -53,10 +53,12 @@ class TickLaw(ABC):
     Attributes:
         name: the registry name.
         plant_damps: the plant must damp every joint by (1/ε) q̇ itself (the servo returns the rest).
+        gain: 1/ε [N m s/rad].
     """
 
     name: str
     plant_damps: bool
+    gain: float
 
     @abstractmethod
     def start(self, q: np.ndarray, qdot: np.ndarray, f_hold: np.ndarray,
