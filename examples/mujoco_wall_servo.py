@@ -1,11 +1,12 @@
 """A hardware user's loop for an arm on a surface: the servo of Section 3 around MuJoCo's contact.
 
 The paper's two-link arm presses its tip on the wall x = 0.6 m (``wall_two_link_mujoco.toml``:
-three heights, 5/10/5 N, a T-periodic disturbance; it needs the extra ``cyclic_arm[mujoco]``). Every tick the loop reads q, q̇ and the normal
-force χ, as a force sensor would, one tick old; calls ``servo.torque(t, q, qdot, force=chi)``;
-and applies the torque. The servo uses the compliant tick form of law (10), which needs the
-arm's inertia B(q); the plant does no damping of its own. Around a real arm, replace the three
-MuJoCo lines with the SDK's read, force-sensor read and torque command.
+three heights, 5/10/5 N, a T-periodic disturbance; it needs the extra ``cyclic_arm[mujoco]``).
+Every tick the loop reads q, q̇ and the normal force χ, as a force sensor would, one tick old;
+calls ``servo.torque(t, q, qdot, force=chi)``; and applies the torque. The servo uses the
+compliant tick form of law (10), which needs the arm's inertia B(q); the plant does no damping
+of its own. Around a real arm, replace the three MuJoCo lines with the SDK's read, force-sensor
+read and torque command.
 
     python examples/mujoco_wall_servo.py --cycles 40
 """

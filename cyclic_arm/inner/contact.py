@@ -43,6 +43,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..errors import ConfigError
+from .hybrid import holding_integrators
 
 __all__ = ["FORCE_LAWS", "CompliantLaw", "PaperLaw", "TickLaw", "check_force_law", "make_force_law"]
 
@@ -90,17 +91,14 @@ class PaperLaw(TickLaw):
 
     def __init__(self, surface, chart, *, eps: float, damping_in_plant: bool = True) -> None:
         self.surface, self.chart = surface, chart
-        self.gain = 1.0 / float(eps)
+        self.eps, self.gain = float(eps), 1.0 / float(eps)
         self.plant_damps = bool(damping_in_plant)
 
     def start(self, q, qdot, f_hold, chi):
         """Solves (1/ε)[S̃ (u_ζ − ζ̇) + J̃'(u_χ − χ)] = f_hold: law (10) on the arm, whoever damps."""
         jt = self.surface.jacobian(q)
         s = self.chart.tangent_from_jacobian(jt)
-        rhs = f_hold / self.gain + s @ qdot[self.chart.independent] + jt.T @ chi
-        sol = np.linalg.solve(np.hstack([s, jt.T]), rhs)
-        p = s.shape[1]
-        return sol[:p], sol[p:]
+        return holding_integrators(self.eps, f_hold, s, jt, chi, qdot[self.chart.independent])
 
     def torque(self, q, qdot, u_zeta, u_chi, chi):
         """(1/ε)[S̃ (u_ζ − ζ̇) + J̃'(u_χ − χ)] [N m], plus (1/ε) q̇ when the plant takes it off again."""
@@ -132,11 +130,8 @@ class CompliantLaw(TickLaw):
                  inertia: Callable[[np.ndarray], np.ndarray] | None, force_gain: float = 0.0) -> None:
         if not callable(inertia):
             raise ConfigError("the compliant law needs the arm's inertia B(q), a callable of q", field="inertia")
-        k = force_gain
-        if isinstance(k, bool) or not isinstance(k, (int, float)) or not (np.isfinite(k) and k >= 0):
-            raise ConfigError(f"must be a number >= 0, got {k!r}", field="plant.force_gain")
         self.surface, self.chart = surface, chart
-        self.gain, self.dt, self.k = 1.0 / float(eps), float(dt), float(k)
+        self.gain, self.dt, self.k = 1.0 / float(eps), float(dt), _force_gain(force_gain, stable_only=False)
         self.inertia = inertia
 
     def _tangent(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -169,10 +164,12 @@ class CompliantLaw(TickLaw):
 FORCE_LAWS: dict[str, type[TickLaw]] = {"paper": PaperLaw, "compliant": CompliantLaw}
 
 
-def _force_gain(k) -> float:
-    if isinstance(k, bool) or not isinstance(k, (int, float)) or not (np.isfinite(k) and 0 <= k < 1):
+def _force_gain(k, *, stable_only: bool = True) -> float:
+    """k as a float: a number ≥ 0, and below 1 (the one-tick-late loop's stability) if ``stable_only``."""
+    number = not isinstance(k, bool) and isinstance(k, (int, float)) and np.isfinite(k) and k >= 0
+    if not number or (stable_only and k >= 1):
         raise ConfigError(f"must be a number in [0, 1), got {k!r} (from 1 on, a force error read one tick late "
-                          "grows)", field="plant.force_gain")
+                          "grows)" if stable_only else f"must be a number >= 0, got {k!r}", field="plant.force_gain")
     return float(k)
 
 

@@ -16,7 +16,18 @@ import numpy as np
 from ..errors import ConfigError
 from ..slow.basis import Basis, iterated_integrals
 
-__all__ = ["HybridHighGainLoop"]
+__all__ = ["HybridHighGainLoop", "holding_integrators"]
+
+
+def holding_integrators(eps: float, f_hold: np.ndarray, S: np.ndarray, Jt: np.ndarray, chi: np.ndarray,
+                        zeta_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""(u_ζ [rad/s], u_χ [N]) with which law (10) delivers ``f_hold`` [N m] at ζ̇ and the force χ [N].
+
+    Solves (1/ε)[S̃ (u_ζ − ζ̇) + J̃'(u_χ − χ)] = f_hold, G̃' = [S̃, J̃'] being invertible.
+    """
+    p = S.shape[1]
+    sol = np.linalg.solve(np.hstack([S, Jt.T]), eps * f_hold + Jt.T @ chi + S @ zeta_dot)
+    return sol[:p], sol[p:]
 
 
 class HybridHighGainLoop:
@@ -49,10 +60,8 @@ class HybridHighGainLoop:
 
         Solves (1/ε)[S̃ u_ζ + J̃'u_χ] − (1/ε)J̃'χ₀ = f_hold with G̃' = [S̃, J̃'] invertible; u̇_ζ = 0.
         """
-        gt = np.hstack([S, Jt.T])
         zd = np.zeros(self.p) if zeta_dot0 is None else np.asarray(zeta_dot0, float)
-        sol = np.linalg.solve(gt, self.eps * np.asarray(f_hold, float) + Jt.T @ chi0 + S @ zd)
-        self.start_at(sol[: self.p], sol[self.p :])
+        self.start_at(*holding_integrators(self.eps, np.asarray(f_hold, float), S, Jt, chi0, zd))
 
     def start_at(self, u_zeta: np.ndarray, u_chi: np.ndarray) -> None:
         """Set the integrators to u_ζ [rad/s] and u_χ [N], at rest (u̇_ζ = 0)."""

@@ -125,23 +125,22 @@ class HybridServo(Servo):
     def _command(self, t: float, q: np.ndarray, qdot: np.ndarray, finite: bool) -> None:
         """Law (10) at the tick's q, q̇ and force reading; after a fault, the last torque and the law's brake."""
         out = self._out
-        if self.fault is not None or not finite:
-            out[:] = self._hold
-            if finite:
-                out += self.law.brake(q, qdot)
-            return
-        ns = self.steps[self.interval]
-        j, frac = self._grid_position(t, ns + 1)
-        uz = self._uz[ns][j] + frac * (self._uz[ns][j + 1] - self._uz[ns][j])
-        uc = self._uc[ns][j] + frac * (self._uc[ns][j + 1] - self._uc[ns][j])
-        with np.errstate(divide="ignore", invalid="ignore"):  # a singular chart is reported below
-            f = self.law.torque(q, qdot, uz, uc, self._chi)
-        if not np.all(np.isfinite(f)):  # J̃_D singular at q, or a non-finite force reading
+        if self.fault is None and finite:
+            ns = self.steps[self.interval]
+            j, frac = self._grid_position(t, ns + 1)
+            uz = self._uz[ns][j] + frac * (self._uz[ns][j + 1] - self._uz[ns][j])
+            uc = self._uc[ns][j] + frac * (self._uc[ns][j + 1] - self._uc[ns][j])
+            with np.errstate(divide="ignore", invalid="ignore"):  # a singular chart is reported below
+                f = self.law.torque(q, qdot, uz, uc, self._chi)
+            if np.all(np.isfinite(f)):
+                out[:] = f
+                self._hold[:] = out
+                return
+            # J̃_D singular at q, or a non-finite force reading
             self._trip(t, f"non-finite torque at t = {t:.4g} s (the surface's chart is singular, or χ is not finite)")
-            out[:] = self._hold + self.law.brake(q, qdot)
-            return
-        out[:] = f
-        self._hold[:] = out
+        out[:] = self._hold
+        if finite:
+            out += self.law.brake(q, qdot)
 
     # ------------------------------------------------------------------ results
     def results(self, *, robot: str, eps: float | None = None, meta: dict[str, Any] | None = None,
