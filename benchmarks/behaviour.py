@@ -1,8 +1,8 @@
 """Record, or compare against a record, the numbers of a fixed set of runs.
 
-The set: the default scenario with its disturbance, three bundled scenarios
-(``wall_two_link`` as joint points, kept here, ``panda_table``, ``ur5_cycle``), ``cyclic-arm paper`` and a small
-sweep. Every run goes through the installed ``cyclic-arm`` command, so the record does
+The set: the default scenario with its disturbance, on our plant and on MuJoCo, three bundled
+scenarios (``wall_two_link`` as joint points, kept here, ``panda_table``, ``ur5_cycle``), the wall on
+MuJoCo's frictionless contact (``wall_two_link_mujoco``), ``cyclic-arm paper`` and a small sweep. Every run goes through the installed ``cyclic-arm`` command, so the record does
 not depend on where the code lives inside the package: it is what a refactor must keep.
 
     python benchmarks/behaviour.py record docs/generated/behaviour.json
@@ -116,8 +116,10 @@ def record_all() -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
         (t / "wall_two_link.toml").write_text(WALL)
-        runs = {"demo": ("demo",), "wall_two_link": ("run", str(t / "wall_two_link.toml")),
-                **{name: ("run", str(SCENARIOS / f"{name}.toml")) for name in ("panda_table", "ur5_cycle")}}
+        runs = {"demo": ("demo",), "demo_mujoco": ("demo", "--plant", "mujoco"),
+                "wall_two_link": ("run", str(t / "wall_two_link.toml")),
+                **{name: ("run", str(SCENARIOS / f"{name}.toml"))
+                   for name in ("panda_table", "ur5_cycle", "wall_two_link_mujoco")}}
         for name, args in runs.items():
             t0 = time.perf_counter()
             _cli(*args, "--out", str(t / name))
