@@ -2,8 +2,9 @@
 
 The set: the default scenario with its disturbance, on our plant and on MuJoCo, three bundled
 scenarios (``wall_two_link`` as joint points, kept here, ``panda_table``, ``ur5_cycle``), the wall on
-MuJoCo's frictionless contact (``wall_two_link_mujoco``), ``cyclic-arm paper`` and a small sweep. Every run goes through the installed ``cyclic-arm`` command, so the record does
-not depend on where the code lives inside the package: it is what a refactor must keep.
+MuJoCo's frictionless contact (``wall_two_link_mujoco``), ``cyclic-arm paper`` and a small sweep.
+Every run goes through the installed ``cyclic-arm`` command, so the record does not depend on
+where the code lives inside the package: it is what a refactor must keep.
 
     python benchmarks/behaviour.py record docs/generated/behaviour.json
     python benchmarks/behaviour.py compare docs/generated/behaviour.json

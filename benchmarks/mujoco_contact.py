@@ -11,7 +11,7 @@ back one tick later. Three tables:
    impedance, and friction 0.5 and 1 (MuJoCo's default) on an elliptic cone with a weakly damped
    friction reference, next to our ideal bilateral plant on the same cycle;
 2. at MuJoCo's default contact: its force gain k = 0, 0.5, 0.9, and 1.2 beyond the bound k < 1
-   (a :class:`~cyclic_arm.inner.contact.CompliantLaw` built directly, past the configuration's
+   (a :class:`~cyclic_arm.inner.force_laws.CompliantForceLaw` built directly, past the configuration's
    check), and its tangential damping taken explicitly (``dt = 0`` in the law);
 3. the paper's law (10) as written, with the force readings of its first ticks.
 
@@ -30,7 +30,7 @@ from unittest import mock
 
 import numpy as np
 
-from cyclic_arm.inner.contact import CompliantLaw
+from cyclic_arm.inner.force_laws import CompliantForceLaw
 from cyclic_arm.scenario import load_scenario
 from cyclic_arm.scenario.build import build_hybrid
 from cyclic_arm.sim.hybrid import simulate_hybrid
@@ -70,7 +70,7 @@ def run(eps: float, cycles: int, *, tc: float = 0.02, friction: float = 0.0, sol
         return chi
 
     if force_law == "compliant" and (force_gain >= 1 or explicit):  # table 2: past the configuration's checks
-        force_law = CompliantLaw(true, ctrl.chart, eps=eps, dt=0.0 if explicit else kw["dt"],
+        force_law = CompliantForceLaw(true, ctrl.chart, eps=eps, dt=0.0 if explicit else kw["dt"],
                                  inertia=robot.mass_matrix, force_gain=force_gain)
     with mock.patch.object(MuJoCoPlant, "force", recorded):
         t0 = time.perf_counter()

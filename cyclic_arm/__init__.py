@@ -20,7 +20,7 @@ from .errors import (
     SimulationError,
 )
 from .inner import HighGainLoop, HybridHighGainLoop, InnerLoop, PDLoop
-from .laws import LAWS, LiftedLQRLaw, PaperLaw, UpdateLaw
+from .laws import LAWS, LiftedLQRLaw, PaperUpdateLaw, UpdateLaw
 from .results import Results, Trajectory
 from .robot import Robot, available_robots, load_robot
 from .sensors import Differentiator, Encoder
@@ -73,7 +73,7 @@ __all__ = [
     "LiftedLQRLaw",
     "MinEnergyBasis",
     "PDLoop",
-    "PaperLaw",
+    "PaperUpdateLaw",
     "PeriodicTorque",
     "Poly3Basis",
     "Results",

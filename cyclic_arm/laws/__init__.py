@@ -7,11 +7,11 @@ from .base import Design, UpdateLaw, slow_cycle_matrix, slow_radius
 from .corrected import EpsilonCorrectedLaw
 from .internal import InternalStateLaw
 from .lqr import LiftedLQRLaw
-from .paper import PaperLaw, gain_matrices
+from .paper import PaperUpdateLaw, gain_matrices
 
 #: Registered laws: name -> class (each has a one-line ``description``).
 LAWS: dict[str, type[UpdateLaw]] = {
-    cls.name: cls for cls in (PaperLaw, LiftedLQRLaw, InternalStateLaw, EpsilonCorrectedLaw)
+    cls.name: cls for cls in (PaperUpdateLaw, LiftedLQRLaw, InternalStateLaw, EpsilonCorrectedLaw)
 }
 
 __all__ = [
@@ -20,7 +20,7 @@ __all__ = [
     "EpsilonCorrectedLaw",
     "InternalStateLaw",
     "LiftedLQRLaw",
-    "PaperLaw",
+    "PaperUpdateLaw",
     "UpdateLaw",
     "gain_matrices",
     "slow_cycle_matrix",

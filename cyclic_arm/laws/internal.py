@@ -40,7 +40,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from .base import Design
-from .paper import PaperLaw
+from .paper import PaperUpdateLaw
 
 __all__ = ["InternalStateLaw", "block_mask"]
 
@@ -66,7 +66,7 @@ def block_mask(measured: Sequence[str], blocks: Sequence[str], N: int) -> np.nda
     return mask
 
 
-class InternalStateLaw(PaperLaw):
+class InternalStateLaw(PaperUpdateLaw):
     """Law (5) with E = I (default) planned from [measured q; model q̇, q̈]; no robot model.
 
     Args:

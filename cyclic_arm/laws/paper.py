@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import ConfigError, GainError
 from .base import Design, UpdateLaw
 
-__all__ = ["PaperLaw", "gain_matrices"]
+__all__ = ["PaperUpdateLaw", "gain_matrices"]
 
 
 def gain_matrices(
@@ -67,7 +67,7 @@ def gain_matrices(
     return mats
 
 
-class PaperLaw(UpdateLaw):
+class PaperUpdateLaw(UpdateLaw):
     """Law (5) with gains E_k; optional L_1 = 0 in (5a)."""
 
     name = "paper"

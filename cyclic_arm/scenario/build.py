@@ -23,7 +23,7 @@ from ..control.hybrid import HybridCycleController
 from ..disturbance import PeriodicTorque
 from ..errors import ConfigError
 from ..inner import EncoderMeasurement, HighGainLoop
-from ..inner.contact import check_force_law
+from ..inner.force_laws import check_force_law
 from ..results import Results
 from ..robot import Robot, load_robot
 from ..sensors import Encoder

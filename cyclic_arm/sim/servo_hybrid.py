@@ -3,7 +3,7 @@ r"""The per-tick API of Section 3: law (10) for an arm on a surface, with a meas
 :class:`HybridServo` is :class:`~.servo.Servo` for the hybrid controller
 (:class:`~cyclic_arm.control.HybridCycleController`): every tick the user's loop passes the
 joint state and the force sensor's reading χ [N], and gets law (10) in one of its tick forms
-(:mod:`cyclic_arm.inner.contact`): ``"paper"``,
+(:mod:`cyclic_arm.inner.force_laws`): ``"paper"``,
 
     f = −(1/ε) [ S̃ (ζ̇ − u_ζ) + J̃'(χ − u_χ) ],
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from ..control.hybrid import HybridCycleController
 from ..errors import ConfigError
-from ..inner.contact import TickLaw, make_force_law
+from ..inner.force_laws import TickLaw, make_force_law
 from ..inner.hybrid import HybridHighGainLoop
 from ..results import Results
 from .loop import DivergenceRule, run_meta
@@ -46,7 +46,7 @@ class HybridServo(Servo):
             for :class:`~.servo.Servo`.
         force_law: ``"compliant"`` (law (10) for a compliant contact read one tick late, the form a
             real arm needs) or ``"paper"`` (law (10) as written), by name of
-            :data:`~cyclic_arm.inner.contact.FORCE_LAWS`, or a :class:`~cyclic_arm.inner.contact.TickLaw`.
+            :data:`~cyclic_arm.inner.force_laws.FORCE_LAWS`, or a :class:`~cyclic_arm.inner.force_laws.TickLaw`.
         force_gain: k in [0, 1) of the compliant law.
         inertia: B(q) [kg m²] of the arm, which the compliant law needs (e.g. ``Robot.mass_matrix``).
         damping_in_plant: the plant damps every joint by (1/ε) q̇ and the servo returns the rest of

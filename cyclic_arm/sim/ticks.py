@@ -24,7 +24,7 @@ from ..control.hybrid import HybridCycleController
 from ..disturbance import Disturbance, PeriodicTorque
 from ..errors import ConfigError
 from ..inner import HighGainLoop
-from ..inner.contact import TickLaw
+from ..inner.force_laws import TickLaw
 from ..inner.hybrid import HybridHighGainLoop
 from ..results import Results, Trajectory
 from ..robot import Robot
@@ -208,7 +208,7 @@ def simulate_hybrid_on(
         divergence_growth: its ``growth``.
         settle: time [s] under the holding torque before the cycle starts.
         force_law: the tick form of law (10), ``"compliant"`` or ``"paper"``, or a
-            :class:`~cyclic_arm.inner.contact.TickLaw` (:mod:`cyclic_arm.inner.contact`).
+            :class:`~cyclic_arm.inner.force_laws.TickLaw` (:mod:`cyclic_arm.inner.force_laws`).
         force_gain: k in [0, 1) of the compliant law.
         damping_in_plant: the plant damps every joint by (1/ε) q̇ (None: as the law needs; see
             :mod:`.servo_hybrid`).

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cyclic_arm.inner.contact import FORCE_LAWS, TickLaw, make_force_law
+from cyclic_arm.inner.force_laws import FORCE_LAWS, TickLaw, make_force_law
 
 
 @pytest.mark.parametrize("name", sorted(FORCE_LAWS))

@@ -1,4 +1,4 @@
-"""The tick forms of law (10) (cyclic_arm.inner.contact) against their formulas built here."""
+"""The tick forms of law (10) (cyclic_arm.inner.force_laws) against their formulas built here."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 from problems import partition
 
 from cyclic_arm.errors import ConfigError
-from cyclic_arm.inner.contact import FORCE_LAWS, CompliantLaw, check_force_law
+from cyclic_arm.inner.force_laws import FORCE_LAWS, CompliantForceLaw, check_force_law
 
 
 def test_the_compliant_law_is_its_formula_built_independently(wall_scene):
@@ -17,7 +17,7 @@ def test_the_compliant_law_is_its_formula_built_independently(wall_scene):
     eps, dt, k = 1e-3, 1e-3, 0.4
     data = robot.model.createData()
     inertia = robot.mass_matrix
-    law = CompliantLaw(true, ctrl.chart, eps=eps, dt=dt, inertia=inertia, force_gain=k)
+    law = CompliantForceLaw(true, ctrl.chart, eps=eps, dt=dt, inertia=inertia, force_gain=k)
     q, qdot = ctrl.joint_points[1] + np.array([0.01, -0.02]), np.array([0.3, -0.2])
     u_zeta, u_chi, chi = np.array([0.25]), np.array([7.0]), np.array([6.5])
     jac = true.jacobian(q)
@@ -29,7 +29,7 @@ def test_the_compliant_law_is_its_formula_built_independently(wall_scene):
     expected = s @ x / eps - jac.T @ (u_chi + k * (u_chi - chi))
     np.testing.assert_allclose(law.torque(q, qdot, u_zeta, u_chi, chi), expected, rtol=1e-12)
     # dt → 0: the tangential term is law (10)'s, (1/ε) S̃ (u_ζ − ζ̇)
-    fine = CompliantLaw(true, ctrl.chart, eps=eps, dt=1e-12, inertia=inertia, force_gain=k)
+    fine = CompliantForceLaw(true, ctrl.chart, eps=eps, dt=1e-12, inertia=inertia, force_gain=k)
     tangent = fine.torque(q, qdot, u_zeta, u_chi, chi) + jac.T @ (u_chi + k * (u_chi - chi))
     np.testing.assert_allclose(tangent, s @ (u_zeta - qdot[ind]) / eps, rtol=1e-8)
 
@@ -50,7 +50,7 @@ def test_the_compliant_brake_is_backward_euler_damping(wall_scene):
     """brake = −(1/ε) q̇⁺ with B (q̇⁺ − q̇)/dt = −(1/ε) q̇⁺: the velocity after one tick of that damping alone."""
     robot, ctrl, true = wall_scene
     eps, dt = 1e-3, 1e-3
-    law = CompliantLaw(true, ctrl.chart, eps=eps, dt=dt, inertia=robot.mass_matrix)
+    law = CompliantForceLaw(true, ctrl.chart, eps=eps, dt=dt, inertia=robot.mass_matrix)
     q, qdot = ctrl.joint_points[0], np.array([2.0, -3.0])
     b = pin.crba(robot.model, robot.model.createData(), q)
     b = np.triu(b) + np.triu(b, 1).T

@@ -2,7 +2,7 @@ r"""Law (10) one tick at a time, for a servo that reads the normal force from a 
 
 Two forms share one contract (:class:`TickLaw`) and one registry (:data:`FORCE_LAWS`):
 
-``"paper"``, :class:`PaperLaw`: law (10) as written,
+``"paper"``, :class:`PaperForceLaw`: law (10) as written,
 
     f = −(1/ε) [ S̃ (ζ̇ − u_ζ) + J̃'(χ − u_χ) ].
 
@@ -11,7 +11,7 @@ Its force term is right for the surface of Section 3, which answers f at once an
 late it is not: with r^n = +J̃'χ of (7), a force above u_χ makes law (10) push harder, and a
 contact that answers within the step returns the error multiplied by about 1/ε per tick.
 
-``"compliant"``, :class:`CompliantLaw`: law (10) rewritten for a compliant contact,
+``"compliant"``, :class:`CompliantForceLaw`: law (10) rewritten for a compliant contact,
 
     f = (1/ε) S̃ x − J̃' [ u_χ + k (u_χ − χ) ],   (I + (dt/ε) E_I B⁻¹ S̃) x = u_ζ − ζ̇,
 
@@ -45,7 +45,7 @@ import numpy as np
 from ..errors import ConfigError
 from .hybrid import holding_integrators
 
-__all__ = ["FORCE_LAWS", "CompliantLaw", "PaperLaw", "TickLaw", "check_force_law", "make_force_law"]
+__all__ = ["FORCE_LAWS", "CompliantForceLaw", "PaperForceLaw", "TickLaw", "check_force_law", "make_force_law"]
 
 
 class TickLaw(ABC):
@@ -76,7 +76,7 @@ class TickLaw(ABC):
         return np.zeros_like(qdot) if self.plant_damps else -self.gain * qdot
 
 
-class PaperLaw(TickLaw):
+class PaperForceLaw(TickLaw):
     """Law (10) as written, with the measured force.
 
     Args:
@@ -111,11 +111,11 @@ class PaperLaw(TickLaw):
         return f
 
 
-class CompliantLaw(TickLaw):
+class CompliantForceLaw(TickLaw):
     """Law (10) for a compliant contact read one tick late (see the module docstring).
 
     Args:
-        surface, chart: as for :class:`PaperLaw`.
+        surface, chart: as for :class:`PaperForceLaw`.
         eps: ε of law (10).
         dt: the tick [s] over which the tangential damping is taken at the tick's end (0: explicit).
         inertia: B(q) [kg m²], the arm's inertia matrix (e.g. ``Robot.mass_matrix``).
@@ -161,7 +161,7 @@ class CompliantLaw(TickLaw):
 
 
 #: The tick laws by name: ``[plant] force_law``.
-FORCE_LAWS: dict[str, type[TickLaw]] = {"paper": PaperLaw, "compliant": CompliantLaw}
+FORCE_LAWS: dict[str, type[TickLaw]] = {"paper": PaperForceLaw, "compliant": CompliantForceLaw}
 
 
 def _force_gain(k, *, stable_only: bool = True) -> float:
@@ -190,9 +190,9 @@ def make_force_law(name: str, surface, chart, *, eps: float, dt: float, damping_
     if name == "paper":
         if inertia is not None:
             raise ConfigError("the paper's law (10) uses no inertia", field="inertia")
-        return PaperLaw(surface, chart, eps=eps, damping_in_plant=True if damping_in_plant is None
+        return PaperForceLaw(surface, chart, eps=eps, damping_in_plant=True if damping_in_plant is None
                         else damping_in_plant)
     if damping_in_plant:
         raise ConfigError("the compliant law damps the tangent itself; the plant must not damp the joints",
                           field="damping_in_plant")
-    return CompliantLaw(surface, chart, eps=eps, dt=dt, inertia=inertia, force_gain=k)
+    return CompliantForceLaw(surface, chart, eps=eps, dt=dt, inertia=inertia, force_gain=k)
