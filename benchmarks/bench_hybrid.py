@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 import cyclic_arm as ca
-from cyclic_arm import native
+from cyclic_arm import PinocchioPlant, RunOptions, native, simulate
 from cyclic_arm.constraint import FramePlane
 
 EPS, DT = 1e-3, 1e-3
@@ -64,7 +64,8 @@ def hybrid_case(robot: ca.Robot, *, tilt_deg: float = 0.0) -> tuple[ca.HybridCyc
 def hybrid_us(robot: ca.Robot, cycles: int, step: str, *, tilt_deg: float = 0.0) -> tuple[float, ca.Results]:
     """µs per step of one ``simulate_hybrid`` run of the case, and its results."""
     ctrl, true, off = hybrid_case(robot, tilt_deg=tilt_deg)
-    res = ca.simulate_hybrid(robot, ctrl, true, cycles=cycles, eps=EPS, dt=DT, initial_offset=off, step=step)
+    res = simulate(robot, ctrl, RunOptions(cycles=cycles, eps=EPS, dt=DT, initial_offset=off, step=step),
+                   plant=PinocchioPlant(constraint=true))
     return res.wall_time_s / res.steps * 1e6, res
 
 

@@ -48,9 +48,8 @@ import mujoco
 import numpy as np
 
 import cyclic_arm as ca
-from cyclic_arm.sim.plants import make_plant
-from cyclic_arm.sim.servo import Servo
-from cyclic_arm.sim.ticks import run_ticks
+from cyclic_arm import PLANTS, RunOptions, Servo, run_ticks, simulate
+from cyclic_arm.sim.run import prepare_run
 
 ROOT = Path(__file__).resolve().parents[1]
 DT, EPS = 1e-3, 1e-3
@@ -81,22 +80,22 @@ def _ctrl(points):
 
 
 def native_us(robot, points, cycles):
-    res = ca.simulate(
-        robot, _ctrl(points), cycles=cycles, eps=EPS, dt=DT, step="native", initial_offset=np.full(robot.nv, 0.02)
-    )
+    res = simulate(robot, _ctrl(points), RunOptions(cycles=cycles, eps=EPS, dt=DT,
+                                                    initial_offset=np.full(robot.nv, 0.02), step="native"))
     return 1e6 * res.wall_time_s / res.steps
 
 
 def servo_us(robot, points, cycles, engine):
     inner = ca.HighGainLoop(EPS, robot.nv)
     servo = Servo(_ctrl(points), inner, dt=DT, damping_in_plant=True)
-    plant = make_plant(engine, robot, damping=inner.damping, dt=DT)
-    res = run_ticks(servo, plant, cycles=cycles, q0=np.array(points[-1]) + 0.02, robot_name=robot.name)
+    plant = PLANTS[engine]().engine(robot, damping=inner.damping, dt=DT)
+    run = prepare_run(robot, servo.controller, RunOptions(cycles=cycles, q0=np.array(points[-1]) + 0.02))
+    res = run_ticks(servo, plant, run)
     return 1e6 * res.wall_time_s / res.steps
 
 
 def mujoco_alone_us(robot, steps):
-    plant = make_plant("mujoco", robot, damping=1.0 / EPS, dt=DT)
+    plant = ca.MuJoCoPlant().engine(robot, damping=1.0 / EPS, dt=DT)
     m, d = plant.model, plant.data
     d.qfrc_applied[:] = 0.1
     t0 = time.perf_counter()
@@ -166,7 +165,7 @@ def tick_run(robot, points, cycles: int, *, gc_off: bool = False, paced: bool = 
     """
     inner = ca.HighGainLoop(EPS, robot.nv)
     servo = Servo(_ctrl(points), inner, dt=DT, damping_in_plant=True)
-    plant = make_plant("mujoco", robot, damping=inner.damping, dt=DT)
+    plant = ca.MuJoCoPlant().engine(robot, damping=inner.damping, dt=DT)
     q0 = np.array(points[-1]) + 0.02
     plant.reset(q0, np.zeros(robot.nv))
     servo.start(plant.q, plant.v, plant.holding_torque(q0))
@@ -302,7 +301,7 @@ def boundary_profile(robot, points, cycles: int, top: int = 8) -> tuple[int, flo
     """
     inner = ca.HighGainLoop(EPS, robot.nv)
     servo = Servo(_ctrl(points), inner, dt=DT, damping_in_plant=True)
-    plant = make_plant("mujoco", robot, damping=inner.damping, dt=DT)
+    plant = ca.MuJoCoPlant().engine(robot, damping=inner.damping, dt=DT)
     q0 = np.array(points[-1]) + 0.02
     plant.reset(q0, np.zeros(robot.nv))
     servo.start(plant.q, plant.v, plant.holding_torque(q0))
@@ -344,13 +343,14 @@ def main() -> int:
     robots = {name: ca.load_robot(name, **kw) for name, (kw, _) in ARMS.items()}
     cols = ("native", "servo, pinocchio", "servo, mujoco", "mujoco alone")
     data = {name: {c: [] for c in cols} for name in ARMS}
-    ca.simulate(robots["two_link_paper"], _ctrl(ARMS["two_link_paper"][1]), cycles=1, step="native")  # build once
+    simulate(robots["two_link_paper"], _ctrl(ARMS["two_link_paper"][1]), RunOptions(cycles=1,
+                                                                                    step="native"))  # build once
     load0 = os.getloadavg()
     for _ in range(args.repeats):
         for name, (_, points) in ARMS.items():
             robot = robots[name]
             data[name]["native"].append(native_us(robot, points, args.cycles))
-            data[name]["servo, pinocchio"].append(servo_us(robot, points, args.cycles, "pinocchio"))
+            data[name]["servo, pinocchio"].append(servo_us(robot, points, args.cycles, "pinocchio-ticks"))
             data[name]["servo, mujoco"].append(servo_us(robot, points, args.cycles, "mujoco"))
             data[name]["mujoco alone"].append(mujoco_alone_us(robot, 3000 * args.cycles))
     lines = [

@@ -51,7 +51,7 @@ from bench_hybrid import CYCLES as HYBRID_CYCLES
 from bench_hybrid import hybrid_us
 
 import cyclic_arm as ca
-from cyclic_arm import native
+from cyclic_arm import RunOptions, native, simulate
 from cyclic_arm.native.builder import load_module
 from cyclic_arm.scenario import load_scenario, run_scenario
 from cyclic_arm.sim.steps import FreeProblem, Grid, make_step
@@ -118,9 +118,8 @@ def bench_simulate(robot, cycle, cycles: int, repeats: int, step: str = "auto") 
         out["ctrl"] = new_controller(cycle)
 
     def run():
-        out["res"] = ca.simulate(
-            robot, out["ctrl"], cycles=cycles, eps=EPS, dt=DT, initial_offset=np.full(robot.nv, 0.02), step=step
-        )
+        out["res"] = simulate(robot, out["ctrl"], RunOptions(cycles=cycles, eps=EPS, dt=DT,
+                                                             initial_offset=np.full(robot.nv, 0.02), step=step))
 
     wall = median_time(run, repeats, setup)
     return wall, out["res"]
@@ -218,7 +217,8 @@ def callgrind_child(mode: str, name: str, size: int) -> None:
     if mode == "simulate":
         ctrl = new_controller(cycle)
         floor.measured(
-            lambda: ca.simulate(robot, ctrl, cycles=size, eps=EPS, dt=DT, initial_offset=np.full(robot.nv, 0.02))
+            lambda: simulate(robot, ctrl, RunOptions(cycles=size, eps=EPS, dt=DT,
+                                                     initial_offset=np.full(robot.nv, 0.02)))
         )
         return
     pair = FloorPair(robot, cycle, floor)
@@ -399,7 +399,7 @@ def bench_scaling(robot, cycle, repeats: int) -> dict[int, dict[str, float]]:
         wall, res = bench_simulate(robot, cycle, cycles, max(1, repeats // 2))
         ctrl = new_controller(cycle)
         tracemalloc.start()
-        ca.simulate(robot, ctrl, cycles=cycles, eps=EPS, dt=DT, initial_offset=np.full(robot.nv, 0.02))
+        simulate(robot, ctrl, RunOptions(cycles=cycles, eps=EPS, dt=DT, initial_offset=np.full(robot.nv, 0.02)))
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         rows[cycles] = {"wall_s": wall, "us_per_step": wall / res.steps * 1e6, "peak_kib": peak / 1024}

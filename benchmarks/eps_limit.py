@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.control.cyclic import CyclicController
 from cyclic_arm.control.epsilon_limit import epsilon_limit, first_order_plant
 from cyclic_arm.cycle import Cycle
 from cyclic_arm.disturbance import PeriodicTorque
 from cyclic_arm.robot import load_robot
-from cyclic_arm.sim.free import simulate
 
 TOL = 1e-6  # rad
 CYCLES = 40
@@ -87,8 +87,8 @@ def converges(robot, cfg: dict, law: str, eps: float) -> bool:
     ctrl = CyclicController(cycle, law=law)
     n = robot.nv
     dist = PeriodicTorque.build(n, **cfg["disturbance"]) if cfg["disturbance"] else None
-    res = simulate(robot, ctrl, cycles=CYCLES, eps=eps, dt=DT, disturbance=dist,
-                   initial_offset=np.full(n, cfg["offset"]) * np.where(np.arange(n) % 2, -1.0, 1.0))
+    offset = np.full(n, cfg["offset"]) * np.where(np.arange(n) % 2, -1.0, 1.0)
+    res = simulate(robot, ctrl, RunOptions(cycles=CYCLES, eps=eps, dt=DT, initial_offset=offset), disturbance=dist)
     fin = res.final()["position"]
     return bool(not res.diverged and res.cycles == CYCLES and np.isfinite(fin) and fin < TOL)
 

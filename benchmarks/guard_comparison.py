@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.control.guard import LimitGuard
 
 ARMS = {
@@ -42,8 +43,9 @@ def main() -> None:
         for eq in (True, False):
             for use in (False, True):
                 guard = LimitGuard(robot) if use else None
-                res = ca.simulate(robot, ca.CyclicController(cycle, gain=0.5), cycles=args.cycles, disturbance=dist,
-                                  initial_offset=np.full(n, 0.02), start_in_equilibrium=eq, guard=guard)
+                options = RunOptions(cycles=args.cycles, initial_offset=np.full(n, 0.02), start_in_equilibrium=eq,
+                                     guard=guard)
+                res = simulate(robot, ca.CyclicController(cycle, gain=0.5), options, disturbance=dist)
                 lv = res.limit_violation
                 conv = res.cycles_to(1e-4)
                 rows.append(

@@ -30,13 +30,12 @@ from unittest import mock
 
 import numpy as np
 
+from cyclic_arm import MuJoCoPlant, PinocchioPlant, PlaneContact, RunOptions, simulate
 from cyclic_arm.inner.force_laws import CompliantForceLaw
 from cyclic_arm.scenario import load_scenario
-from cyclic_arm.scenario.build import build_hybrid
-from cyclic_arm.sim.hybrid import simulate_hybrid
-from cyclic_arm.sim.plants.contact import DEFAULT_SOLIMP, PlaneContact
-from cyclic_arm.sim.plants.mujoco import MuJoCoPlant
-from cyclic_arm.sim.ticks import simulate_hybrid_on
+from cyclic_arm.scenario.build import build
+from cyclic_arm.sim.plants.contact import DEFAULT_SOLIMP
+from cyclic_arm.sim.plants.mujoco import MuJoCoEngine
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = ROOT / "examples" / "scenarios" / "wall_two_link.toml"
@@ -51,7 +50,10 @@ TAN_TARGET, FORCE_TARGET = 1e-4, 0.05  # rad, N
 
 
 def _setup():
-    return build_hybrid(load_scenario(SCENARIO))
+    b = build(load_scenario(SCENARIO))
+    kw = {"constraint": b.plant.constraint, "dt": b.options.dt, "initial_offset": b.options.initial_offset,
+          "disturbance": b.disturbance}
+    return b.robot, b.controller, kw
 
 
 def run(eps: float, cycles: int, *, tc: float = 0.02, friction: float = 0.0, solimp=DEFAULT_SOLIMP,
@@ -62,7 +64,7 @@ def run(eps: float, cycles: int, *, tc: float = 0.02, friction: float = 0.0, sol
     plane = PlaneContact("tip", tuple(true.normal), true.offset, solref=(tc, 1.0), solimp=solimp,
                          friction=friction, **contact)
     readings: list[float] = []
-    original = MuJoCoPlant.force
+    original = MuJoCoEngine.force
 
     def recorded(self):
         chi = original(self)
@@ -71,12 +73,12 @@ def run(eps: float, cycles: int, *, tc: float = 0.02, friction: float = 0.0, sol
 
     if force_law == "compliant" and (force_gain >= 1 or explicit):  # table 2: past the configuration's checks
         force_law = CompliantForceLaw(true, ctrl.chart, eps=eps, dt=0.0 if explicit else kw["dt"],
-                                 inertia=robot.mass_matrix, force_gain=force_gain)
-    with mock.patch.object(MuJoCoPlant, "force", recorded):
+                                      inertia=robot.mass_matrix, force_gain=force_gain)
+    with mock.patch.object(MuJoCoEngine, "force", recorded):
         t0 = time.perf_counter()
-        res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=plane, cycles=cycles, eps=eps, dt=kw["dt"],
-                                 disturbance=kw.get("disturbance"), initial_offset=kw.get("initial_offset"),
-                                 force_law=force_law, force_gain=force_gain)
+        options = RunOptions(cycles=cycles, eps=eps, dt=kw["dt"], initial_offset=kw["initial_offset"])
+        plant = MuJoCoPlant(contact=plane, force_law=force_law, force_gain=force_gain)
+        res = simulate(robot, ctrl, options, plant=plant, disturbance=kw["disturbance"])
         wall = time.perf_counter() - t0
     chi = np.array(readings[1:])  # one reading per tick after the settle
     ticks = round(float(np.sum(ctrl.durations)) / kw["dt"])
@@ -88,8 +90,9 @@ def run(eps: float, cycles: int, *, tc: float = 0.02, friction: float = 0.0, sol
 
 def ideal(eps: float, cycles: int) -> dict:
     robot, ctrl, kw = _setup()
-    args = {**kw, "cycles": cycles, "eps": eps}
-    return {"res": simulate_hybrid(robot, ctrl, **{k: v for k, v in args.items() if k != "controller"})}
+    options = RunOptions(cycles=cycles, eps=eps, dt=kw["dt"], initial_offset=kw["initial_offset"])
+    plant = PinocchioPlant(constraint=kw["constraint"])
+    return {"res": simulate(robot, ctrl, options, plant=plant, disturbance=kw["disturbance"])}
 
 
 def _errors(res) -> tuple[int, float, float, int | None]:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.control import corrected_maps
 from cyclic_arm.inner import EncoderMeasurement, HighGainLoop
 
@@ -74,8 +75,8 @@ def run(key: str, label: str, eps: float, cycles: int, *, disturbance="default",
     ctrl = ca.CyclicController(cycle, law=law, law_options=opts)
     dspec = spec["disturbance"] if disturbance == "default" else disturbance
     dist = ca.PeriodicTorque.build(robot.nv, **dspec) if dspec else None
-    return ca.simulate(robot, ctrl, cycles=cycles, eps=eps, dt=1e-3, disturbance=dist, inner=inner,
-                       initial_offset=np.array(spec["offset"]), record=record, record_every=1000)
+    return simulate(robot, ctrl, RunOptions(cycles=cycles, eps=eps, dt=1e-3, initial_offset=np.array(spec["offset"]),
+                                            record=record, record_every=1000), disturbance=dist, inner=inner)
 
 
 def converged(res: ca.Results) -> bool:

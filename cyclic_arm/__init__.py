@@ -5,6 +5,18 @@ rooms below it; the layer sketch is in docs/architecture.md, and
 ``tests/contracts/test_layers.py`` holds the code to it.
 """
 
+from .constraint import (
+    Constraint,
+    FrameConstraint,
+    FrameLine,
+    FramePlane,
+    FrameSphere,
+    TangentialReaction,
+    ViscousFriction,
+    make_constraint,
+    project,
+)
+from .control import LimitGuard
 from .control.cyclic import CyclicController
 from .control.hybrid import HybridCycleController
 from .cycle import Cycle
@@ -22,10 +34,24 @@ from .errors import (
 from .inner import HighGainLoop, HybridHighGainLoop, InnerLoop, PDLoop
 from .laws import LAWS, LiftedLQRLaw, PaperUpdateLaw, UpdateLaw
 from .results import Results, Trajectory
-from .robot import Robot, available_robots, load_robot
+from .robot import Payload, Robot, available_robots, load_robot, with_payload
 from .sensors import Differentiator, Encoder
-from .sim.free import simulate
-from .sim.hybrid import simulate_hybrid
+from .sim import (
+    PLANTS,
+    DivergenceRule,
+    Engine,
+    HybridServo,
+    MuJoCoPlant,
+    PinocchioPlant,
+    PlaneContact,
+    Plant,
+    RunOptions,
+    Servo,
+    Watchdog,
+    make_plant,
+    run_ticks,
+    simulate,
+)
 from .slow import (
     Basis,
     CallableBasis,
@@ -52,44 +78,68 @@ def __getattr__(name: str):
 
 __all__ = [
     "LAWS",
+    "PLANTS",
     "Basis",
     "BasisError",
     "CallableBasis",
     "CallableDisturbance",
     "ConfigError",
+    "Constraint",
     "ConstraintError",
     "Cycle",
     "CyclicArmError",
     "CyclicController",
     "Differentiator",
     "Disturbance",
+    "DivergenceRule",
     "Encoder",
+    "Engine",
+    "FrameConstraint",
+    "FrameLine",
+    "FramePlane",
+    "FrameSphere",
     "GainError",
     "HighGainLoop",
     "HybridCycleController",
     "HybridHighGainLoop",
+    "HybridServo",
     "InnerLoop",
     "LegendreBasis",
     "LiftedLQRLaw",
+    "LimitGuard",
     "MinEnergyBasis",
+    "MuJoCoPlant",
     "PDLoop",
     "PaperUpdateLaw",
+    "Payload",
     "PeriodicTorque",
+    "PinocchioPlant",
+    "PlaneContact",
+    "Plant",
     "Poly3Basis",
     "Results",
     "Robot",
     "RobotModelError",
     "RobotNotFound",
+    "RunOptions",
+    "Servo",
     "SimulationError",
     "SlowModel",
+    "TangentialReaction",
     "Trajectory",
     "UpdateLaw",
+    "ViscousFriction",
+    "Watchdog",
     "__version__",
     "available_robots",
     "lift",
     "load_robot",
+    "make_constraint",
+    "make_plant",
     "pd_loop_model",
+    "project",
+    "run_ticks",
     "simulate",
-    "simulate_hybrid",
     "triple_integrator",
+    "with_payload",
 ]

@@ -14,7 +14,8 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["check_type", "count", "finite_vector", "is_number", "number", "positive_number", "string"]
+__all__ = ["check_type", "count", "finite_vector", "is_number", "nonnegative_number", "number", "positive_number",
+           "string"]
 
 _REAL = (int, float, np.integer, np.floating)
 
@@ -37,21 +38,43 @@ def number(val: Any, fld: str, *, positive: bool = False, integer: bool = False)
     return int(val) if integer else float(val)
 
 
-def positive_number(val: Any, fld: str) -> float:
-    """``val`` as a finite float > 0; ConfigError naming ``fld`` for a string, a bool or a bad value."""
+def _bound(val: Any, fld: str, unit: str, positive: bool) -> float:
+    """``val`` as a finite float, > 0 when ``positive`` and >= 0 otherwise."""
+    tag = f" [{unit}]" if unit else ""
     if not is_number(val):
-        raise ConfigError(f"must be a number, got {type(val).__name__} {val!r}", field=fld)
-    if not (math.isfinite(val) and val > 0):
-        raise ConfigError(f"must be a finite number > 0, got {val!r}", field=fld)
+        raise ConfigError(f"must be a number{tag}, got {type(val).__name__} {val!r}", field=fld)
+    if not (math.isfinite(val) and (val > 0 if positive else val >= 0)):
+        raise ConfigError(f"must be a finite number {'>' if positive else '>='} 0{tag}, got {val!r}", field=fld)
     return float(val)
 
 
-def count(val: Any, fld: str, *, unit: str = "", minimum: int = 1) -> int:
-    """An integer ≥ ``minimum`` (a float of integral value is taken); ``unit`` goes in the message."""
+def positive_number(val: Any, fld: str, *, unit: str = "") -> float:
+    """``val`` as a finite float > 0; ConfigError naming ``fld`` for a string, a bool or a bad value.
+
+    ``unit`` (e.g. ``"s"``) goes in the message.
+    """
+    return _bound(val, fld, unit, True)
+
+
+def nonnegative_number(val: Any, fld: str, *, unit: str = "") -> float:
+    """``val`` as a finite float >= 0; ConfigError naming ``fld`` for a string, a bool or a bad value.
+
+    ``unit`` (e.g. ``"s"``) goes in the message.
+    """
+    return _bound(val, fld, unit, False)
+
+
+def count(val: Any, fld: str, *, unit: str = "", minimum: int = 1, note: str = "") -> int:
+    """An integer ≥ ``minimum`` (a float of integral value is taken).
+
+    ``unit`` goes in the message, and ``note`` after it in parentheses (what the value is, or why
+    the minimum).
+    """
     ok = is_number(val) and math.isfinite(val) and int(val) == val and val >= minimum
     if not ok:
         kind = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
-        raise ConfigError(f"must be {kind}{f' [{unit}]' if unit else ''}, got {val!r}", field=fld)
+        raise ConfigError(f"must be {kind}{f' [{unit}]' if unit else ''}{f' ({note})' if note else ''}, got {val!r}",
+                          field=fld)
     return int(val)
 
 
@@ -62,17 +85,22 @@ def string(val: Any, fld: str) -> str:
     return val
 
 
-def finite_vector(val: Any, n: int, fld: str, *, unit: str = "") -> np.ndarray:
-    """``val`` as a new float array of shape (n,) with finite entries; ``unit`` goes in the message."""
-    what = f"{n} finite values{f' [{unit}]' if unit else ''}"
+def finite_vector(val: Any, n: int, fld: str, *, unit: str = "", items: str = "values") -> np.ndarray:
+    """``val`` as a new float array of shape (n,) with finite entries.
+
+    The message reads "must be {n} finite {items} [{unit}]" (``items`` e.g. ``"joint values"``).
+    """
+    what = f"{n} finite {items}{f' [{unit}]' if unit else ''}"
     if isinstance(val, (str, bytes)):
         raise ConfigError(f"must be {what}, got {type(val).__name__} {val!r}", field=fld)
     try:
         out = np.array(val, dtype=float)
     except (TypeError, ValueError):
         raise ConfigError(f"must be {what}, got {val!r}", field=fld) from None
-    if out.shape != (n,) or not np.all(np.isfinite(out)):
-        raise ConfigError(f"must be {what}", field=fld)
+    if out.shape != (n,):
+        raise ConfigError(f"must be {what}, got shape {out.shape}", field=fld)
+    if not np.all(np.isfinite(out)):
+        raise ConfigError(f"must be {what}, got {out.tolist()}", field=fld)
     return out
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import is_number, positive_number
 from .errors import ConfigError
 
 __all__ = ["CallableDisturbance", "Disturbance", "PeriodicTorque"]
@@ -71,13 +72,8 @@ class PeriodicTorque(Disturbance):
             for key, val in (("amplitude", amplitude), ("offset", offset), ("phase", phase))
         }
         if period is not None:
-            if isinstance(period, (bool, np.bool_)) or not isinstance(period, (int, float, np.integer, np.floating)):
-                raise ConfigError(
-                    f"must be a number [s], got {type(period).__name__} {period!r}", field="disturbance.period"
-                )
-            if not (np.isfinite(period) and period > 0):
-                raise ConfigError(f"must be finite and > 0 s, got {period}", field="disturbance.period")
-        return cls(vals["amplitude"], vals["offset"], vals["phase"], None if period is None else float(period))
+            period = positive_number(period, "disturbance.period", unit="s")
+        return cls(vals["amplitude"], vals["offset"], vals["phase"], period)
 
     def with_period(self, period: float) -> PeriodicTorque:
         """The same disturbance with its period set (used to default it to T)."""
@@ -103,7 +99,7 @@ def _per_joint(val, n: int, key: str) -> np.ndarray:
     # numpy would read True as 1.0 and the text "0.5" as 0.5; a parameter is numbers or nothing
     items = val if isinstance(val, (list, tuple, np.ndarray)) else [val]
     for x in np.asarray(items, dtype=object).ravel():
-        if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        if not is_number(x):
             raise ConfigError(f"must be numbers (one per joint), got {type(x).__name__} {x!r}", field=fld)
     try:
         arr = np.asarray(val, dtype=float)

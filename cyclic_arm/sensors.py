@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .checks import nonnegative_number, positive_number
 from .errors import ConfigError
 
 __all__ = ["Differentiator", "Encoder"]
@@ -36,9 +37,7 @@ class Encoder:
 
     def __post_init__(self) -> None:
         for name in ("resolution", "noise_std"):
-            val = getattr(self, name)
-            if not (np.isfinite(val) and val >= 0):
-                raise ConfigError(f"must be finite and >= 0, got {val}", field=f"sensors.{name}")
+            nonnegative_number(getattr(self, name), f"sensors.{name}", unit="rad")
         if not (0.0 <= self.dropout < 1.0):
             raise ConfigError(f"must be in [0, 1), got {self.dropout}", field="sensors.dropout")
         self._rng = np.random.default_rng(self.seed)
@@ -83,14 +82,11 @@ class Differentiator:
     """
 
     def __init__(self, n: int, sample_time: float, bandwidth: float) -> None:
-        if not (np.isfinite(sample_time) and sample_time > 0):
-            raise ConfigError(f"must be finite and > 0 s, got {sample_time}", field="sensors.sample_time")
-        if not (np.isfinite(bandwidth) and bandwidth > 0):
-            raise ConfigError(f"must be finite and > 0 rad/s, got {bandwidth}", field="sensors.bandwidth")
+        sample_time = positive_number(sample_time, "sensors.sample_time", unit="s")
+        self.omega = positive_number(bandwidth, "sensors.bandwidth", unit="rad/s")
         self.n = int(n)
-        self.omega = float(bandwidth)
         self.a = float(np.exp(-self.omega * sample_time))
-        self.gain = (1.0 - self.a) / float(sample_time)
+        self.gain = (1.0 - self.a) / sample_time
         self.x = np.zeros(self.n)
         self.v = np.zeros(self.n)
 

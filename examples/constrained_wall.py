@@ -14,6 +14,7 @@ import argparse
 import numpy as np
 
 import cyclic_arm as ca
+from cyclic_arm import PinocchioPlant, RunOptions, simulate
 from cyclic_arm.constraint import FramePlane, ViscousFriction
 
 parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -34,8 +35,8 @@ ctrl = ca.HybridCycleController(model, points, forces=[5.0, 10.0, 5.0], duration
                                 gain=0.5, law=args.law)
 dist = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])  # N m, period T = 3 s
 fric = ViscousFriction(wall, args.friction) if args.friction > 0 else None
-res = ca.simulate_hybrid(robot, ctrl, wall, cycles=args.cycles, eps=1e-3, dt=1e-3, disturbance=dist,
-                         tangential=fric, initial_offset=[0.05, -0.05])
+res = simulate(robot, ctrl, RunOptions(cycles=args.cycles, eps=1e-3, dt=1e-3, initial_offset=[0.05, -0.05]),
+               plant=PinocchioPlant(constraint=wall, tangential=fric), disturbance=dist)
 
 print(f"zeta = joint(s) {ctrl.independent.tolist()} (0-based); slow radius {ctrl.slow_radius():.3f}")
 print(f"{'cycle':>5} {'tangent':>12} {'force [N]':>12}")

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.scenario import build, load_scenario, run_scenario
 from cyclic_arm.viz import export_html, screenshot
 
@@ -28,7 +29,7 @@ warnings.simplefilter("ignore", UserWarning)
 
 with tempfile.TemporaryDirectory() as tmp:
     sc = load_scenario("two_link_paper")
-    robot, _, _ = build(sc)
+    robot = build(sc).robot
     res = run_scenario(sc, record=True)
     html = export_html(robot, res, Path(tmp) / "two_link.html", repetitions=1)
     print(screenshot(html, out / "two_link_cycle.png", virtual_time_ms=int(1000 * args.at), size=(w, h)))
@@ -38,6 +39,6 @@ with tempfile.TemporaryDirectory() as tmp:
                        [0.8, -1.6, 1.0, -1.0, -1.57, 0.5],
                        [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]])
     cycle = ca.Cycle(points=points, durations=[1.0, 1.0, 1.0])
-    res = ca.simulate(ur5, ca.CyclicController(cycle, gain=0.5), cycles=30, record=True)
+    res = simulate(ur5, ca.CyclicController(cycle, gain=0.5), RunOptions(cycles=30, record=True))
     html = export_html(ur5, res, Path(tmp) / "ur5.html", repetitions=1)
     print(screenshot(html, out / "ur5_cycle.png", virtual_time_ms=int(1000 * args.at), size=(w, h)))

@@ -15,26 +15,26 @@ import numpy as np
 
 import cyclic_arm as ca
 from cyclic_arm.scenario import build, load_scenario
-from cyclic_arm.sim.plants.mujoco import MuJoCoPlant
-from cyclic_arm.sim.servo import Servo
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--cycles", type=int, default=40, help="cycles to run (default 40)")
 args = parser.parse_args()
 
-robot, controller, kw = build(load_scenario("two_link_paper"))
-dt, eps = kw["dt"], kw["eps"]  # s, the high-gain parameter
-disturbance = kw["disturbance"].with_period(controller.cycle.period)  # N m
+built = build(load_scenario("two_link_paper"))
+robot, controller, options = built.robot, built.controller, built.options
+dt, eps = options.dt, options.eps  # s, the high-gain parameter
+disturbance = built.disturbance.with_period(controller.cycle.period)  # N m
 inner = ca.HighGainLoop(eps, robot.nv)
 
 # the MuJoCo model of the robot's URDF, checked against Pinocchio's B(q) and g(q) at load
-sim = MuJoCoPlant(robot, damping=inner.damping, dt=dt)
+sim = ca.MuJoCoPlant().engine(robot, damping=inner.damping, dt=dt)
 model, data, qi, vi = sim.model, sim.data, sim.qi, sim.vi
 
-q0 = controller.cycle.points[-1] + kw["initial_offset"]  # rad, at rest
+q0 = controller.cycle.points[-1] + np.array(options.initial_offset)  # rad, at rest
 data.qpos[qi], data.qvel[vi] = q0, 0.0
 mujoco.mj_forward(model, data)
-servo = Servo(controller, inner, dt=dt, damping_in_plant=True, position_limits=(robot.lower, robot.upper))
+servo = ca.Servo(controller, inner, dt=dt, damping_in_plant=True,
+                 watchdog=ca.Watchdog(position_limits=(robot.lower, robot.upper)))
 servo.start(q0, np.zeros(robot.nv), sim.holding_torque(q0) + disturbance.torque(0.0, q0, np.zeros(robot.nv)))
 
 t = 0.0  # s

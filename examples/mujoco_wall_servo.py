@@ -17,29 +17,27 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from cyclic_arm.constraint.base import project
-from cyclic_arm.inner.hybrid import HybridHighGainLoop
-from cyclic_arm.scenario import load_scenario
-from cyclic_arm.scenario.build import build_hybrid
-from cyclic_arm.sim.plants.contact import PlaneContact
-from cyclic_arm.sim.plants.mujoco import MuJoCoPlant
-from cyclic_arm.sim.servo_hybrid import HybridServo
+import cyclic_arm as ca
+from cyclic_arm.scenario import build, load_scenario
 
 parser = argparse.ArgumentParser(description=__doc__)
 parser.add_argument("--cycles", type=int, default=40, help="cycles to run (default 40)")
 parser.add_argument("--friction", type=float, default=0.0, help="the wall's sliding friction (default 0)")
 args = parser.parse_args()
 
-robot, controller, kw = build_hybrid(load_scenario(Path(__file__).parent / "scenarios" / "wall_two_link_mujoco.toml"))
-wall, dt, eps = kw["constraint"], kw["dt"], kw["eps"]  # the plane n'p = offset; s; the high-gain parameter
-disturbance = kw["disturbance"].with_period(float(np.sum(controller.durations)))  # N m
+built = build(load_scenario(Path(__file__).parent / "scenarios" / "wall_two_link_mujoco.toml"))
+robot, controller, options = built.robot, built.controller, built.options
+dt, eps = options.dt, options.eps  # s, the high-gain parameter
+disturbance = built.disturbance.with_period(float(np.sum(controller.durations)))  # N m
 n = robot.nv
 
-contact = PlaneContact("tip", tuple(wall.normal), wall.offset, friction=args.friction)  # the scenario's: 0
-sim = MuJoCoPlant(robot, damping=np.zeros(n), dt=dt, contact=contact)  # MuJoCo's soft contact
+scenario_contact = built.plant.contact  # the plane n'p = offset of the scenario's [constraint], frictionless
+contact = ca.PlaneContact("tip", scenario_contact.normal, scenario_contact.offset, friction=args.friction)
+wall = contact.surface(robot)  # the plane as the constraint v(q) = n'p(q) - offset
+sim = ca.MuJoCoPlant(contact=contact).engine(robot, damping=np.zeros(n), dt=dt)  # MuJoCo's soft contact
 model, data, qi, vi = sim.model, sim.data, sim.qi, sim.vi
 
-q0 = project(wall, controller.joint_points[-1] + kw["initial_offset"])  # rad, on the wall near the last point
+q0 = ca.project(wall, controller.joint_points[-1] + np.array(options.initial_offset))  # rad, on the wall
 chi0 = controller.forces[-1]  # N
 hold = sim.holding_torque(q0) + disturbance.torque(0.0, q0, np.zeros(n)) - wall.jacobian(q0).T @ chi0
 data.qpos[qi], data.qvel[vi] = q0, 0.0
@@ -47,9 +45,9 @@ for _ in range(round(1.0 / dt)):  # press for 1 s, so that the soft contact reac
     data.qfrc_applied[vi] = hold - disturbance.torque(0.0, q0, np.zeros(n))
     mujoco.mj_step(model, data)
 
-inner = HybridHighGainLoop(eps, controller.chart.independent, n, controller.m)
-servo = HybridServo(controller, inner, dt=dt, force_law="compliant", inertia=robot.mass_matrix,
-                    position_limits=(robot.lower, robot.upper))
+inner = ca.HybridHighGainLoop(eps, controller.chart.independent, n, controller.m)
+servo = ca.HybridServo(controller, inner, dt=dt, force_law="compliant", inertia=robot.mass_matrix,
+                       watchdog=ca.Watchdog(position_limits=(robot.lower, robot.upper)))
 servo.start(np.array(data.qpos[qi]), np.array(data.qvel[vi]), hold, force=sim.force())
 
 t = 0.0  # s

@@ -31,7 +31,7 @@ res = run_scenario(sc, cycles=args.cycles, record=True)
 print(f"{res.cycles} cycles; final position error {res.final()['position']:.2e} rad")
 
 out = Path(args.out)
-robot, _, _ = build(sc)
+robot = build(sc).robot
 cycles = None if args.show_cycles is None else [int(c) for c in args.show_cycles.split(",")]
 html = export_html(robot, res, out / "two_link.html", cycles=cycles)
 print(f"wrote {html} ({html.stat().st_size / 1e6:.2f} MB); open it in a browser")

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.plots import write_run_plots
 from cyclic_arm.viz import LiveServer, export_html, play_live
 
@@ -31,7 +32,7 @@ points = np.array([                                   # rad
 ])
 cycle = ca.Cycle(points=points, durations=[1.0, 1.0, 1.0])  # s
 ctrl = ca.CyclicController(cycle, gain=0.5, basis="poly3")
-res = ca.simulate(robot, ctrl, cycles=args.cycles, eps=1e-3, dt=1e-3, record=True)
+res = simulate(robot, ctrl, RunOptions(cycles=args.cycles, eps=1e-3, dt=1e-3, record=True))
 print(f"{res.cycles} cycles; final position error {res.final()['position']:.2e} rad"
       + (f" (diverged: {res.stop_reason})" if res.diverged else ""))
 

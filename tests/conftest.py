@@ -48,10 +48,10 @@ def wall(two_link):
 def wall_scene():
     """(robot, hybrid controller, true surface) of the bundled wall scenario, examples/scenarios/wall_two_link.toml."""
     from cyclic_arm.scenario import load_scenario
-    from cyclic_arm.scenario.build import build_hybrid
+    from cyclic_arm.scenario.build import build
 
-    robot, ctrl, kw = build_hybrid(load_scenario(SCENARIOS / "wall_two_link.toml"))
-    return robot, ctrl, kw["constraint"]
+    b = build(load_scenario(SCENARIOS / "wall_two_link.toml"))
+    return b.robot, b.controller, b.plant.constraint
 
 
 @pytest.fixture()

@@ -102,3 +102,18 @@ def partition(ctrl, jac: np.ndarray) -> np.ndarray:
     s[ind, 0] = 1.0
     s[dep, 0] = -jac[0, ind] / jac[0, dep]
     return s
+
+
+def run_with(robot, controller, *, plant="pinocchio", disturbance=None, inner=None, **options):
+    """``ca.simulate`` with the :class:`~cyclic_arm.RunOptions` fields given as keywords (the tests' shorthand)."""
+    import cyclic_arm as ca
+
+    return ca.simulate(robot, controller, ca.RunOptions(**options), plant=plant, disturbance=disturbance, inner=inner)
+
+
+def run_on_surface(robot, controller, constraint=None, *, tangential=None, disturbance=None, **options):
+    """A constrained run on our plant, the true surface ``constraint`` (default the controller's model)."""
+    import cyclic_arm as ca
+
+    plant = ca.PinocchioPlant(constraint=constraint, tangential=tangential)
+    return run_with(robot, controller, plant=plant, disturbance=disturbance, **options)

@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 
 
 @pytest.fixture(scope="module")
 def short(two_link):
     ctrl = ca.CyclicController(ca.Cycle([[0.785, -0.785], [0.785, 0.0], [0.0, 0.0]], [1.0, 1.0, 1.0]))
-    return ca.simulate(two_link, ctrl, cycles=4, initial_offset=[0.05, -0.05])
+    return simulate(two_link, ctrl, RunOptions(cycles=4, initial_offset=[0.05, -0.05]))
 
 
 def test_repr_html_tabulates_each_cycle_with_units(short):

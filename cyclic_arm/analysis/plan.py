@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import count
 from ..control.cyclic import CyclicController
 from ..disturbance import Disturbance, PeriodicTorque
 from ..errors import ConfigError
@@ -83,8 +84,7 @@ def slow_plan(
     Raises:
         ConfigError: when ``samples`` < 2, or the slow model lacks the needed blocks.
     """
-    if int(samples) != samples or samples < 2:
-        raise ConfigError(f"samples must be an integer ≥ 2, got {samples!r}", field="samples")
+    count(samples, "samples", minimum=2)
     slow, basis, cycle = controller.slow, controller.basis, controller.cycle
     need = ("position", "velocity", "acceleration")
     if any(b not in slow.blocks for b in need):

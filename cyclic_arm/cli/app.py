@@ -12,11 +12,14 @@ import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
+from functools import partial
 
+from ..checks import number
 from ..errors import CyclicArmError, NativeBuildError
 from . import commands, design
 from .codes import EXIT_BAD_INPUT, EXIT_NO_NATIVE, EXIT_SIGINT, EXIT_SIGTERM, bad_input
 from .design import add_commands as add_design_commands
+from .design import flag_type
 from .paths import OUTPUT_FLAGS, check_output_path
 from .view import add_view_arguments
 
@@ -49,15 +52,9 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-def _cycles(text: str) -> int:
-    """A cycle count; ``1e6`` is accepted, so the budget (not the parser) refuses a huge one."""
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if not (math.isfinite(val) and val == int(val)):
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return int(val)
+#: A cycle count: a whole number (``1e6`` is accepted, so the budget, not the parser, refuses a
+#: huge one; :func:`main` refuses one below 1).
+_cycles = flag_type(float, partial(number, integer=True), "a positive integer")
 
 
 #: Range of ``--speed``: outside it a live playback would last years or show no frame.

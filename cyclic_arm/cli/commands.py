@@ -195,7 +195,7 @@ def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | 
     """
     from ..io import block_interrupts, unblock_interrupts
     from ..scenario import load_scenario, run_scenario, scenario_warnings, with_plant
-    from ..sim.loop import keep_results
+    from ..sim.core import keep_results
 
     if out is not None and not out:  # an empty --out asks for results and would silently write none
         raise ConfigError("must be a directory path, got ''", field="--out")

@@ -10,33 +10,50 @@ import argparse
 import csv
 import io
 import sys
+from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 
+from ..checks import count, positive_number
+from ..errors import ConfigError
 from ..io import atomic_write_bytes
 from .codes import EXIT_INCOMPLETE, EXIT_INFEASIBLE, EXIT_OK, EXIT_SIGINT
 
-__all__ = ["add_commands", "cmd_bases", "cmd_check", "cmd_region", "cmd_sweep"]
+__all__ = ["add_commands", "cmd_bases", "cmd_check", "cmd_region", "cmd_sweep", "flag_type"]
 
-def _positive_int(text: str) -> int:
-    try:
-        val = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if val < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return val
+T = TypeVar("T")
 
 
-def _positive_float(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not (np.isfinite(val) and val > 0):
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return val
+def flag_type(parse: Callable[[str], Any], check: Callable[[Any, str], T], what: str) -> Callable[[str], T]:
+    """An argparse ``type``: the flag's text read by ``parse``, then refused or kept by ``check``.
+
+    ``check`` is one of :mod:`cyclic_arm.checks` (called with an empty field: argparse names the
+    flag). A text ``parse`` cannot read is "must be {what}, got 'text'"; a value ``check``
+    refuses gets its message. Both are :class:`argparse.ArgumentTypeError`, one line on stderr.
+    """
+
+    def convert(text: str) -> T:
+        try:
+            val = parse(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+        try:
+            return check(val, "")
+        except ConfigError as exc:
+            raise argparse.ArgumentTypeError(exc.message) from None
+
+    return convert
+
+
+#: A positive integer, written as one (``2``, not ``2.0`` or ``1e4``).
+_positive_int = flag_type(int, count, "a positive integer")
+#: A finite number > 0.
+_positive_float = flag_type(float, positive_number, "a number")
+#: A positive integer, ``1e4`` accepted.
+_whole_count = flag_type(float, count, "a positive integer")
 
 
 #: Most samples per interval of ``check``: the plan keeps q, q̇, q̈ and τ at every sample,
@@ -46,17 +63,12 @@ MAX_SAMPLES = 10**5
 
 def _samples(text: str) -> int:
     """``--samples``: a positive integer (``1e4`` accepted) of at most :data:`MAX_SAMPLES`."""
-    try:
-        val = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
-    if not (np.isfinite(val) and val == int(val) and val >= 1):
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    val = _whole_count(text)
     if val > MAX_SAMPLES:
         raise argparse.ArgumentTypeError(
             f"{val:.3g} samples per interval need about {val * 4 * 8 * 8 / 1024**2:.3g} MiB per joint and interval "
             f"and more in the manipulability pass; over the limit of {MAX_SAMPLES:g}")
-    return int(val)
+    return val
 
 
 def _plan_csv(rep) -> bytes:
@@ -91,10 +103,12 @@ def cmd_check(args: argparse.Namespace) -> int:
     from ..scenario import build, load_scenario
 
     sc = load_scenario(args.scenario)
-    robot, ctrl, kw = build(sc)
+    # the slow plan is the joint points' own, on a surface too (its chart is checked below)
+    built = build(replace(sc, constraint=None, forces=None))
+    robot, ctrl = built.robot, built.controller
     if sc.task is not None:
         print(_task_table(sc, robot))
-    rep = check_plan(ctrl, robot, samples=args.samples, disturbance=kw["disturbance"])
+    rep = check_plan(ctrl, robot, samples=args.samples, disturbance=built.disturbance)
     print(format_report(rep))
     frame = sc.task.frame if sc.task is not None else (sc.constraint.frame if sc.constraint else robot.frame_names[-1])
     man = manipulability(rep.plan, robot, frame)
@@ -110,7 +124,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     if sc.constraint is not None:
         _chart_warning(sc)
     else:
-        eps_ok = _eps_check(sc, robot, ctrl, kw["eps"])
+        eps_ok = _eps_check(sc, robot, ctrl, built.options.eps)
     if args.out:
         path = atomic_write_bytes(Path(args.out) / "plan.csv", _plan_csv(rep))
         print(f"wrote {path}")
@@ -137,9 +151,9 @@ def _eps_check(sc, robot, ctrl, eps: float) -> bool:
 
 def _chart_warning(sc) -> None:
     """On a surface: warn when a projected point is near the fold of the controller's chart."""
-    from ..scenario import build_hybrid
+    from ..scenario import build
 
-    _, hctrl, _ = build_hybrid(sc)
+    hctrl = build(sc).controller
     chart = hctrl.chart
     conds = [chart.condition(q) for q in hctrl.joint_points]
     k = int(np.argmax(conds))
@@ -181,7 +195,7 @@ def cmd_region(args: argparse.Namespace) -> int:
     from ..sweep.executors import open_executor
 
     sc = load_scenario(args.scenario)
-    _, ctrl, _ = build(sc)
+    ctrl = build(sc).controller
     lyap = lyapunov(ctrl)
     eig = np.linalg.eigvalsh(lyap.X)
     print(f"slow closed loop: ρ(M) = {np.max(np.abs(np.linalg.eigvals(lyap.M))):.6g}, dim {lyap.M.shape[0]}; "

@@ -10,12 +10,12 @@ before the run, and :meth:`ViewOptions.render` acts on the Results after it.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..checks import positive_number
 from ..errors import ConfigError
 from ..viz.clips import default_cycles, parse_show_cycles
 from ..viz.server import loopback_zmq_url
@@ -76,9 +76,7 @@ class ViewOptions:
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> ViewOptions:
         """Check the flags (before any simulation); raises ConfigError naming the flag."""
-        speed = float(getattr(args, "speed", 1.0))
-        if not (math.isfinite(speed) and speed > 0):
-            raise ConfigError(f"must be a finite number > 0, got {speed:g}", field="--speed")
+        speed = positive_number(float(getattr(args, "speed", 1.0)), "--speed")
         shows = getattr(args, "show_cycles", None)
         html = getattr(args, "html", None)
         plots = getattr(args, "plots", None)

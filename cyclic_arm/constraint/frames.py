@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..checks import finite_vector, is_number, positive_number
 from ..errors import ConfigError
 from ..robot import Robot
 from .base import Constraint
@@ -27,9 +28,7 @@ MAX_OFFSET = 1e3
 
 
 def _unit(vec, fld: str) -> np.ndarray:
-    arr = np.asarray(vec, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ConfigError(f"must be 3 finite numbers, got {np.asarray(vec).tolist()}", field=fld)
+    arr = finite_vector(vec, 3, fld, items="numbers")
     norm = float(np.linalg.norm(arr))
     if norm < 1e-12:
         raise ConfigError("must be a non-zero vector", field=fld)
@@ -37,10 +36,7 @@ def _unit(vec, fld: str) -> np.ndarray:
 
 
 def _point(vec, fld: str) -> np.ndarray:
-    arr = np.asarray(vec, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ConfigError(f"must be 3 finite numbers [m], got {np.asarray(vec).tolist()}", field=fld)
-    return arr
+    return finite_vector(vec, 3, fld, unit="m", items="numbers")
 
 
 class FrameConstraint(Constraint):
@@ -146,8 +142,7 @@ class FramePlane(FrameConstraint):
     def __init__(self, robot: Robot, frame: str, normal, offset: float = 0.0) -> None:
         super().__init__(robot, frame, 1)
         self.normal = _unit(normal, "constraint.normal")
-        if (isinstance(offset, (bool, np.bool_)) or not isinstance(offset, (int, float, np.integer, np.floating))
-                or not np.isfinite(offset) or abs(offset) > MAX_OFFSET):
+        if not is_number(offset) or not np.isfinite(offset) or abs(offset) > MAX_OFFSET:
             raise ConfigError(f"must be a finite number of at most {MAX_OFFSET:g} m in magnitude (a plane beyond "
                               f"any arm's reach), got {offset!r}", field="constraint.offset")
         self.offset = float(offset)
@@ -175,9 +170,7 @@ class FrameSphere(FrameConstraint):
     def __init__(self, robot: Robot, frame: str, center, radius: float) -> None:
         super().__init__(robot, frame, 1)
         self.center = _point(center, "constraint.center")
-        if not (np.isfinite(radius) and radius > 0):
-            raise ConfigError(f"must be finite and > 0 m, got {radius}", field="constraint.radius")
-        self.radius = float(radius)
+        self.radius = positive_number(radius, "constraint.radius", unit="m")
         self.name = f"sphere c = {self.center.tolist()}, R = {self.radius:g} m (frame {frame!r})"
 
     def _phi(self, p: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..checks import nonnegative_number
 from .frames import FrameConstraint
 
 __all__ = ["TangentialReaction", "ViscousFriction"]
@@ -35,10 +35,8 @@ class ViscousFriction(TangentialReaction):
     """
 
     def __init__(self, constraint: FrameConstraint, coefficient: float) -> None:
-        if not (np.isfinite(coefficient) and coefficient >= 0):
-            raise ConfigError(f"must be finite and >= 0 N s/m, got {coefficient}", field="constraint.friction")
+        self.coefficient = nonnegative_number(coefficient, "constraint.friction", unit="N s/m")
         self.constraint = constraint
-        self.coefficient = float(coefficient)
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """r^t = J_p'(−b (I − Φ'Φ) ṗ) at (q, q̇) [N m]."""

@@ -17,6 +17,7 @@ from ..errors import ConfigError
 from ..laws import LAWS, Design, UpdateLaw, slow_radius
 from ..slow import Basis, SlowModel, lift, make_basis, triple_integrator
 from ..slow.model import check_invertible
+from .layout import ErrorLayout
 
 __all__ = ["CyclicController"]
 
@@ -85,6 +86,11 @@ class CyclicController:
         self.law: UpdateLaw = LAWS[law](self.design, **opts)
         # the gain the law really uses (laws other than "paper" take theirs from law_options)
         self.gain = opts["gain"] if "gain" in opts else (params["gain"].default if "gain" in params else None)
+
+    @property
+    def layout(self) -> ErrorLayout:
+        """The error blocks of z (the slow model's blocks, n columns each) and the position columns."""
+        return ErrorLayout.equal_blocks(self.slow.blocks, self.cycle.n)
 
     # --------------------------------------------------------------- law calls
     def reset(self, z0: np.ndarray) -> None:

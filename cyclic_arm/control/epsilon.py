@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import nonnegative_number, positive_number
 from ..cycle import Cycle
 from ..errors import ConfigError
 from ..robot import Robot
@@ -127,16 +128,14 @@ def corrected_maps(
     """
     if form not in ("linear", "pade"):
         raise ConfigError(f"unknown form {form!r}; valid: linear, pade", field="controller.options.form")
-    if not (np.isfinite(eps) and eps > 0):
-        raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
+    positive_number(eps, "controller.eps")
     if not (np.isfinite(scale) and 0 <= scale <= MAX_SCALE):
         raise ConfigError(
             f"must be in [0, {MAX_SCALE:g}] (a fraction of the first-order term: 0 is no correction, "
             f"1 the full term; beyond {MAX_SCALE:g} the maps are further off than with none), got {scale}",
             field="controller.options.scale",
         )
-    if not (np.isfinite(accel_lag) and accel_lag >= 0):
-        raise ConfigError(f"must be finite and >= 0 s, got {accel_lag}", field="controller.options.accel_lag")
+    nonnegative_number(accel_lag, "controller.options.accel_lag", unit="s")
     if cycle.n != robot.nv:
         raise ConfigError(f"each point must have {robot.nv} joint values, got {cycle.n}", field="cycle.points")
     ref = CyclicController(cycle, basis=basis)

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import positive_number
 from ..errors import ConfigError
 from ..laws import UpdateLaw
 from ..laws.base import affine_matrix
@@ -86,9 +87,7 @@ def first_order_plant(ctrl: CyclicController, robot: Robot, *, dt: float = 1e-3)
         ConfigError: a slow model other than Section 2's triple integrator, or a mismatch
             between the robot and the cycle (from :func:`~cyclic_arm.control.epsilon.corrected_maps`).
     """
-    if not (np.isfinite(dt) and dt > 0):
-        raise ConfigError(f"must be finite and > 0 s, got {dt}", field="simulation.dt")
-    lag = dt / 2.0
+    lag = positive_number(dt, "simulation.dt", unit="s") / 2.0
     # the end state is affine in ε: two evaluations give the lag-only part and the slope
     m1 = corrected_maps(robot, ctrl.cycle, 1.0, basis=ctrl.basis, accel_lag=lag)
     m2 = corrected_maps(robot, ctrl.cycle, 2.0, basis=ctrl.basis, accel_lag=lag)
@@ -201,8 +200,7 @@ def epsilon_limit(
     lo, hi = (float(v) for v in search)
     if not (0 < lo < hi and np.isfinite(hi)):
         raise ConfigError(f"search range must satisfy 0 < lo < hi, got {search}", field="search")
-    if not (np.isfinite(eps) and eps > 0):
-        raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
+    positive_number(eps, "controller.eps")
     plant = plant if plant is not None else first_order_plant(ctrl, robot, dt=dt)
     law = ctrl.law
 

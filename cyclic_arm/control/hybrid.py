@@ -27,6 +27,7 @@ from ..cycle import Cycle
 from ..errors import ConfigError, ConstraintError
 from ..slow import Basis, hybrid_basis, hybrid_model
 from .cyclic import CyclicController
+from .layout import ErrorLayout
 
 __all__ = ["HybridCycleController"]
 
@@ -148,6 +149,13 @@ class HybridCycleController:
     def P(self) -> list[np.ndarray]:  # noqa: N802
         """P_k of the stacked model (diag(P_k^ζ, Π_k))."""
         return self.cyclic.P
+
+    @property
+    def layout(self) -> ErrorLayout:
+        """The blocks "tangent" (ρ = [ζ; ζ̇; ζ̈]) and "force" (χ) of the stacked state; ζ for the divergence rule."""
+        p = self.n - self.m
+        columns = {"tangent": slice(0, 3 * p), "force": slice(3 * p, self.targets.shape[1])}
+        return ErrorLayout(("tangent", "force"), columns, slice(0, p), position_label="ζ", true_position=False)
 
     @property
     def law_name(self) -> str:

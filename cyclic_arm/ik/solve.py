@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..checks import finite_vector
 from ..constraint.base import Constraint
 from ..errors import ConfigError, RobotNotFound
 from ..robot import Robot
@@ -199,10 +200,7 @@ def solve_points(
     if seed is None:
         q = np.clip(pin.neutral(robot.model), lo, hi)
     else:
-        q = np.asarray(seed, float)
-        if q.shape != (robot.nv,) or not np.all(np.isfinite(q)):
-            raise ConfigError(f"must be {robot.nv} finite joint values [rad]", field="cycle.seed")
-        q = np.clip(q, lo, hi)
+        q = np.clip(finite_vector(seed, robot.nv, "cycle.seed", unit="rad", items="joint values"), lo, hi)
     fid = robot.frame_id(frame)
     points, pres, ores, steps = [], [], [], []
     for k, pose in enumerate(poses):

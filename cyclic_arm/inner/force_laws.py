@@ -42,6 +42,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..checks import is_number
 from ..errors import ConfigError
 from .hybrid import holding_integrators
 
@@ -166,7 +167,7 @@ FORCE_LAWS: dict[str, type[TickLaw]] = {"paper": PaperForceLaw, "compliant": Com
 
 def _force_gain(k, *, stable_only: bool = True) -> float:
     """k as a float: a number ≥ 0, and below 1 (the one-tick-late loop's stability) if ``stable_only``."""
-    number = not isinstance(k, bool) and isinstance(k, (int, float)) and np.isfinite(k) and k >= 0
+    number = is_number(k) and np.isfinite(k) and k >= 0
     if not number or (stable_only and k >= 1):
         raise ConfigError(f"must be a number in [0, 1), got {k!r} (from 1 on, a force error read one tick late "
                           "grows)" if stable_only else f"must be a number >= 0, got {k!r}", field="plant.force_gain")

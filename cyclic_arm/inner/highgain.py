@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..checks import positive_number
 from ..slow.basis import Basis, iterated_integrals
 from .base import InnerLoop
 
@@ -25,9 +25,7 @@ class HighGainLoop(InnerLoop):
     """
 
     def __init__(self, eps: float, n: int) -> None:
-        if not (np.isfinite(eps) and eps > 0):
-            raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
-        self.eps = float(eps)
+        self.eps = positive_number(eps, "controller.eps")
         self.n = int(n)
         self.damping = np.full(self.n, 1.0 / self.eps)
         self.eta = np.zeros(self.n)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..checks import positive_number
 from ..slow.basis import Basis, iterated_integrals
 
 __all__ = ["HybridHighGainLoop", "holding_integrators"]
@@ -40,9 +40,7 @@ class HybridHighGainLoop:
     """
 
     def __init__(self, eps: float, independent: np.ndarray, n: int, m: int) -> None:
-        if not (np.isfinite(eps) and eps > 0):
-            raise ConfigError(f"eps must be finite and > 0, got {eps}", field="controller.eps")
-        self.eps = float(eps)
+        self.eps = positive_number(eps, "controller.eps")
         self.independent = np.asarray(independent, int)
         self.n, self.m = int(n), int(m)
         self.p = self.n - self.m

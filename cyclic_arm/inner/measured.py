@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..checks import count, positive_number
 from ..errors import ConfigError
 from ..sensors import Encoder
 from ..slow.basis import Basis
@@ -75,12 +76,8 @@ class EncoderMeasurement(InnerLoop):
                 f"{type(inner).__name__} already samples its own sensor; wrap a loop without position feedback",
                 field="sensors",
             )
-        if not (np.isfinite(dt) and dt > 0):
-            raise ConfigError(f"must be finite and > 0 s, got {dt}", field="simulation.dt")
-        if int(degree) != degree or degree < 2:
-            raise ConfigError(
-                f"must be an integer >= 2 (q̈ needs a quadratic term), got {degree}", field="sensors.degree"
-            )
+        positive_number(dt, "simulation.dt", unit="s")
+        count(degree, "sensors.degree", minimum=2, note="q̈ needs a quadratic term")
         samples = round(window / dt) + 1
         if not np.isfinite(window) or samples < degree + 2:
             raise ConfigError(

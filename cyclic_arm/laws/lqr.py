@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from ..checks import is_number
 from ..errors import GainError
 from .base import Design, UpdateLaw
 
@@ -37,7 +38,7 @@ class LiftedLQRLaw(UpdateLaw):
     def __init__(self, design: Design, *, rho: float = 0.1, q_int: float = 10.0) -> None:
         super().__init__(design)
         for name, val in (("rho", rho), ("q_int", q_int)):
-            if isinstance(val, (bool, np.bool_)) or not isinstance(val, (int, float, np.integer, np.floating)):
+            if not is_number(val):
                 raise GainError(f"lifted-lqr needs a number, got {type(val).__name__} {val!r}",
                                 field=f"controller.options.{name}")
             if not (np.isfinite(val) and WEIGHT_RANGE[0] <= val <= WEIGHT_RANGE[1]):

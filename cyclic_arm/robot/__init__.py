@@ -2,13 +2,23 @@
 
 This is the only room, together with the constraint layer, that talks to Pinocchio for
 kinematics and dynamics. :mod:`.catalog` says which robots exist, :mod:`.load` builds them,
-:mod:`.model` is the :class:`Robot` itself and :mod:`.meshes` guards the files its
-visuals may read.
+:mod:`.model` is the :class:`Robot` itself, :mod:`.meshes` guards the files its
+visuals may read and :mod:`.payload` makes a copy that carries a point mass.
 """
 
 from .catalog import BUNDLED_ROBOTS, available_robots
 from .load import load_robot
 from .meshes import MeshPathError, check_mesh_paths
 from .model import Robot
+from .payload import Payload, with_payload
 
-__all__ = ["BUNDLED_ROBOTS", "MeshPathError", "Robot", "available_robots", "check_mesh_paths", "load_robot"]
+__all__ = [
+    "BUNDLED_ROBOTS",
+    "MeshPathError",
+    "Payload",
+    "Robot",
+    "available_robots",
+    "check_mesh_paths",
+    "load_robot",
+    "with_payload",
+]

@@ -14,12 +14,12 @@ from pathlib import Path
 
 from .joints import mimic_group, urdf_mimics
 
-__all__ = ["BUNDLED_ROBOTS", "LOCKS_GROUP", "available_robots"]
+__all__ = ["BUNDLED_ROBOTS", "LOCKS_GROUP", "available_robots", "bundled_urdf", "example_kind", "example_robot_names"]
 
 BUNDLED_ROBOTS: dict[str, str] = {"two_link_paper": "two_link_paper.urdf"}
 
 
-def _bundled_urdf(name: str) -> Path:
+def bundled_urdf(name: str) -> Path:
     """Path of a bundled URDF [file], from the installed package or the source tree."""
     fname = BUNDLED_ROBOTS[name]
     try:
@@ -31,7 +31,7 @@ def _bundled_urdf(name: str) -> Path:
     return Path(__file__).resolve().parent.parent.parent / "urdf" / fname
 
 
-def _example_robot_names() -> list[str]:
+def example_robot_names() -> list[str]:
     """Names that example-robot-data can load."""
     from example_robot_data.robots_loader import ROBOTS
 
@@ -55,7 +55,7 @@ def _example_urdf(name: str) -> Path | None:
 
 
 @cache
-def _example_kind(name: str) -> str:
+def example_kind(name: str) -> str:
     """How example-robot-data describes ``name``, without loading it (a few ms, cached).
 
     ``"sdf"`` (an SDF file: not loadable with this Pinocchio), ``"floating"`` (its loader puts a
@@ -154,9 +154,9 @@ def available_robots() -> dict[str, list[str]]:
     move no mass; ``refused``: the other example-robot-data names, ``name (reason)``: floating
     base or SDF.
     """
-    names = _example_robot_names()
+    names = example_robot_names()
     why = {"floating": "floating base", "sdf": "SDF model"}
-    kinds = {n: _example_kind(n) for n in names}
+    kinds = {n: example_kind(n) for n in names}
     return {
         "bundled": sorted(BUNDLED_ROBOTS),
         "example-robot-data": [n for n in names if kinds[n] == "arm"],

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from ..errors import RobotModelError, RobotNotFound
 from .capture import native_output
-from .catalog import BUNDLED_ROBOTS, _bundled_urdf, _example_kind, _example_robot_names
+from .catalog import BUNDLED_ROBOTS, bundled_urdf, example_kind, example_robot_names
 from .joints import Mimic, joint_coordinates, mimic_group, pinocchio_configuration, urdf_mimics
 from .model import Robot
 
@@ -84,7 +84,7 @@ def load_robot(
     roots: tuple[str, ...] = ()
     source_field = "robot.urdf"
     if src in BUNDLED_ROBOTS:
-        urdf = _bundled_urdf(src)
+        urdf = bundled_urdf(src)
         model, name = _build_model(urdf), src
         pkg = pkg or (str(urdf.parent),)
     elif src.endswith(".urdf") or Path(src).suffix == ".urdf" or "/" in src:
@@ -92,7 +92,7 @@ def load_robot(
         model, name = _build_model(urdf), urdf.stem
         pkg = pkg or (str(urdf.parent),)
     else:
-        names = _example_robot_names()
+        names = example_robot_names()
         if src not in names:
             raise RobotNotFound(
                 f"unknown robot {src!r}; bundled: {', '.join(sorted(BUNDLED_ROBOTS))}; "
@@ -101,7 +101,7 @@ def load_robot(
             )
         import example_robot_data as erd
 
-        kind = _example_kind(src)
+        kind = example_kind(src)
         if kind == "sdf":
             raise RobotModelError(
                 f"robot {src!r} is an SDF model, which this Pinocchio build cannot load; give a URDF instead",

@@ -1,16 +1,18 @@
-"""A validated scenario -> robot, controller and the simulator's arguments, and the run.
+"""A validated scenario -> the robot, the controller, the run's options and the plant, and the run.
 
-One prelude serves the free and the constrained arm: load the robot, check the points
-against it, build the disturbance and the shared simulation arguments. Then
-:func:`build` adds the free arm's controller (and inner loop) and :func:`build_hybrid`
-the surfaces and the hybrid controller of Section 3.
+One :func:`build` serves the free and the constrained arm: load the robot, check the points
+against it, resolve ε, build the disturbance and the :class:`~cyclic_arm.sim.RunOptions`
+(the ``[simulation]`` table key by key), the controller (Section 2's, or the surfaces and the
+hybrid controller of Section 3) and the plant the ``[plant]`` table names, from the registry
+:data:`~cyclic_arm.sim.plants.PLANTS`. :func:`run_scenario` hands them to the one
+:func:`~cyclic_arm.sim.simulate`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -22,20 +24,18 @@ from ..control.epsilon_limit import predicted_limit
 from ..control.hybrid import HybridCycleController
 from ..disturbance import PeriodicTorque
 from ..errors import ConfigError
-from ..inner import EncoderMeasurement, HighGainLoop
+from ..inner import EncoderMeasurement, HighGainLoop, InnerLoop
 from ..inner.force_laws import check_force_law
 from ..results import Results
 from ..robot import Robot, load_robot
 from ..sensors import Encoder
-from ..sim.free import simulate
-from ..sim.hybrid import simulate_hybrid
-from ..sim.plants.contact import PlaneContact
-from ..sim.ticks import simulate_hybrid_on, simulate_on
+from ..sim import PLANTS, Plant, RunOptions, simulate
+from ..sim.plants import PinocchioPlant, PlaneContact, TickPlant
 from .fields import number, string
 from .spec import RobotSpec, Scenario
 
-__all__ = ["AUTO_EPS_FRACTION", "build", "build_hybrid", "load_scenario_robot", "make_surface",
-           "resolve_eps", "run_scenario"]
+__all__ = ["AUTO_EPS_FRACTION", "Built", "build", "load_scenario_robot", "make_surface", "resolve_eps",
+           "run_scenario"]
 
 #: ``[controller] eps = "auto"`` takes this fraction of the predicted largest ε: the prediction
 #: is first order and linear, and near the limit the cycle converges too slowly to be useful
@@ -77,8 +77,38 @@ def load_scenario_robot(spec: RobotSpec) -> Robot:
                       gravity=spec.gravity)
 
 
-def _prelude(sc: Scenario) -> tuple[Robot, dict[str, Any], Scenario]:
-    """The robot, checked against the cycle, the arguments both simulators take, and ``sc`` with ε resolved."""
+@dataclass(frozen=True)
+class Built:
+    """What a scenario builds: everything :func:`~cyclic_arm.sim.simulate` takes.
+
+    Attributes:
+        robot: the arm. controller: the cycle controller (free or hybrid).
+        options: the run's options ([simulation], ε of [controller]).
+        plant: the plant of ``[plant]``, with its settings.
+        disturbance: the ``[disturbance]`` torque, or None. inner: the inner loop of ``[sensors]``, or None.
+        scenario: the scenario, with ε resolved.
+    """
+
+    robot: Robot
+    controller: CyclicController | HybridCycleController
+    options: RunOptions
+    plant: Plant
+    disturbance: PeriodicTorque | None
+    inner: InnerLoop | None
+    scenario: Scenario
+
+
+def _options(sc: Scenario, n: int) -> RunOptions:
+    """The ``[simulation]`` table, key by key, and ``[controller] eps`` as RunOptions."""
+    sim = sc.simulation
+    off = sim.initial_offset
+    if off is not None and len(off) != n:
+        raise ConfigError(f"must have {n} entries, got {len(off)}", field="simulation.initial_offset")
+    return sim.replace(eps=sc.controller.eps)
+
+
+def build(sc: Scenario) -> Built:
+    """The robot, controller, options and plant of a scenario, free or constrained (``[constraint]``)."""
     robot = load_scenario_robot(sc.robot)
     n = robot.nv
     if sc.cycle.n != n:
@@ -86,26 +116,19 @@ def _prelude(sc: Scenario) -> tuple[Robot, dict[str, Any], Scenario]:
                           f"got {sc.cycle.n}", field="cycle.points")
     sc.cycle.check_limits(robot.lower, robot.upper)
     sc, _ = resolve_eps(sc, robot)
-    off = sc.simulation.initial_offset
-    if off is not None and len(off) != n:
-        raise ConfigError(f"must have {n} entries, got {len(off)}", field="simulation.initial_offset")
-    kwargs = {
-        "cycles": sc.simulation.cycles,
-        "eps": sc.controller.eps,
-        "dt": sc.simulation.dt,
-        "disturbance": PeriodicTorque.build(n, **sc.disturbance) if sc.disturbance is not None else None,
-        "initial_offset": None if off is None else np.array(off),
-        "record": sc.simulation.record,
-        "record_every": sc.simulation.record_every,
-        "divergence_bound": sc.simulation.divergence_bound,
-        "step": sc.simulation.step,
-    }
-    return robot, kwargs, sc
+    options = _options(sc, n)
+    dist = PeriodicTorque.build(n, **sc.disturbance) if sc.disturbance is not None else None
+    if sc.constraint is not None:
+        ctrl, true, tangential = _hybrid(sc, robot)
+        inner = None
+    else:
+        ctrl, inner = _free(sc, robot)
+        true = tangential = None
+    return Built(robot, ctrl, options, make_scenario_plant(sc, true, tangential), dist, inner, sc)
 
 
-def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
-    """Robot, controller and :func:`~cyclic_arm.sim.free.simulate` keyword arguments of a free-arm scenario."""
-    robot, kwargs, sc = _prelude(sc)
+def _free(sc: Scenario, robot: Robot) -> tuple[CyclicController, InnerLoop | None]:
+    """The free arm's controller and, with ``[sensors]``, its measured inner loop."""
     opts = dict(sc.controller.options)
     if sc.controller.law == "eps-corrected" and not {"L", "P"} <= set(opts):
         # a model-based law: its corrected maps come from the robot, which only the scenario knows
@@ -123,7 +146,7 @@ def build(sc: Scenario) -> tuple[Robot, CyclicController, dict[str, Any]]:
         encoder = Encoder(**{k: v for k, v in sc.sensors.items() if k in enc_keys})
         fit = {k: v for k, v in sc.sensors.items() if k in ("window", "degree")}
         inner = EncoderMeasurement(HighGainLoop(sc.controller.eps, robot.nv), encoder, dt=sc.simulation.dt, **fit)
-    return robot, ctrl, {**kwargs, "inner": inner}
+    return ctrl, inner
 
 
 def make_surface(robot: Robot, kind: str, frame: str, geo: dict[str, Any]) -> FrameConstraint:
@@ -132,12 +155,9 @@ def make_surface(robot: Robot, kind: str, frame: str, geo: dict[str, Any]) -> Fr
     return make_constraint(robot, kind, frame, **kwargs)
 
 
-def build_hybrid(sc: Scenario) -> tuple[Robot, HybridCycleController, dict[str, Any]]:
-    """Robot, hybrid controller and :func:`~cyclic_arm.sim.hybrid.simulate_hybrid` arguments (``[constraint]``)."""
+def _hybrid(sc: Scenario, robot: Robot) -> tuple[HybridCycleController, FrameConstraint, ViscousFriction | None]:
+    """The hybrid controller on the model surface, the true surface and its friction (``[constraint]``)."""
     spec = sc.constraint
-    if spec is None:
-        raise ConfigError("the scenario has no [constraint] table", field="constraint")
-    robot, kwargs, sc = _prelude(sc)
     true = make_surface(robot, spec.kind, spec.frame, spec.geometry)
     model = true if spec.model_kind is None else make_surface(robot, spec.model_kind, spec.frame, spec.model_geometry)
     forces = np.array(sc.forces, dtype=float)
@@ -151,17 +171,7 @@ def build_hybrid(sc: Scenario) -> tuple[Robot, HybridCycleController, dict[str, 
                                  basis=sc.controller.basis, law=sc.controller.law,
                                  law_options=sc.controller.options, independent=spec.independent)
     tangential = ViscousFriction(true, spec.friction) if spec.friction > 0 else None
-    return robot, ctrl, {"constraint": true, **kwargs, "tangential": tangential}
-
-
-def overrides(kwargs: dict[str, Any], *, cycles: int | None, record: bool | None) -> dict[str, Any]:
-    """Simulation keyword arguments with the CLI's ``--cycles`` and recording applied."""
-    out = dict(kwargs)
-    if cycles is not None:
-        out["cycles"] = cycles
-    if record is not None:
-        out["record"] = record
-    return out
+    return ctrl, true, tangential
 
 
 @contextmanager
@@ -179,8 +189,8 @@ def step_field() -> Iterator[None]:
 FORCE_KEYS = ("force_law", "force_gain")
 
 
-def contact_of(sc: Scenario):
-    """The :class:`~cyclic_arm.sim.plants.contact.PlaneContact` of a ``[constraint]`` plane on MuJoCo."""
+def contact_of(sc: Scenario) -> PlaneContact:
+    """The :class:`~cyclic_arm.sim.plants.PlaneContact` of a ``[constraint]`` plane on an engine's contact."""
     geo = sc.constraint.geometry
     settings = {k: v for k, v in (sc.contact or {}).items() if k not in FORCE_KEYS}
     radius = settings.pop("contact_radius", 0.01)
@@ -195,35 +205,43 @@ def force_law_of(sc: Scenario) -> dict[str, Any]:
     return {"force_law": name, "force_gain": k}
 
 
+def make_scenario_plant(sc: Scenario, true: FrameConstraint | None, tangential: ViscousFriction | None) -> Plant:
+    """The plant ``[plant] engine`` names, with the scenario's settings.
+
+    Our plant takes the true surface (a rigid one) and its friction; a plant whose engine a
+    servo drives takes the contact of a ``[constraint]`` plane and the servo's force law.
+    """
+    cls = PLANTS[sc.plant]
+    if issubclass(cls, PinocchioPlant):
+        return cls(constraint=true, tangential=tangential, payload=sc.payload)
+    if issubclass(cls, TickPlant):
+        contact = contact_of(sc) if sc.constraint is not None else None
+        return cls(contact=contact, payload=sc.payload, **force_law_of(sc))
+    return cls()
+
+
 def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[[int, int], None] | None = None,
                  record: bool | None = None) -> Results:
-    """Build and simulate a scenario; ``cycles``/``record`` override the file.
+    """Build and simulate a scenario on its plant; ``cycles``/``record`` override the file.
 
-    A scenario with a ``[constraint]`` table runs the hybrid scheme of Section 3; a plant
-    other than ours (``[plant] engine``) runs through the servo API
-    (:func:`cyclic_arm.sim.ticks.simulate_on`; on a contact, :func:`~cyclic_arm.sim.ticks.simulate_hybrid_on`).
+    A scenario with a ``[constraint]`` table runs the hybrid scheme of Section 3; every plant
+    goes through the one :func:`~cyclic_arm.sim.simulate`.
     """
-    hybrid = sc.constraint is not None
-    robot, ctrl, kwargs = build_hybrid(sc) if hybrid else build(sc)
-    kwargs = overrides(kwargs, cycles=cycles, record=record)
-    if sc.plant != "pinocchio" and hybrid:
-        keep = ("cycles", "eps", "dt", "disturbance", "initial_offset", "divergence_bound")
-        res = simulate_hybrid_on(sc.plant, robot, ctrl, kwargs["constraint"], contact=contact_of(sc),
-                                 progress=progress, **force_law_of(sc), **{k: kwargs[k] for k in keep})
-    elif sc.plant != "pinocchio":
-        kwargs = {k: v for k, v in kwargs.items() if k not in ("inner", "step")}
-        res = simulate_on(sc.plant, robot, ctrl, progress=progress, **kwargs)
-    else:
-        run = simulate_hybrid if hybrid else simulate
-        with step_field():
-            res = run(robot, ctrl, progress=progress, **kwargs)
-        res.meta["plant"] = "pinocchio"
+    b = build(sc)
+    changes: dict[str, Any] = {"progress": progress}
+    if cycles is not None:
+        changes["cycles"] = cycles
+    if record is not None:
+        changes["record"] = record
+    options = b.options.replace(**changes)
+    with step_field():
+        res = simulate(b.robot, b.controller, options, plant=b.plant, disturbance=b.disturbance, inner=b.inner)
     res.meta["scenario"] = sc.name
     if sc.controller.eps == "auto":  # the ε the run used, and the prediction it is a fraction of
-        res.meta["eps_auto"] = {"fraction": AUTO_EPS_FRACTION, "predicted_limit": kwargs["eps"] / AUTO_EPS_FRACTION,
-                                "eps": kwargs["eps"]}
-    res.meta["slow_radius"] = ctrl.slow_radius()
-    if hybrid:
+        eps = options.eps
+        res.meta["eps_auto"] = {"fraction": AUTO_EPS_FRACTION, "predicted_limit": eps / AUTO_EPS_FRACTION, "eps": eps}
+    res.meta["slow_radius"] = b.controller.slow_radius()
+    if sc.constraint is not None:
         res.meta["friction"] = sc.constraint.friction
     if sc.task is not None:
         res.meta["task_space"] = sc.task.summary()

@@ -1,11 +1,14 @@
-"""The keys a scenario file may hold, and the checks of its values (each error names ``table.key``)."""
+"""The keys a scenario file may hold, and the checks of its values (each error names ``table.key``).
+
+``number`` and ``string`` are :mod:`cyclic_arm.checks`'s, re-exported here.
+"""
 
 from __future__ import annotations
 
-import math
 import re
 from typing import Any
 
+from ..checks import number, string
 from ..errors import ConfigError
 
 __all__ = ["GEOMETRY", "MAX_DEPTH", "MAX_FILE_BYTES", "MODEL_KEYS", "TABLES", "check_document", "number", "string",
@@ -24,10 +27,11 @@ TABLES = {
     "cycle": {"points", "durations", "forces", "frame", "positions", "orientations", "seed"},
     "controller": {"eps", "gain", "basis", "law", "options"},
     "disturbance": {"amplitude", "offset", "phase", "period"},
-    "simulation": {"cycles", "dt", "initial_offset", "record", "record_every", "divergence_bound", "step"},
+    "simulation": {"cycles", "dt", "q0", "initial_offset", "initial_force", "start_in_equilibrium", "record",
+                   "record_every", "divergence_bound", "divergence_growth", "step", "max_memory", "max_steps"},
     "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
     "plant": {"engine", "solref", "solimp", "friction", "contact_radius", "cone", "impratio", "solreffriction",
-              "force_law", "force_gain"},
+              "force_law", "force_gain", "payload"},
     "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
                    "independent"},
     "viz": {"frames"},
@@ -72,31 +76,11 @@ def check_document(text: str, fld: str, source: str | None = None) -> None:
             depth = max(0, depth - 1)
 
 
-def number(val: Any, fld: str, *, positive: bool = False, integer: bool = False) -> float:
-    """A finite number (an int when ``integer``); booleans and strings are refused."""
-    if isinstance(val, bool) or not isinstance(val, (int, float)):
-        raise ConfigError(f"must be a number, got {type(val).__name__} {val!r}", field=fld)
-    if not math.isfinite(val):
-        raise ConfigError(f"must be finite, got {val!r}", field=fld)
-    if integer and int(val) != val:
-        raise ConfigError(f"must be an integer, got {val!r}", field=fld)
-    if positive and val <= 0:
-        raise ConfigError(f"must be > 0, got {val!r}", field=fld)
-    return int(val) if integer else float(val)
-
-
 def vector(val: Any, fld: str) -> tuple[float, ...]:
     """A list of finite numbers."""
     if not isinstance(val, list):
         raise ConfigError(f"must be a list of numbers, got {type(val).__name__}", field=fld)
     return tuple(number(x, f"{fld}[{i}]") for i, x in enumerate(val))
-
-
-def string(val: Any, fld: str) -> str:
-    """A non-empty string."""
-    if not isinstance(val, str) or not val:
-        raise ConfigError(f"must be a non-empty string, got {val!r}", field=fld)
-    return val
 
 
 def strings(val: Any, fld: str) -> tuple[str, ...]:

@@ -21,10 +21,12 @@ import numpy as np
 
 from ..cycle import Cycle
 from ..errors import ConfigError
-from ..sim.plants import ENGINES
+from ..robot.payload import Payload
+from ..sim.options import RunOptions
+from ..sim.plants import PLANTS
 from ..sim.steps import step_names
 from .fields import GEOMETRY, MAX_FILE_BYTES, MODEL_KEYS, TABLES, check_document, number, string, strings, table, vector
-from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario, SimulationSpec
+from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario
 from .task import parse_task, resolve_task
 
 __all__ = ["DEFAULT_SCENARIO", "load_scenario", "parse_constraint", "parse_forces", "parse_scenario",
@@ -128,10 +130,14 @@ def parse_scenario(
 
     sim = table(doc, "simulation", False)
     off = sim.get("initial_offset")
+    for key in ("record", "start_in_equilibrium"):
+        if key in sim and not isinstance(sim[key], bool):
+            raise ConfigError(f"must be true or false, got {sim[key]!r}", field=f"simulation.{key}")
     record = sim.get("record", False)
-    if not isinstance(record, bool):
-        raise ConfigError(f"must be true or false, got {record!r}", field="simulation.record")
-    simulation = SimulationSpec(
+    optional = {key: vector(sim[key], f"simulation.{key}") for key in ("q0", "initial_force") if key in sim}
+    optional.update({key: number(sim[key], f"simulation.{key}", positive=True) for key in ("max_memory", "max_steps")
+                     if key in sim})
+    simulation = RunOptions(
         cycles=number(sim.get("cycles", 40), "simulation.cycles", positive=True, integer=True),
         dt=number(sim.get("dt", 1e-3), "simulation.dt", positive=True),
         initial_offset=None if off is None else vector(off, "simulation.initial_offset"),
@@ -139,6 +145,9 @@ def parse_scenario(
         record_every=number(sim.get("record_every", 10), "simulation.record_every", positive=True, integer=True),
         divergence_bound=number(sim.get("divergence_bound", 50.0), "simulation.divergence_bound", positive=True),
         step=string(sim.get("step", "auto"), "simulation.step"),
+        divergence_growth=number(sim.get("divergence_growth", 10.0), "simulation.divergence_growth", positive=True),
+        start_in_equilibrium=sim.get("start_in_equilibrium", True),
+        **optional,
     )
     sensors = None
     if "sensors" in doc:
@@ -164,9 +173,11 @@ def parse_scenario(
                           f"{', '.join(valid)}", field="simulation.step")
     plant_tab = table(doc, "plant", False)
     plant = string(plant_tab.get("engine", "pinocchio"), "plant.engine")
-    contact = {k: (tuple(v) if isinstance(v, list) else v) for k, v in plant_tab.items() if k != "engine"} or None
+    contact = {k: (tuple(v) if isinstance(v, list) else v) for k, v in plant_tab.items()
+               if k not in ("engine", "payload")} or None
+    payload = parse_payload(plant_tab["payload"]) if "payload" in plant_tab else None
     sc = Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces, task,
-                  contact=contact)
+                  contact=contact, payload=payload)
     if "viz" in doc:  # the viewers' [viz] table; its frames are checked against the robot (loaded only then)
         from .build import load_scenario_robot
         sc = sc.with_viz(table(doc, "viz", False), load_scenario_robot(robot).frame_names)
@@ -209,32 +220,63 @@ def _check_points(r: int, n: int) -> None:
                           field="cycle.points")
 
 
+#: The keys of ``[plant] payload``.
+PAYLOAD_KEYS = {"frame", "mass", "com"}
+
+
+def parse_payload(tab: Any) -> Payload:
+    """``[plant] payload = { frame = "tool0", mass = 0.5, com = [0, 0, 0.05] }``: mass [kg], com [m] in the frame."""
+    fld = "plant.payload"
+    if not isinstance(tab, dict):
+        raise ConfigError(f"must be a table {{ frame, mass, com }}, got {type(tab).__name__}", field=fld)
+    unknown = sorted(set(tab) - PAYLOAD_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown key {unknown[0]!r}; valid keys: com, frame, mass", field=f"{fld}.{unknown[0]}")
+    for key in ("frame", "mass"):
+        if key not in tab:
+            raise ConfigError("missing key", field=f"{fld}.{key}")
+    com = vector(tab["com"], f"{fld}.com") if "com" in tab else (0.0, 0.0, 0.0)
+    return Payload(string(tab["frame"], f"{fld}.frame"), number(tab["mass"], f"{fld}.mass"), com)
+
+
 def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario:
-    """``sc`` run on the plant ``engine``; refuses what that plant cannot run (naming ``field``)."""
-    if engine not in ENGINES:
-        raise ConfigError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}", field=field)
-    if engine == "pinocchio" and sc.contact is not None:
-        raise ConfigError(f"[plant] {', '.join(sorted(sc.contact))} set(s) a MuJoCo contact or its servo's law; our "
-                          "plant's surface is rigid (set [plant] engine = \"mujoco\")", field="plant")
-    if engine != "pinocchio":
-        if sc.constraint is not None:
+    """``sc`` run on the plant ``engine``; refuses what that plant cannot run (naming ``field``).
+
+    The plant's class in :data:`~cyclic_arm.sim.plants.PLANTS` says what it can run (its
+    capabilities) and which ``[plant]`` keys it takes.
+    """
+    if engine not in PLANTS:
+        raise ConfigError(f"unknown engine {engine!r}; valid: {', '.join(PLANTS)}", field=field)
+    cls = PLANTS[engine]
+    extra = sorted(set(sc.contact or {}) - cls.keys)
+    if extra:
+        takers = [name for name, other in PLANTS.items() if set(extra) <= other.keys]
+        raise ConfigError(f"[plant] {', '.join(extra)} set(s) a MuJoCo contact or its servo's law; the {engine} "
+                          f"plant's surface is rigid (set [plant] engine = \"{(takers or ['mujoco'])[0]}\")",
+                          field="plant")
+    if sc.constraint is not None:
+        if not cls.can("surface"):
+            if not cls.can("plane-contact"):
+                raise ConfigError(f"the {engine} plant runs free arms only, not a [constraint]", field=field)
             if sc.constraint.kind != "plane":
                 raise ConfigError(f"the {engine} plant models a [constraint] plane only, not a {sc.constraint.kind}",
                                   field=field)
-            if sc.constraint.friction:
-                raise ConfigError(f"constraint.friction is our plant's viscous friction; on {engine} set "
-                                  "[plant] friction (the contact's sliding friction)", field=field)
             from .build import contact_of, force_law_of
 
             contact_of(sc)  # its values are checked here, before any run
             force_law_of(sc)
-        elif sc.contact is not None:
-            raise ConfigError("[plant] contact settings need a [constraint] plane", field="plant")
-        if sc.sensors is not None:
-            raise ConfigError(f"[sensors] are simulated on the pinocchio plant only, not on {engine}", field=field)
-        if sc.simulation.step != "auto":
-            raise ConfigError(f"[simulation] step chooses our own step loops; the {engine} plant steps itself",
-                              field=field)
+        if sc.constraint.friction and not cls.can("tangential"):
+            raise ConfigError(f"constraint.friction is our plant's viscous friction; on {engine} set "
+                              "[plant] friction (the contact's sliding friction)", field=field)
+    elif sc.contact is not None:
+        raise ConfigError("[plant] contact settings need a [constraint] plane", field="plant")
+    if sc.payload is not None and not cls.can("payload"):
+        raise ConfigError(f"the {engine} plant carries no payload", field="plant.payload")
+    if sc.sensors is not None and not cls.can("inner-loops"):
+        raise ConfigError(f"[sensors] are simulated on the pinocchio plant only, not on {engine}", field=field)
+    if sc.simulation.step != "auto" and not cls.can("step-loops"):
+        raise ConfigError(f"[simulation] step chooses our own step loops; the {engine} plant steps itself",
+                          field=field)
     return replace(sc, plant=engine)
 
 

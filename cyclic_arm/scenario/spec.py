@@ -7,8 +7,10 @@ from pathlib import Path
 from typing import Any
 
 from ..cycle import Cycle
+from ..robot.payload import Payload
+from ..sim.options import RunOptions
 
-__all__ = ["ConstraintSpec", "ControllerSpec", "RobotSpec", "Scenario", "SimulationSpec", "TaskSpaceCycle", "VizSpec"]
+__all__ = ["ConstraintSpec", "ControllerSpec", "RobotSpec", "Scenario", "TaskSpaceCycle", "VizSpec"]
 
 
 @dataclass(frozen=True)
@@ -77,23 +79,6 @@ class ControllerSpec:
 
 
 @dataclass(frozen=True)
-class SimulationSpec:
-    """``[simulation]``: cycles, dt [s], initial offset [rad], recording, divergence bound [rad], step loop.
-
-    ``step`` is ``simulate``'s (:func:`cyclic_arm.sim.steps.step_names` ``("free")``) or, with a
-    ``[constraint]`` table, ``simulate_hybrid``'s (``step_names("hybrid")``).
-    """
-
-    cycles: int = 40
-    dt: float = 1e-3
-    initial_offset: tuple[float, ...] | None = None
-    record: bool = False
-    record_every: int = 10
-    divergence_bound: float = 50.0
-    step: str = "auto"
-
-
-@dataclass(frozen=True)
 class VizSpec:
     """``[viz]``: what the viewers draw (``--viz``, ``--html``); nothing here changes the run.
 
@@ -132,17 +117,21 @@ class VizSpec:
 class Scenario:
     """A validated scenario; ``disturbance``, ``constraint`` and ``viz`` are None when their table is absent.
 
+    ``simulation`` is the ``[simulation]`` table as :class:`~cyclic_arm.sim.RunOptions`, key by key
+    (its ``eps`` is filled in from ``[controller]`` when the scenario is built).
+
     ``forces`` holds ``[cycle] forces`` (χ_k^d [N], r tuples of m) for a constrained arm; ``task``
     the requested positions when the cycle was given in task space; ``contact`` the ``[plant]``
     soft-contact settings (``solref``, ``solimp``, ``friction``, ``contact_radius``) of a
-    MuJoCo contact.
+    MuJoCo contact; ``payload`` the ``[plant] payload`` the plant carries and the controller's
+    model does not know.
     """
 
     name: str
     robot: RobotSpec
     cycle: Cycle
     controller: ControllerSpec
-    simulation: SimulationSpec
+    simulation: RunOptions
     disturbance: dict[str, Any] | None = None
     base_dir: Path = Path(".")
     sensors: dict[str, Any] | None = None
@@ -152,6 +141,7 @@ class Scenario:
     plant: str = "pinocchio"
     viz: VizSpec | None = None
     contact: dict[str, Any] | None = None
+    payload: Payload | None = None
 
     def with_viz(self, tab: dict[str, Any], frame_names: list[str]) -> Scenario:
         """This scenario with its ``[viz]`` table ``tab``, checked against the robot's ``frame_names``."""

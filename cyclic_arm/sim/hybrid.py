@@ -1,4 +1,4 @@
-r"""An arm on a rigid bilateral surface under law (10): :func:`simulate_hybrid`.
+r"""An arm on a rigid bilateral surface under law (10): the constrained closed loop of our plant.
 
 The plant is (7), B q̈ + c + d = f + (∂v/∂q)'χ + r^t, on the true surface v(q) = 0; the
 motor torque is law (10) built on the controller's model (ṽ, s̃), which may differ. Law
@@ -13,42 +13,25 @@ with J = ∂v/∂q and drift = (d/dt ∂v/∂q)·q̇ of the true surface, and a 
 Then q̇ ← q̇ + dt q̈, q ← q + dt q̇ (semi-implicit Euler); q is projected back onto
 v(q) = 0 by a minimum-norm Newton step and q̇ onto the tangent space, J q̇ = 0
 (post-stabilisation), so |v(q)| stays at rounding level and the Baumgarte term is
-only a safeguard. Time-dependent terms are taken at t_{n+1}, as in :func:`~.free.simulate`.
+only a safeguard. Time-dependent terms are taken at t_{n+1}, as for the free arm (:mod:`.free`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import pinocchio as pin
 
-from ..constraint.base import Constraint, project
+from ..constraint.base import Constraint
 from ..constraint.reaction import TangentialReaction
-from ..control.hybrid import HybridCycleController
-from ..disturbance import Disturbance, PeriodicTorque
-from ..errors import ConfigError, LeftChartError, SimulationError
+from ..errors import LeftChartError, SimulationError
 from ..inner.hybrid import HybridHighGainLoop
-from ..results import HybridTrajectory, Results
+from ..results import HybridTrajectory
 from ..robot import Robot
-from .budget import check_run, estimate
-from .loop import (
-    ClosedLoop,
-    DivergenceRule,
-    IntervalReport,
-    RunStopped,
-    check_cycles,
-    check_record_every,
-    check_type,
-    interval_steps,
-    positive_number,
-    run_cycles,
-    run_meta,
-    start_configuration,
-)
+from .loop import ClosedLoop, IntervalReport, RunStopped
+from .run import Run
 from .steps import Grid, HybridProblem, make_step
 
-__all__ = ["ConstrainedArm", "simulate_hybrid"]
+__all__ = ["ConstrainedArm"]
 
 
 def _tangent_velocity(v: np.ndarray, jac: np.ndarray) -> np.ndarray:
@@ -63,46 +46,38 @@ class ConstrainedArm(ClosedLoop):
     """Law (10) closed around an arm on the true surface ``true``, with the force loop solved per step.
 
     Args:
-        robot: the plant.
-        controller: the hybrid cycle controller (its ``constraint`` is the model ṽ).
+        run: the checked run (controller, ε, dt, steps, disturbance, step loop, recording).
+        robot: the plant's arm (the controller's, or one carrying a payload).
         true: the true surface v.
-        q0: initial configuration on v = 0 [rad]; chi0: normal force at t = 0 [N].
-        eps: ε of law (10); dt: step [s]; steps: steps per interval.
-        disturbance: d of (1) [N m], or None; tangential: r^t, or None.
+        q0: initial configuration on v = 0 [rad].
+        tangential: r^t, or None.
         alpha: Baumgarte α [1/s]; projection_tol: |v(q)| [m] that triggers a projection.
         chart_limit: σ_max(J̃)/σ_min(J̃_D) beyond which the run stops.
-        step: the step loop's name; record_every: decimation of the trajectory [steps].
     """
 
-    position_label = "ζ"
-
-    def __init__(self, robot: Robot, controller: HybridCycleController, true: Constraint, q0: np.ndarray,
-                 chi0: np.ndarray, *, eps: float, dt: float, steps: list[int], disturbance: Disturbance | None,
-                 tangential: TangentialReaction | None, alpha: float, projection_tol: float, chart_limit: float,
-                 step: str, record_every: int = 10) -> None:
+    def __init__(self, run: Run, robot: Robot, true: Constraint, q0: np.ndarray, *,
+                 tangential: TangentialReaction | None, alpha: float, projection_tol: float,
+                 chart_limit: float) -> None:
+        controller, opts = run.controller, run.options
+        eps, dt, disturbance = opts.eps, opts.dt, run.disturbance
         model_c = controller.constraint
         n, m = robot.nv, true.m
-        p = n - m
-        self.robot, self.controller, self.true, self.n, self.m = robot, controller, true, n, m
-        self.q0, self.chi0, self.dt, self.eps = q0, chi0, float(dt), float(eps)
-        self.steps, self.record_every = steps, int(record_every)
+        self.run, self.robot, self.controller, self.true, self.n, self.m = run, robot, controller, true, n, m
+        self.q0, self.chi0, self.dt, self.eps = q0, run.initial_force, float(dt), float(eps)
+        self.steps, self.record_every = run.steps, opts.record_every
         self.disturbance, self.tangential, self.chart_limit = disturbance, tangential, float(chart_limit)
-        self.blocks = ("tangent", "force")
-        nz = controller.targets.shape[1]
-        self.block_columns = {"tangent": slice(0, 3 * p), "force": slice(3 * p, nz)}
-        self.position_columns = slice(0, p)
         self.same = model_c is true
         chart = self.chart = controller.chart
         dep0 = int(chart.dependent[0])
         side = float(np.sign(model_c.jacobian(controller.joint_points[-1])[0, dep0])) if m == 1 else 1.0
         self.inner = HybridHighGainLoop(eps, chart.independent, n, m)
         state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
-        self.step = make_step(step, HybridProblem(robot, true, model_c, chart.independent, eps=eps, dt=dt,
+        self.step = make_step(opts.step, HybridProblem(robot, true, model_c, chart.independent, eps=eps, dt=dt,
                                                      alpha=alpha, chart_limit=chart_limit, side=side,
                                                      projection_tol=projection_tol, disturbance=state_dist,
                                                      tangential=tangential))
         self.step_name = self.step.name
-        self.time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(steps)}
+        self.time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(self.steps)}
         self.f = np.zeros(n)
 
     def start(self) -> np.ndarray:
@@ -112,7 +87,7 @@ class ConstrainedArm(ClosedLoop):
         mdl = robot.model
         _, jac0 = true.value_jacobian(q)
         jt0 = jac0 if self.same else self.controller.constraint.jacobian(q)
-        d0 = self.disturbance.torque(0.0, q, v) if self.disturbance is not None else np.zeros(n)
+        d0 = self.run.rest_disturbance(q)
         f_hold = np.array(pin.nonLinearEffects(mdl, mdl.createData(), q, v)) + d0 - jac0.T @ chi
         self.inner.reset(f_hold, self.chart.tangent_from_jacobian(jt0), jt0, chi)
         st = self.step
@@ -201,107 +176,3 @@ class ConstrainedArm(ClosedLoop):
             "max_constraint_defect_before_projection": st.max_defect,
             "projections": st.projections,
         }
-
-
-def simulate_hybrid(
-    robot: Robot,
-    controller: HybridCycleController,
-    constraint: Constraint | None = None,
-    *,
-    cycles: int = 40,
-    eps: float = 1e-3,
-    dt: float = 1e-3,
-    disturbance: Disturbance | None = None,
-    tangential: TangentialReaction | None = None,
-    q0: np.ndarray | None = None,
-    initial_offset: np.ndarray | None = None,
-    initial_force: np.ndarray | None = None,
-    baumgarte: float | None = None,
-    projection_tol: float = 1e-12,
-    chart_limit: float = 1e2,
-    record: bool = False,
-    record_every: int = 10,
-    divergence_bound: float = 50.0,
-    divergence_growth: float = 10.0,
-    step: str = "auto",
-    progress: Callable[[int, int], None] | None = None,
-    max_memory: float | None = None,
-    max_steps: float | None = None,
-) -> Results:
-    """Run ``cycles`` hybrid cycles of ``controller`` on ``robot`` constrained to ``constraint``.
-
-    Args:
-        robot: the plant.
-        controller: the hybrid cycle controller (its ``constraint`` is the model ṽ).
-        constraint: the true surface v; default the controller's model.
-        cycles: number of cycles.
-        eps: ε of law (10).
-        dt: integration step [s]; must divide every δ_k.
-        disturbance: d of (1) [N m]; a :class:`PeriodicTorque` without period gets T.
-        tangential: optional tangential reaction r^t (e.g. viscous friction).
-        q0: initial configuration [rad], projected onto v = 0; default the last point
-            plus ``initial_offset``. The arm starts at rest and in equilibrium.
-        initial_offset: offset of q0 from the last point [rad] when ``q0`` is not given.
-        initial_force: normal force [N] the arm presses with at t = 0 (default χ_r^d).
-        baumgarte: α [1/s] of the stabilisation term; default 0.25/dt.
-        projection_tol: |v(q)| [m] above which q is projected back after a step.
-        chart_limit: stop as diverged when σ_max(J̃)/σ_min(J̃_D) of the controller's chart
-            exceeds this, or (m = 1) when J̃_D changes sign, i.e. the arm has crossed the
-            chart's fold (checked every step for m = 1, at interval ends otherwise): law (10)
-            uses ∂s̃/∂ζ, which blows up there.
-        record: keep a :class:`~cyclic_arm.results.HybridTrajectory`.
-        record_every: decimation of the recorded trajectory [steps].
-        divergence_bound: ``bound`` of the :class:`~cyclic_arm.sim.loop.DivergenceRule` on the ζ error [rad].
-        divergence_growth: its ``growth``, as for :func:`~.free.simulate`.
-        step: "auto", "native", "shared-surface" or "general" (:mod:`cyclic_arm.sim.steps`):
-            "auto" takes the compiled shared-surface step when the controller's surface is
-            the true one, m = 1, an affine frame constraint, and there is no state-dependent
-            disturbance or tangential reaction (its Python loop if it cannot be built here),
-            and the general step otherwise. All give the same results up to rounding;
-            ``meta["step"]`` says which one ran.
-        progress: called as ``progress(done, cycles)`` after each cycle.
-        max_memory: memory the run may need [bytes], as for :func:`~.free.simulate`.
-        max_steps: integration steps the run may take, as for :func:`~.free.simulate`.
-
-    Raises:
-        ConfigError: a bad argument (named in ``field``), or a run over the budget.
-
-    Returns:
-        Results with blocks ``tangent`` (max-abs error of ρ = [ζ; ζ̇; ζ̈]) and ``force``
-        (max-abs χ error [N]); ``meta["max_constraint_violation"]`` is max |v(q)| [m] over
-        all steps.
-    """
-    check_type(robot, Robot, "robot")
-    check_type(controller, HybridCycleController, "controller")
-    check_type(constraint, Constraint, "constraint", optional=True)
-    check_type(disturbance, Disturbance, "disturbance", optional=True)
-    check_type(tangential, TangentialReaction, "tangential", optional=True)
-    eps = positive_number(eps, "controller.eps")
-    record_every = check_record_every(record_every)
-    true = controller.constraint if constraint is None else constraint
-    model_c = controller.constraint
-    n, m = robot.nv, true.m
-    if true.n != n or model_c.n != n or model_c.m != m:
-        raise ConfigError(f"constraint and controller must be for {n} joints and the same m; got true "
-                          f"(n={true.n}, m={true.m}), model (n={model_c.n}, m={model_c.m})", field="constraint")
-    cycles = check_cycles(cycles)
-    durations = controller.durations
-    steps = interval_steps(durations, dt)
-    rule = DivergenceRule(bound=divergence_bound, growth=divergence_growth)
-    # before any buffer exists: the step rows hold q, q̇, χ and the torque per step
-    check_run(estimate(cycles=cycles, r=len(durations), state_width=controller.targets.shape[1], n=n,
-                       p=controller.basis.size, steps=steps, width=3 * n + m, record=bool(record),
-                       record_every=record_every), max_memory=max_memory, max_steps=max_steps)
-    if isinstance(disturbance, PeriodicTorque) and disturbance.period is None:
-        disturbance = disturbance.with_period(float(np.sum(durations)))
-    alpha = 0.25 / dt if baumgarte is None else float(baumgarte)
-    q = project(true, start_configuration(q0, initial_offset, controller.joint_points[-1]), field="simulation.q0")
-    chi = controller.forces[-1].copy() if initial_force is None else np.asarray(initial_force, float).reshape(m)
-    arm = ConstrainedArm(robot, controller, true, q, chi, eps=eps, dt=dt, steps=steps, disturbance=disturbance,
-                         tangential=tangential, alpha=alpha, projection_tol=projection_tol, chart_limit=chart_limit,
-                         step=step, record_every=record_every)
-    meta = run_meta(controller, eps=eps, dt=dt, inner_loop="HybridHighGainLoop")
-    return run_cycles(controller, arm, cycles=cycles, steps=steps, dt=dt, robot_name=robot.name,
-                      limits=(robot.lower, robot.upper, robot.velocity_limit, robot.effort_limit),
-                      divergence=rule, record=record, progress=progress, meta=meta,
-                      joint_points=controller.joint_points)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..checks import count, is_number, positive_number, string
 from ..errors import ConfigError
-from .loop import DivergenceRule
+from .core import DivergenceRule
 
 __all__ = ["RunOptions"]
 
@@ -30,10 +30,10 @@ def _values(val: Any, fld: str) -> tuple[float, ...] | None:
     if isinstance(val, (str, bytes)) or is_number(val):
         raise ConfigError(f"must be a list of finite numbers, got {type(val).__name__} {val!r}", field=fld)
     try:
-        arr = np.array(val, dtype=float).reshape(-1)
+        arr = np.array(val, dtype=float)
     except (TypeError, ValueError):
         raise ConfigError(f"must be a list of finite numbers, got {val!r}", field=fld) from None
-    if not np.all(np.isfinite(arr)):
+    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
         raise ConfigError("must be a list of finite numbers", field=fld)
     return tuple(float(x) for x in arr)
 
@@ -48,7 +48,7 @@ class RunOptions:
 
     Attributes:
         cycles: cycles to run.
-        eps: ε of the inner loop's gain 1/ε [s·N m/rad per N m s/rad, i.e. the loop f = −(1/ε)(q̇ − η)].
+        eps: ε of the inner loop f = −(1/ε)(q̇ − η) [rad/(N m s)]: its gain is 1/ε.
         dt: integration step or tick [s]; it must divide every δ_k.
         q0: the start configuration [rad] (at rest); default the last point plus ``initial_offset``.
         initial_offset: offset of the start from the last point [rad] when ``q0`` is not given.
@@ -89,7 +89,9 @@ class RunOptions:
 
     def __post_init__(self) -> None:
         cycles = self.cycles
-        if not (is_number(cycles) and np.isfinite(cycles) and int(cycles) == cycles and cycles >= 1):
+        integral = is_number(cycles) and (isinstance(cycles, (int, np.integer)) or
+                                          (np.isfinite(cycles) and int(cycles) == cycles))
+        if not (integral and cycles >= 1):
             raise ConfigError(f"cycles must be a positive integer, got {cycles}", field="simulation.cycles")
         norm = {
             "cycles": int(cycles),
@@ -120,7 +122,7 @@ class RunOptions:
                 raise ConfigError(f"must be callable or None, got {type(val).__name__}", field=name)
         for name, val in norm.items():
             object.__setattr__(self, name, val)
-        self.divergence  # noqa: B018 - the rule checks its own values
+        _ = self.divergence  # the rule checks its own values
 
     @property
     def divergence(self) -> DivergenceRule:

@@ -16,10 +16,14 @@ The feed-forward is taken at the end of the tick period, t + dt, as the simulato
 time-dependent terms at t_{n+1}; so a plain loop of :meth:`Servo.torque` and semi-implicit
 Euler steps reproduces :func:`cyclic_arm.simulate` (tested).
 
-A watchdog holds (keeps the last feed-forward and the damping, so the arm brakes to rest at
-the current point of the plan) or stops (zero torque) when the state is non-finite, outside
-the position limits, or the errors grow (the :class:`~.loop.DivergenceRule`). Per-tick work
-is allocation-free; planning at an interval boundary allocates.
+The interval bookkeeping (plan, record, observe, the divergence rule, the Results) is the
+:class:`~.core.CycleCore` that our whole-run loop uses too: a user's loop and our simulator
+run the same interval state machine.
+
+A :class:`Watchdog` holds (keeps the last feed-forward and the damping, so the arm brakes to
+rest at the current point of the plan) or stops (zero torque) when the state is non-finite,
+outside the position limits, or the errors grow (the :class:`~.core.DivergenceRule`).
+Per-tick work is allocation-free; planning at an interval boundary allocates.
 """
 
 from __future__ import annotations
@@ -31,12 +35,14 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import count
 from ..errors import ConfigError, SimulationError
 from ..inner import InnerLoop
-from ..results import Results
-from .loop import CycleLog, DivergenceRule, Watch, run_meta
+from ..results import Results, Trajectory
+from .core import CycleCore, DivergenceRule, run_meta
+from .run import interval_steps
 
-__all__ = ["Servo", "ServoEvent", "ServoLog"]
+__all__ = ["Servo", "ServoEvent", "ServoLog", "Watchdog"]
 
 
 @dataclass(frozen=True)
@@ -76,6 +82,31 @@ class ServoLog:
                 "boundary_max_s": max(self.boundary_s, default=0.0)}
 
 
+@dataclass(frozen=True)
+class Watchdog:
+    """When a servo stops following the plan, and what it does then.
+
+    Attributes:
+        position_limits: (lower, upper) [rad]; beyond them the watchdog acts (None: not checked).
+        effort_limit: |f| bound per joint [N m]; the torque is saturated to it (None: no saturation).
+        limit_tolerance: how far beyond a position limit counts as outside [rad].
+        on_fault: ``"hold"`` (last feed-forward and damping) or ``"stop"`` (zero torque).
+        divergence: the divergence rule checked after each cycle.
+    """
+
+    position_limits: tuple[np.ndarray, np.ndarray] | None = None
+    effort_limit: np.ndarray | None = None
+    limit_tolerance: float = 1e-3
+    on_fault: str = "hold"
+    divergence: DivergenceRule = field(default_factory=DivergenceRule)
+
+    def __post_init__(self) -> None:
+        if self.on_fault not in ("hold", "stop"):
+            raise ConfigError(f"must be 'hold' or 'stop', got {self.on_fault!r}", field="on_fault")
+        if not isinstance(self.divergence, DivergenceRule):
+            raise ConfigError(f"must be a DivergenceRule, got {type(self.divergence).__name__}", field="divergence")
+
+
 class Servo:
     """The cycle controller and its inner loop, one call per tick of the user's loop.
 
@@ -84,31 +115,24 @@ class Servo:
             inner loop realises.
         inner: the inner loop (e.g. :class:`~cyclic_arm.inner.HighGainLoop`); no sampled position loop.
         dt: the nominal tick [s]; it must divide every δ_k.
-        effort_limit: |f| bound per joint [N m] (None: no saturation).
-        position_limits: (lower, upper) [rad]; beyond them the watchdog acts (None: not checked).
+        watchdog: the limits and the divergence rule, and what a fault does (default :class:`Watchdog`).
         damping_in_plant: the plant applies −D q̇ itself; the servo returns the feed-forward b.
-        divergence: the divergence rule checked after each cycle.
-        on_fault: ``"hold"`` (last feed-forward and damping) or ``"stop"`` (zero torque).
-        limit_tolerance: how far beyond a position limit counts as outside [rad].
         accel_window: ticks whose velocities give q̈ at an interval end: the slope of their
             least-squares line (2: the difference of the last two, exact on a regular grid; more
             average the noise that jittered ticks put on the difference).
+        guard: called as ``guard(controller, h, k, z_start, w)`` at each interval start; returns the w to send.
 
     Attributes:
         log: the :class:`ServoLog`. cycle, interval: the current ones (0-based).
-        fault: why the watchdog acted, or None.
+        fault: why the watchdog acted, or None. done: cycles completed.
     """
 
-    def __init__(self, controller, inner: InnerLoop, *, dt: float, effort_limit: np.ndarray | None = None,
-                 position_limits: tuple[np.ndarray, np.ndarray] | None = None, damping_in_plant: bool = False,
-                 divergence: DivergenceRule | None = None, on_fault: str = "hold",
-                 limit_tolerance: float = 1e-3, accel_window: int = 2) -> None:
+    def __init__(self, controller, inner: InnerLoop, *, dt: float, watchdog: Watchdog | None = None,
+                 damping_in_plant: bool = False, accel_window: int = 2, guard=None) -> None:
         if inner.position_gain is not None:
             raise ConfigError("the servo takes inner loops without a sampled position loop", field="inner")
         self._setup(controller, inner, dt=dt, n=controller.cycle.n, points=controller.cycle.points,
-                    effort_limit=effort_limit, position_limits=position_limits, damping_in_plant=damping_in_plant,
-                    divergence=divergence, on_fault=on_fault, limit_tolerance=limit_tolerance,
-                    accel_window=accel_window)
+                    watchdog=watchdog, damping_in_plant=damping_in_plant, accel_window=accel_window, guard=guard)
         self.damping = np.asarray(inner.damping, float)
         # an inner loop that gives its feed-forward's terms is evaluated one tick at a time: the
         # interval's start then costs no interval-sized product (under 1 ms per tick at 1 kHz)
@@ -118,46 +142,40 @@ class Servo:
         self._terms: tuple[np.ndarray, ...] = ()
         self._rows = np.zeros((2, self.n))
 
-    def _setup(self, controller, inner, *, dt: float, n: int, points: np.ndarray, effort_limit, position_limits,
-               damping_in_plant: bool, divergence: DivergenceRule | None, on_fault: str, limit_tolerance: float,
-               accel_window: int, positions: slice | None = None) -> None:
-        """The tick and interval bookkeeping every servo shares: grid, limits, watchdog, log, q̈ ring."""
-        if on_fault not in ("hold", "stop"):
-            raise ConfigError(f"must be 'hold' or 'stop', got {on_fault!r}", field="on_fault")
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise ConfigError(f"must be a finite number > 0 s, got {dt!r}", field="dt")
-        self.controller, self.inner, self.dt = controller, inner, float(dt)
+    def _setup(self, controller, inner, *, dt: float, n: int, points: np.ndarray, watchdog: Watchdog | None,
+               damping_in_plant: bool, accel_window: int, guard) -> None:
+        """The tick and interval bookkeeping every servo shares: grid, watchdog, log, cycle core, q̈ ring."""
+        dog = Watchdog() if watchdog is None else watchdog
+        if not isinstance(dog, Watchdog):
+            raise ConfigError(f"must be a Watchdog, got {type(dog).__name__}", field="watchdog")
+        self.controller, self.inner = controller, inner
         self.n = n
         self.durations = np.asarray(controller.cycle.durations, float)
-        self.steps = [round(d / self.dt) for d in self.durations]
-        for d, ns in zip(self.durations, self.steps, strict=True):
-            if ns < 1 or abs(ns * self.dt - d) > 1e-9 * max(1.0, d):
-                raise ConfigError(f"dt = {dt:g} s must divide every duration (δ = {d:g} s)", field="dt")
-        self.elim = None if effort_limit is None else np.asarray(effort_limit, float)
-        self.limits = None if position_limits is None else tuple(np.asarray(x, float) for x in position_limits)
-        self.damping_in_plant, self.on_fault = bool(damping_in_plant), on_fault
-        self.rule = divergence if divergence is not None else DivergenceRule()
-        self.tol = float(limit_tolerance)
+        self.steps = interval_steps(self.durations, dt)
+        self.dt = float(dt)
+        self.watchdog = dog
+        self.elim = None if dog.effort_limit is None else np.asarray(dog.effort_limit, float)
+        self.limits = None if dog.position_limits is None else tuple(np.asarray(x, float) for x in dog.position_limits)
+        self.damping_in_plant, self.on_fault = bool(damping_in_plant), dog.on_fault
+        self.tol = float(dog.limit_tolerance)
         self.log = ServoLog()
         self.fault: str | None = None
         self.cycle = self.interval = 0
-        self.done = 0
-        size = controller.basis.size
-        self._record = CycleLog(len(self.durations), controller.targets.shape[1], n, size)
-        self._watch = Watch(self.rule)
+        self.core = CycleCore(controller, dog.divergence, n, guard=guard)
         self._grid = {ns: self.dt * np.arange(1, ns + 1) for ns in set(self.steps)}
         self._out, self._tmp, self._hold = np.zeros(n), np.zeros(n), np.zeros(n)
-        if int(accel_window) != accel_window or accel_window < 2:
-            raise ConfigError(f"must be an integer >= 2, got {accel_window!r}", field="accel_window")
-        self.window = int(accel_window)
+        self.window = count(accel_window, "accel_window", minimum=2)
         self._vs, self._ts = np.zeros((self.window, n)), np.full(self.window, np.nan)  # ring of the last ticks
         self._v_prev, self._t_prev = np.zeros(n), -np.inf
         self._started = False
         self._t0 = self._end = 0.0
-        self._w = np.zeros(size)
-        self._z = np.zeros(controller.targets.shape[1])
+        self._w = np.zeros(controller.basis.size)
         self._points = np.asarray(points, float)
-        self._positions = slice(0, n) if positions is None else positions
+
+    @property
+    def done(self) -> int:
+        """Cycles completed."""
+        return self.core.done
 
     # ------------------------------------------------------------------ set-up
     def start(self, q: np.ndarray, qdot: np.ndarray, f_hold: np.ndarray, t: float = 0.0) -> np.ndarray:
@@ -172,7 +190,7 @@ class Servo:
                 raise ConfigError(f"must be {self.n} finite values", field=name)
         self.inner.reset(q, qdot, f_hold)
         z = self.inner.measure(q, qdot, np.zeros(self.n))
-        self.controller.reset(z)
+        self.core.start(z)
         self._b_start = f_hold + self.damping * qdot  # b(0⁺) = f + D q̇: the holding torque
         self._v_prev[:], self._t_prev = qdot, float(t)
         self._started = True
@@ -180,9 +198,7 @@ class Servo:
         return z
 
     def _begin_interval(self, k: int, t0: float, z: np.ndarray) -> None:
-        if k == 0:
-            self._record.new_cycle()
-        w = self.controller.plan(k, z)
+        w = self.core.plan(self.cycle, k, z)
         self._feedforward(k, w)
         self._w = np.asarray(w, float)
         self.interval, self._t0, self._end = k, t0, t0 + float(self.durations[k])
@@ -219,25 +235,21 @@ class Servo:
         return self.inner.measure(q.copy(), qdot.copy(), qddot)
 
     def _end_interval(self, t: float, q: np.ndarray, qdot: np.ndarray, qddot: np.ndarray) -> None:
-        k, h = self.interval, self.cycle
+        k, h, core = self.interval, self.cycle, self.core
         z = self._measure(q, qdot, qddot)
-        rec = self._record
-        rec.states[h][k], rec.torques[h][k], rec.controls[h][k] = z, self._out, self._w
-        rec.true_pos[h][k] = float(np.max(np.abs(q - self._points[k])))
+        core.record(h, k, z, self._out, self._w, float(np.max(np.abs(q - self._points[k]))))
         if not np.all(np.isfinite(z)):
             self._trip(t, f"non-finite measurement at the end of cycle {h + 1}, interval {k + 1}")
             return
-        self.controller.observe(k, z)
+        core.observe(k, z)
         self.log.events.append(ServoEvent(t, "observe", f"cycle {h + 1}, interval {k + 1}"))
-        if k + 1 == self.controller.cycle.r:
-            pos = self._positions
-            err = float(np.max(np.abs(rec.states[h][:, pos] - self.controller.targets[:, pos])))
-            self.done = h + 1
+        if k + 1 == core.r:
             self.cycle = h + 1
-            if self._watch.after_cycle(err):
-                self._trip(t, f"position error {err:.3g} rad in cycle {h + 1} (best so far {self._watch.best:.3g})")
+            reason = core.end_cycle(h)
+            if reason is not None:
+                self._trip(t, reason)
                 return
-        self._begin_interval((k + 1) % self.controller.cycle.r, t, z)
+        self._begin_interval((k + 1) % core.r, t, z)
 
     def _trip(self, t: float, reason: str) -> None:
         if self.fault is None:
@@ -344,20 +356,20 @@ class Servo:
         return tc @ (vs[keep] - vs[keep].mean(axis=0)) / (tc @ tc)
 
     # ------------------------------------------------------------------ results
-    def results(self, *, robot: str, eps: float | None = None, meta: dict[str, Any] | None = None,
-                interrupted: bool = False, wall_time_s: float = 0.0, steps: int = 0,
-                limit_violation: dict[str, float] | None = None) -> Results:
-        """The completed cycles as :class:`~cyclic_arm.results.Results` (blocks of the controller's slow model)."""
-        ctrl = self.controller
-        n = self.n
-        blocks = ctrl.slow.blocks
-        info = run_meta(ctrl, eps=getattr(self.inner, "eps", eps), dt=self.dt, inner_loop=type(self.inner).__name__)
-        return self._record.results(
-            self.done, targets=ctrl.targets, blocks=blocks,
-            block_columns={b: slice(i * n, (i + 1) * n) for i, b in enumerate(blocks)}, true_position=True,
+    def _meta(self) -> dict[str, Any]:
+        """The servo's own facts for ``Results.meta``."""
+        return {"servo": self.log.summary()}
+
+    def results(self, *, robot: str, meta: dict[str, Any] | None = None, interrupted: bool = False,
+                wall_time_s: float = 0.0, steps: int = 0, limit_violation: dict[str, float] | None = None,
+                trajectory: Trajectory | None = None) -> Results:
+        """The completed cycles as :class:`~cyclic_arm.results.Results` (the blocks of the controller's layout)."""
+        info = run_meta(self.controller, eps=getattr(self.inner, "eps", None), dt=self.dt,
+                        inner_loop=type(self.inner).__name__)
+        return self.core.results(
             robot=robot, diverged=self.fault is not None and not interrupted, interrupted=interrupted,
             stop_reason="interrupted" if interrupted else self.fault,
             limit_violation=limit_violation or {"position": 0.0, "velocity": 0.0, "effort": 0.0},
-            wall_time_s=wall_time_s, steps=steps, meta={**info, "servo": self.log.summary(), **(meta or {})},
-            durations=self.durations, joint_points=ctrl.cycle.points,
+            wall_time_s=wall_time_s, steps=steps, meta={**info, **self._meta(), **(meta or {})},
+            trajectory=trajectory, joint_points=self._points,
         )

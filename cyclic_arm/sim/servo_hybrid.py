@@ -28,9 +28,7 @@ from ..control.hybrid import HybridCycleController
 from ..errors import ConfigError
 from ..inner.force_laws import TickLaw, make_force_law
 from ..inner.hybrid import HybridHighGainLoop
-from ..results import Results
-from .loop import DivergenceRule, run_meta
-from .servo import Servo
+from .servo import Servo, Watchdog
 
 __all__ = ["HybridServo"]
 
@@ -42,8 +40,7 @@ class HybridServo(Servo):
         controller: the hybrid cycle controller (its ``constraint`` is the model ṽ, its chart s̃).
         inner: law (10)'s integrators, :class:`~cyclic_arm.inner.hybrid.HybridHighGainLoop`.
         dt: the nominal tick [s]; it must divide every δ_k.
-        effort_limit, position_limits, divergence, on_fault, limit_tolerance, accel_window: as
-            for :class:`~.servo.Servo`.
+        watchdog, accel_window, guard: as for :class:`~.servo.Servo`.
         force_law: ``"compliant"`` (law (10) for a compliant contact read one tick late, the form a
             real arm needs) or ``"paper"`` (law (10) as written), by name of
             :data:`~cyclic_arm.inner.force_laws.FORCE_LAWS`, or a :class:`~cyclic_arm.inner.force_laws.TickLaw`.
@@ -54,13 +51,9 @@ class HybridServo(Servo):
     """
 
     def __init__(self, controller: HybridCycleController, inner: HybridHighGainLoop, *, dt: float,
-                 effort_limit: np.ndarray | None = None,
-                 position_limits: tuple[np.ndarray, np.ndarray] | None = None,
-                 force_law: str | TickLaw = "compliant",
-                 force_gain: float = 0.0,
+                 watchdog: Watchdog | None = None, force_law: str | TickLaw = "compliant", force_gain: float = 0.0,
                  inertia: Callable[[np.ndarray], np.ndarray] | None = None, damping_in_plant: bool | None = None,
-                 divergence: DivergenceRule | None = None, on_fault: str = "hold",
-                 limit_tolerance: float = 1e-3, accel_window: int = 2) -> None:
+                 accel_window: int = 2, guard=None) -> None:
         if not isinstance(controller, HybridCycleController):
             raise ConfigError(f"must be a HybridCycleController, got {type(controller).__name__}",
                               field="controller")
@@ -70,12 +63,11 @@ class HybridServo(Servo):
         law = force_law if isinstance(force_law, TickLaw) else make_force_law(
             force_law, controller.constraint, controller.chart, eps=inner.eps, dt=dt,
             damping_in_plant=damping_in_plant, inertia=inertia, force_gain=force_gain)
-        self._setup(controller, inner, dt=dt, n=controller.n, points=controller.joint_points,
-                    effort_limit=effort_limit, position_limits=position_limits, damping_in_plant=law.plant_damps,
-                    divergence=divergence, on_fault=on_fault, limit_tolerance=limit_tolerance,
-                    accel_window=accel_window, positions=slice(0, p))
+        self._setup(controller, inner, dt=dt, n=controller.n, points=controller.joint_points, watchdog=watchdog,
+                    damping_in_plant=law.plant_damps, accel_window=accel_window, guard=guard)
         self.m, self.p = controller.m, p
         self.law = law
+        self.damping = np.full(self.n, law.gain) if law.plant_damps else np.zeros(self.n)  # the plant's −D q̇
         self._uz = {ns: np.zeros((ns + 1, p)) for ns in set(self.steps)}  # u_ζ at j·dt, j = 0…ns
         self._uc = {ns: np.zeros((ns + 1, self.m)) for ns in set(self.steps)}  # u_χ at j·dt
         self._chi = np.zeros(self.m)
@@ -105,7 +97,7 @@ class HybridServo(Servo):
         self._sense(force)
         self.inner.start_at(*self.law.start(q, qdot, f_hold, self._chi))
         y = self.inner.measure(q, qdot, np.zeros(self.n), self._chi.copy())
-        self.controller.reset(y)
+        self.core.start(y)
         self._uz_start, self._uc_start = self.inner.u_zeta.copy(), self.inner.u_chi.copy()
         self._v_prev[:], self._t_prev = qdot, float(t)
         self._started = True
@@ -143,22 +135,7 @@ class HybridServo(Servo):
             out += self.law.brake(q, qdot)
 
     # ------------------------------------------------------------------ results
-    def results(self, *, robot: str, eps: float | None = None, meta: dict[str, Any] | None = None,
-                interrupted: bool = False, wall_time_s: float = 0.0, steps: int = 0,
-                limit_violation: dict[str, float] | None = None) -> Results:
-        """The completed cycles as :class:`~cyclic_arm.results.Results` with the blocks "tangent" and "force"."""
-        ctrl, p = self.controller, self.p
-        nz = ctrl.targets.shape[1]
-        info = run_meta(ctrl, eps=self.inner.eps, dt=self.dt, inner_loop=type(self.inner).__name__)
-        return self._record.results(
-            self.done, targets=ctrl.targets, blocks=("tangent", "force"),
-            block_columns={"tangent": slice(0, 3 * p), "force": slice(3 * p, nz)}, true_position=False,
-            robot=robot, diverged=self.fault is not None and not interrupted, interrupted=interrupted,
-            stop_reason="interrupted" if interrupted else self.fault,
-            limit_violation=limit_violation or {"position": 0.0, "velocity": 0.0, "effort": 0.0},
-            wall_time_s=wall_time_s, steps=steps,
-            meta={**info, "servo": self.log.summary(), "independent_joints": ctrl.independent.tolist(),
-                  "force_law": self.law.name, **({"force_gain": self.law.k} if hasattr(self.law, "k") else {}),
-                  **(meta or {})},
-            durations=self.durations, joint_points=ctrl.joint_points,
-        )
+    def _meta(self) -> dict[str, Any]:
+        law = self.law
+        return {"servo": self.log.summary(), "independent_joints": self.controller.independent.tolist(),
+                "force_law": law.name, **({"force_gain": law.k} if hasattr(law, "k") else {})}

@@ -19,6 +19,7 @@ from math import factorial
 
 import numpy as np
 
+from ..checks import count
 from ..errors import BasisError, ConfigError
 
 __all__ = [
@@ -263,9 +264,7 @@ class LegendreBasis(Basis):
 
     def __init__(self, A: np.ndarray, V: np.ndarray, degree: int = 3) -> None:
         A, V = _check_model(A, V)
-        if (isinstance(degree, bool) or not isinstance(degree, (int, np.integer, float)) or not np.isfinite(degree)
-                or int(degree) != degree or degree < 3):
-            raise ConfigError(f"Legendre degree must be an integer ≥ 3, got {degree!r}", field="controller.basis")
+        count(degree, "controller.basis", minimum=3, note="the Legendre degree")
         if degree > MAX_LEGENDRE_DEGREE:
             raise ConfigError(f"Legendre degree {int(degree)} is over the limit of {MAX_LEGENDRE_DEGREE}: its Gram "
                               f"matrix needs about {int(degree) ** 2 // 16} quadrature panels of work and is "

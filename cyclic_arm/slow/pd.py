@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
+from ..checks import positive_number
 from ..errors import BasisError, ConfigError
 from .basis import Basis, iterated_integrals
 from .model import SlowModel, check_invertible
@@ -118,9 +119,7 @@ def pd_loop_model(
 
     if sample_time is None:
         return SlowModel(a, v, blocks, target, name="PD loop (continuous)")
-    ts = float(sample_time)
-    if not (np.isfinite(ts) and ts > 0):
-        raise ConfigError(f"must be finite and > 0 s, got {sample_time}", field="slow.sample_time")
+    ts = positive_number(sample_time, "slow.sample_time", unit="s")
     # [θ; θ̇] over one period with the held torque η_s = −K_p θ_s + K_p r_s: the analog part
     # A0 = [[0, I], [0, −K_d/J]] and the held input through B0 = [0; 1/J], exactly by one expm.
     a0 = np.block([[zero, eye], [zero, np.diag(-kd / j)]])

@@ -50,8 +50,9 @@ def compare_bases(scenario: Scenario, bases: list[str], *, executor: Executor | 
     scs = [replace(scenario, controller=replace(scenario.controller, basis=b)) for b in bases]
     plans = []
     for sc in scs:
-        robot, ctrl, kw = build(sc)
-        plan = slow_plan(ctrl, robot, disturbance=kw["disturbance"])
+        built = build(sc)
+        ctrl = built.controller
+        plan = slow_plan(ctrl, built.robot, disturbance=built.disturbance)
         plans.append((max(ctrl.P_cond), plan))
     sims = list(executor.map(simulate_rate, scs)) if executor is not None else [simulate_rate(s) for s in scs]
     return [

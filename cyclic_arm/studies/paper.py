@@ -39,7 +39,8 @@ from ..io import atomic_write_json
 from ..results import Results
 from ..robot import load_robot
 from ..sensors import Encoder
-from ..sim.free import interval_steps, simulate
+from ..sim import RunOptions, simulate
+from ..sim.run import interval_steps
 from ..slow import SlowModel, pd_loop_model
 
 __all__ = [
@@ -304,14 +305,14 @@ def run_paper(
     def prog(offset: int) -> Callable[[int, int], None] | None:
         return None if progress is None else (lambda done, _: progress(offset + done, total))
 
-    common = {"cycles": cycles, "dt": dt, "q0": cycle.points[-1], "record": True, "record_every": 1}
-    res = simulate(robot, ctrl, inner=inner, progress=prog(0), **common)
+    common = RunOptions(cycles=cycles, dt=dt, q0=cycle.points[-1], record=True, record_every=1)
+    res = simulate(robot, ctrl, common.replace(progress=prog(0)), inner=inner)
     pd_err = end_errors(res, cycle, dt, torque=lambda v: inner.torque(res.states, v))
     pd = SchemeRun("Section 4: PD loops at 200 Hz, decoupled model", res, pd_err)
     generic = None
     if compare and res.cycles and not res.interrupted:
         gctrl = CyclicController(cycle, gain=GAIN, basis="poly3")
-        gres = simulate(robot, gctrl, eps=GENERIC_EPS, progress=prog(cycles), **common)
+        gres = simulate(robot, gctrl, common.replace(eps=GENERIC_EPS, progress=prog(cycles)))
         generic = SchemeRun(f"Section 2: high gain, eps = {GENERIC_EPS:g}", gres, end_errors(gres, cycle, dt))
     return PaperReport(pd, generic, inner, sampled_model, float(dt))
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..analysis.lyapunov import lyapunov
+from ..checks import count, positive_number
 from ..control.cyclic import CyclicController
 from ..errors import ConfigError
 from ..scenario import run_scenario
@@ -116,10 +117,8 @@ def estimate_region(
         executor: runs the simulations (None: serially here).
     """
     for name, val in (("levels", levels), ("samples", samples), ("cycles", cycles)):
-        if isinstance(val, bool) or int(val) != val or val < 1:
-            raise ConfigError(f"must be a positive integer, got {val!r}", field=name)
-    if not (np.isfinite(max_radius) and max_radius > 0):
-        raise ConfigError(f"must be > 0 rad, got {max_radius!r}", field="max_radius")
+        count(val, name)
+    positive_number(max_radius, "max_radius", unit="rad")
     if not (0 < shrink < 1):
         raise ConfigError(f"must be in (0, 1), got {shrink!r}", field="shrink")
     lyap = lyapunov(controller)

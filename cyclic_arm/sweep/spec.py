@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from ..checks import number
 from ..errors import ConfigError
 from ..scenario import Scenario, parse_scenario, read_text_file
 from ..scenario.fields import check_document
@@ -85,14 +86,7 @@ class SweepSpec:
 def _numbers(val: Any, fld: str, *, positive: bool) -> tuple[float, ...]:
     if not isinstance(val, list) or not val:
         raise ConfigError("must be a non-empty list", field=fld)
-    out = []
-    for i, x in enumerate(val):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or x != x or x in (float("inf"), float("-inf")):
-            raise ConfigError(f"must be a finite number, got {x!r}", field=f"{fld}[{i}]")
-        if positive and x <= 0:
-            raise ConfigError(f"must be > 0, got {x!r}", field=f"{fld}[{i}]")
-        out.append(float(x))
-    return tuple(out)
+    return tuple(number(x, f"{fld}[{i}]", positive=positive) for i, x in enumerate(val))
 
 
 def _amplitudes(val: Any) -> tuple[Amplitude, ...]:

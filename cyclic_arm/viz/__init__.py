@@ -8,7 +8,8 @@
     server     LiveServer: meshcat's bridge bound to 127.0.0.1, as a child process
     live       play_live: real-time playback in the browser
     browser    headless-Chromium screenshots (tests, README images)
-    options    the CLI flags --viz, --speed, --no-wait, --html, --show-cycles, --plots
+
+The CLI's viewing flags (--viz, --html, --plots, …) are in :mod:`cyclic_arm.cli.view`.
 
 Everything here reads Results (and the robot for meshes and kinematics); nothing
 reaches into the simulator.
@@ -19,8 +20,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-#: public name -> submodule; loaded on first use, so that ``cyclic_arm.viz.options``
-#: (imported by the CLI) does not pull in meshcat.
+#: public name -> submodule; loaded on first use, so that importing ``cyclic_arm.viz`` (the CLI does)
+#: does not pull in meshcat.
 _EXPORTS = {
     "AnimatedScene": "html",
     "ConstraintOverlay": "overlay",

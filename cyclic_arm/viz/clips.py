@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import positive_number
 from ..errors import ConfigError
 from ..results import Results
 
@@ -87,8 +88,7 @@ def cycle_clips(
     tr = res.trajectory
     if tr is None or tr.t.size == 0:
         raise ConfigError("the run has no recorded trajectory; simulate with record=True", field="results.trajectory")
-    if not (np.isfinite(fps) and fps > 0):
-        raise ConfigError(f"must be finite and > 0 frames/s, got {fps}", field="fps")
+    positive_number(fps, "fps", unit="frames/s")
     if res.durations is None:
         raise ConfigError("the results carry no interval durations", field="results.durations")
     durations = np.asarray(res.durations, float)

@@ -12,9 +12,8 @@ import time
 from collections.abc import Callable, Sequence
 
 import meshcat.animation as manim
-import numpy as np
 
-from ..errors import ConfigError
+from ..checks import positive_number
 from ..results import Results
 from ..robot import Robot
 from .clips import cycle_clips
@@ -90,8 +89,7 @@ def play_live(
     Returns:
         The number of frames streamed.
     """
-    if not (np.isfinite(speed) and speed > 0):
-        raise ConfigError(f"must be a finite number > 0, got {speed}", field="--speed")
+    positive_number(speed, "--speed")
     force = None if overlay is None else overlay.force
     clips = cycle_clips(res, cycles, fps=fps, force=force)
     own = server is None

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..checks import finite_vector, positive_number
 from ..errors import ConfigError
 
-__all__ = ["KINDS", "ConstraintOverlay", "overlay_for"]
+__all__ = ["KINDS", "ConstraintOverlay", "frame_with_axis", "overlay_for"]
 
 
 @dataclass(frozen=True)
@@ -50,20 +51,15 @@ class ConstraintOverlay:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ConfigError(f"unknown surface kind {self.kind!r}; valid: {', '.join(KINDS)}", field="overlay.kind")
-        p = np.asarray(self.point, float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise ConfigError(f"must be 3 finite coordinates [m], got {self.point!r}", field="overlay.point")
+        finite_vector(self.point, 3, "overlay.point", unit="m", items="coordinates")
         if self.kind == "sphere":
-            if self.radius is None or not (np.isfinite(self.radius) and self.radius > 0):
-                raise ConfigError(f"a sphere needs a radius > 0 m, got {self.radius!r}", field="overlay.radius")
+            positive_number(self.radius, "overlay.radius", unit="m")  # None too: a sphere needs a radius
         else:
-            n = np.asarray(self.normal if self.normal is not None else (), float)
-            if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-12:
+            n = finite_vector(self.normal if self.normal is not None else (), 3, "overlay.normal")
+            if np.linalg.norm(n) < 1e-12:
                 raise ConfigError(f"must be a non-zero 3-vector, got {self.normal!r}", field="overlay.normal")
-        if not (np.isfinite(self.size) and self.size > 0):
-            raise ConfigError(f"must be > 0 m, got {self.size}", field="overlay.size")
-        if not (np.isfinite(self.force_scale) and self.force_scale > 0):
-            raise ConfigError(f"must be > 0 m/N, got {self.force_scale}", field="overlay.force_scale")
+        positive_number(self.size, "overlay.size", unit="m")
+        positive_number(self.force_scale, "overlay.force_scale", unit="m/N")
         if self.force is not None:
             f = np.asarray(self.force, float)
             m = 2 if self.kind == "line" else 1
@@ -85,7 +81,7 @@ class ConstraintOverlay:
     def plane_pose(self) -> np.ndarray:
         """4×4 pose whose z axis is the normal and whose origin is ``point``."""
         z = self.unit_normal
-        return _frame_with_axis(z, 2, np.asarray(self.point, float))
+        return frame_with_axis(z, 2, np.asarray(self.point, float))
 
     def surface_pose(self) -> np.ndarray:
         """4×4 pose of the drawn surface.
@@ -99,7 +95,7 @@ class ConstraintOverlay:
             m = np.eye(4)
             m[:3, 3] = self.point
             return m
-        return _frame_with_axis(self.unit_normal, 1, np.asarray(self.point, float))
+        return frame_with_axis(self.unit_normal, 1, np.asarray(self.point, float))
 
     def normals(self, p: np.ndarray) -> np.ndarray:
         """(m, 3) the rows of G(p), the unit normals of the surface at the end effector p [m].
@@ -153,7 +149,7 @@ def overlay_for(kind: str, geometry: dict, force: np.ndarray | None = None, *, s
     raise ConfigError(f"unknown surface kind {kind!r}; valid: {', '.join(KINDS)}", field="constraint.kind")
 
 
-def _frame_with_axis(axis: np.ndarray, which: int, origin: np.ndarray) -> np.ndarray:
+def frame_with_axis(axis: np.ndarray, which: int, origin: np.ndarray) -> np.ndarray:
     """Homogeneous pose whose column ``which`` is the unit vector ``axis``."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     a = np.cross(axis, helper)

@@ -25,7 +25,7 @@ from ..results import Results
 from ..robot import Robot
 from ..robot.visuals import MeshFallbackWarning
 from .clips import CycleClip
-from .overlay import ConstraintOverlay, _frame_with_axis
+from .overlay import ConstraintOverlay, frame_with_axis
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -367,7 +367,7 @@ class CycleScene:
         mag = float(np.linalg.norm(vec))
         axis = vec / mag if mag > 1e-12 else ov.normals(p)[0]
         length = max(ov.force_scale * mag, 1e-6)
-        return _frame_with_axis(axis, 1, p + 0.5 * length * axis), length
+        return frame_with_axis(axis, 1, p + 0.5 * length * axis), length
 
     def show(self, q: np.ndarray, *, force: float | None = None, frame=None) -> None:
         """Place the arm (and the force arrow) at q, live or into an animation frame.

@@ -93,7 +93,8 @@ def test_ur5_short_cycle_is_flagged_and_long_one_passes(capsys, tmp_path):
 def test_ur5_fast_torques_exceed_effort_limits(ur5):
     from cyclic_arm.scenario import build, load_scenario
 
-    robot, ctrl, _ = build(load_scenario(ROOT / "examples/scenarios/ur5_fast.toml"))
+    b = build(load_scenario(ROOT / "examples/scenarios/ur5_fast.toml"))
+    robot, ctrl = b.robot, b.controller
     rep = check_plan(ctrl, robot, samples=100)
     over = np.abs(rep.plan.tau) > robot.effort_limit
     assert over.any()

@@ -9,7 +9,7 @@ from problems import WALL_JOINT_POINTS, scenario_text
 
 import cyclic_arm as ca
 from cyclic_arm.cli.app import main
-from cyclic_arm.robot.catalog import _bundled_urdf
+from cyclic_arm.robot.catalog import bundled_urdf
 
 BASE = scenario_text(cycles=2, disturbance=True)
 
@@ -96,7 +96,7 @@ def test_cli_bad_constrained_scenario(tmp_path, capsys, case, old, new, match):
 def scenario_dir(tmp_path):
     import re
 
-    text = _bundled_urdf("two_link_paper").read_text()
+    text = bundled_urdf("two_link_paper").read_text()
     (tmp_path / f"{MASSLESS}.urdf").write_text(re.sub(r"<inertial>.*?</inertial>", "", text, flags=re.S))
     (tmp_path / f"{BROKEN}.urdf").write_text(text[: len(text) // 2])
     return tmp_path

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.control import corrected_maps, first_order_end_state
 from cyclic_arm.control.epsilon import _Interval
 from cyclic_arm.errors import ConfigError
@@ -31,7 +32,7 @@ def test_first_order_state_predicts_the_simulated_end_state(robot, cycle):
     """
     eps, dt = 1e-3, 1e-3
     ctrl = ca.CyclicController(cycle, law="paper")
-    res = ca.simulate(robot, ctrl, cycles=1, eps=eps, dt=dt)
+    res = simulate(robot, ctrl, RunOptions(cycles=1, eps=eps, dt=dt))
     z0 = ctrl.targets[-1]
     w = res.controls[0, 0]
     z_sim = res.states[0, 0]
@@ -71,8 +72,8 @@ def test_bad_inputs(robot, cycle):
 def _run(robot, cycle, eps, cycles, **design):
     ctrl = ca.CyclicController(cycle, law="eps-corrected", law_options=corrected_maps(robot, cycle, eps, **design))
     dist = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
-    return ca.simulate(robot, ctrl, cycles=cycles, eps=eps, dt=1e-3, disturbance=dist,
-                       initial_offset=np.array([0.05, -0.05]))
+    return simulate(robot, ctrl, RunOptions(cycles=cycles, eps=eps, dt=1e-3, initial_offset=np.array([0.05, -0.05])),
+                    disturbance=dist)
 
 
 def test_eps_corrected_converges_in_a_few_cycles(robot, cycle):
@@ -144,6 +145,6 @@ def test_robust_to_a_wrong_model(robot, cycle):
     opts = corrected_maps(wrong, cycle, 1e-3)
     ctrl = ca.CyclicController(cycle, law="eps-corrected", law_options=opts)
     dist = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
-    res = ca.simulate(robot, ctrl, cycles=6, eps=1e-3, dt=1e-3, disturbance=dist,
-                      initial_offset=np.array([0.05, -0.05]))
+    res = simulate(robot, ctrl, RunOptions(cycles=6, eps=1e-3, dt=1e-3, initial_offset=np.array([0.05, -0.05])),
+                   disturbance=dist)
     assert res.cycles_to(1e-6) <= 3

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.cli.app import main
 from cyclic_arm.cli.codes import EXIT_INFEASIBLE, EXIT_OK
 from cyclic_arm.control.epsilon_limit import corrected_radius, epsilon_limit, first_order_plant
@@ -22,8 +23,8 @@ def _controller(points, law="paper") -> ca.CyclicController:
 
 def _converges(robot, points, eps: float, cycles: int = 40) -> bool:
     """A simulated run from 0.05 rad off: not diverged and final position error below 1e-6 rad."""
-    res = ca.simulate(robot, _controller(points), cycles=cycles, eps=eps, dt=1e-3,
-                      initial_offset=np.array([0.05, -0.05]))
+    res = simulate(robot, _controller(points), RunOptions(cycles=cycles, eps=eps, dt=1e-3,
+                                                          initial_offset=np.array([0.05, -0.05])))
     return not res.diverged and res.cycles == cycles and res.final()["position"] < 1e-6
 
 
@@ -60,8 +61,8 @@ def test_check_exits_4_on_ur10_at_eps_1e3_and_the_run_diverges(tmp_path, capsys)
     out = capsys.readouterr().out
     assert "predicted largest eps" in out and "INFEASIBLE: eps = 0.001" in out
     robot = ca.load_robot("ur10")
-    res = ca.simulate(robot, _controller(UR10_POINTS), cycles=40, eps=1e-3, dt=1e-3,
-                      initial_offset=np.full(6, 0.02))
+    res = simulate(robot, _controller(UR10_POINTS), RunOptions(cycles=40, eps=1e-3, dt=1e-3,
+                                                               initial_offset=np.full(6, 0.02)))
     assert res.diverged or res.final()["position"] > 1e-6  # what check predicted, measured
 
 

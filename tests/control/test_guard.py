@@ -3,6 +3,7 @@ import pytest
 from problems import UR5_POINTS
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.control.guard import LimitGuard
 
 
@@ -43,10 +44,11 @@ def test_guard_violation_matches_an_independent_evaluation(two_link, paper_cycle
 def test_guard_is_silent_when_the_plans_are_safe(ur5):
     cyc = ca.Cycle(points=UR5_POINTS, durations=[1.0, 1.0, 1.0])
     dist = ca.PeriodicTorque.build(6, amplitude=np.full(6, 2.0))
-    plain = ca.simulate(ur5, ca.CyclicController(cyc), cycles=3, disturbance=dist, initial_offset=np.full(6, 0.02))
+    plain = simulate(ur5, ca.CyclicController(cyc), RunOptions(cycles=3, initial_offset=np.full(6, 0.02)),
+                     disturbance=dist)
     guard = LimitGuard(ur5)
-    guarded = ca.simulate(ur5, ca.CyclicController(cyc), cycles=3, disturbance=dist, initial_offset=np.full(6, 0.02),
-                          guard=guard)
+    guarded = simulate(ur5, ca.CyclicController(cyc), RunOptions(cycles=3, initial_offset=np.full(6, 0.02),
+                                                                 guard=guard), disturbance=dist)
     assert guard.events == []
     np.testing.assert_array_equal(plain.states, guarded.states)
 

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.errors import ConfigError
 from cyclic_arm.inner import EncoderMeasurement, HighGainLoop, InnerLoop
 from cyclic_arm.inner.measured import endpoint_fit_matrix
@@ -92,8 +93,8 @@ def test_no_divergence_under_quantisation(law, bound):
     ctrl = ca.CyclicController(cyc, law=law)
     inner = EncoderMeasurement(HighGainLoop(1e-3, 2), ca.Encoder(resolution=RES), dt=1e-3, window=0.5, degree=6)
     dist = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
-    res = ca.simulate(robot, ctrl, cycles=10, dt=1e-3, inner=inner, disturbance=dist,
-                      initial_offset=np.array([0.05, -0.05]), record=True, record_every=1000)
+    res = simulate(robot, ctrl, RunOptions(cycles=10, dt=1e-3, initial_offset=np.array([0.05, -0.05]), record=True,
+                                           record_every=1000), disturbance=dist, inner=inner)
     assert not res.diverged and res.cycles == 10
     assert res.meta["eps"] == 1e-3
     q_end = res.trajectory.q.reshape(10, 3, 2)  # true q at each interval end

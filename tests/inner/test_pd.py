@@ -5,6 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.errors import ConfigError
 from cyclic_arm.inner import PDLoop
 from cyclic_arm.sensors import Differentiator, Encoder
@@ -142,7 +143,7 @@ def test_simulated_eta_is_held_between_samples():
     cycle = ca.Cycle(points=[[0.3, -0.2]], durations=[0.5])
     ctrl = ca.CyclicController(cycle, slow_model=pd_loop_model(J, KD_, KP_))
     loop = PDLoop(KD_, KP_, dt=1e-3)
-    res = ca.simulate(robot, ctrl, cycles=1, dt=1e-3, inner=loop, q0=np.zeros(2), record=True, record_every=1)
+    res = simulate(robot, ctrl, RunOptions(cycles=1, dt=1e-3, q0=np.zeros(2), record=True, record_every=1), inner=loop)
     eta = (res.trajectory.tau + KD_ * res.trajectory.v).reshape(100, 5, N)
     np.testing.assert_allclose(eta, np.repeat(eta[:, :1], 5, axis=1), rtol=0, atol=1e-12)
     assert np.ptp(eta[:, 0], axis=0).min() > 0.1  # and it does change from sample to sample

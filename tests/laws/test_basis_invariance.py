@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from problems import run_with
 
 import cyclic_arm as ca
 
@@ -26,6 +27,6 @@ def test_same_span_same_closed_loop(law):
     inv_norm = [np.linalg.norm(np.linalg.inv(c.P[0]), 2) for c in (c_poly, c_alt)]
     assert inv_norm[1] < 0.1 * inv_norm[0]  # ‖P⁻¹‖: 159 against 2046
     kw = dict(cycles=4, eps=1e-3, dt=1e-3, initial_offset=np.array([0.05, -0.05]))
-    a = ca.simulate(robot, c_poly, **kw)
-    b = ca.simulate(robot, c_alt, **kw)
+    a = run_with(robot, c_poly, **kw)
+    b = run_with(robot, c_alt, **kw)
     np.testing.assert_allclose(a.errors["position"], b.errors["position"], rtol=1e-6, atol=1e-12)

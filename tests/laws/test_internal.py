@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from problems import run_with
 
 import cyclic_arm as ca
 from cyclic_arm.errors import ConfigError, GainError
@@ -19,8 +20,8 @@ def paper_controller(law: str, **opts) -> ca.CyclicController:
 def run_two_link(robot, law, *, eps=1e-3, cycles=12, disturbance=True, **kw):
     ctrl = paper_controller(law)
     dist = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2]) if disturbance else None
-    return ca.simulate(robot, ctrl, cycles=cycles, eps=eps, dt=1e-3, disturbance=dist,
-                       initial_offset=np.array([0.05, -0.05]), **kw)
+    return run_with(robot, ctrl, cycles=cycles, eps=eps, dt=1e-3, disturbance=dist,
+                    initial_offset=np.array([0.05, -0.05]), **kw)
 
 
 @pytest.fixture(scope="module")
@@ -125,8 +126,8 @@ def test_ur5_needs_at_most_half_the_cycles_of_law5():
     robot = ca.load_robot("ur5")
     cyc = ca.Cycle(points=UR5_POINTS, durations=[1.0, 1.0, 1.0])
     kw = dict(eps=1e-3, dt=1e-3, initial_offset=np.full(6, 0.02))
-    fast = ca.simulate(robot, ca.CyclicController(cyc, law="internal-state"), cycles=10, **kw)
-    base = ca.simulate(robot, ca.CyclicController(cyc, law="paper"), cycles=25, **kw)
+    fast = run_with(robot, ca.CyclicController(cyc, law="internal-state"), cycles=10, **kw)
+    base = run_with(robot, ca.CyclicController(cyc, law="paper"), cycles=25, **kw)
     n_fast, n_base = fast.cycles_to(1e-4), base.cycles_to(1e-4)
     assert n_fast is not None and n_base is not None
     assert 2 * n_fast <= n_base
@@ -137,7 +138,7 @@ def test_all_blocks_measured_is_law5(two_link):
     """With every block measured and E = 0.5 I the law is law (5): identical runs."""
     dist = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
     kw = dict(cycles=4, eps=1e-3, dt=1e-3, disturbance=dist, initial_offset=np.array([0.05, -0.05]))
-    a = ca.simulate(two_link, paper_controller("internal-state", gain=0.5,
-                                               measured=["position", "velocity", "acceleration"]), **kw)
-    b = ca.simulate(two_link, paper_controller("paper"), **kw)
+    a = run_with(two_link, paper_controller("internal-state", gain=0.5,
+                                            measured=["position", "velocity", "acceleration"]), **kw)
+    b = run_with(two_link, paper_controller("paper"), **kw)
     np.testing.assert_allclose(a.states, b.states, rtol=0, atol=1e-12)

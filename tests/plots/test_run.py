@@ -18,11 +18,11 @@ C1 = np.array([0xFF, 0x7F, 0x0E])  # the second (point 2 / joint 2)
 @pytest.fixture(scope="module")
 def run():
     sc = load_scenario("two_link_paper")
-    robot, ctrl, kw = build(sc)
-    kw.update(cycles=6, record=True)
+    b = build(sc)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return ca.simulate(robot, ctrl, **kw), sc.cycle.durations
+        res = ca.simulate(b.robot, b.controller, b.options.replace(cycles=6, record=True), disturbance=b.disturbance)
+        return res, sc.cycle.durations
 
 
 def _pixels_near(img, color, tol=40):

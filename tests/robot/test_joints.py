@@ -14,6 +14,7 @@ import pinocchio as pin
 import pytest
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.cli.app import main
 from cyclic_arm.errors import ConfigError, RobotModelError
 from cyclic_arm.robot import available_robots
@@ -204,9 +205,8 @@ def test_a_cycle_across_pi_is_driven_through_it_without_a_jump():
     robot = ca.load_robot("double_pendulum_continuous")
     cycle = ca.Cycle(points=[[2.9, 0.2], [3.4, -0.2], [3.15, 0.0]], durations=[1.0, 1.0, 1.0])
     ctrl = ca.CyclicController(cycle, law="internal-state")
-    res = ca.simulate(
-        robot, ctrl, cycles=10, eps=1e-3, dt=1e-3, initial_offset=[0.05, -0.05], record=True, record_every=1
-    )
+    res = simulate(robot, ctrl, RunOptions(cycles=10, eps=1e-3, dt=1e-3, initial_offset=[0.05, -0.05], record=True,
+                                           record_every=1))
     assert not res.diverged and res.final()["position"] < 1e-6
     assert res.errors["position"][0].max() > 1e-5  # the start was off the cycle
     q1 = res.trajectory.q[:, 0]

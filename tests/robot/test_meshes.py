@@ -13,7 +13,7 @@ import cyclic_arm as ca
 from cyclic_arm.cli.app import main
 from cyclic_arm.errors import ConfigError
 from cyclic_arm.robot import check_mesh_paths
-from cyclic_arm.robot.catalog import _bundled_urdf
+from cyclic_arm.robot.catalog import bundled_urdf
 
 #: A marker that no robot's mesh contains: found in the page only if the file was embedded.
 MARKER = "creds-3f9d2c7a-do-not-publish"
@@ -23,7 +23,7 @@ OBJ = f"# {MARKER}\nv 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nf 1 2 3\n"
 
 def _urdf_with_mesh(path: Path, mesh: str) -> Path:
     """The bundled two-link arm with its tip sphere replaced by ``mesh``."""
-    text = _bundled_urdf("two_link_paper").read_text()
+    text = bundled_urdf("two_link_paper").read_text()
     sphere = '<geometry><sphere radius="0.03"/></geometry>'
     assert sphere in text
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import cyclic_arm as ca
-from cyclic_arm.robot.catalog import _bundled_urdf
+from cyclic_arm.robot.catalog import bundled_urdf
 
 J1, J2, L1, S2, M2 = 0.447, 0.303, 0.3, 0.5369, 1.8
 
@@ -75,7 +75,7 @@ def test_tip_frame_forward_kinematics(two_link):
 
 
 def test_load_from_urdf_path():
-    robot = ca.load_robot(str(_bundled_urdf("two_link_paper")))
+    robot = ca.load_robot(str(bundled_urdf("two_link_paper")))
     assert robot.nv == 2 and robot.name == "two_link_paper"
 
 
@@ -103,7 +103,7 @@ def test_missing_and_malformed_urdf(tmp_path):
 
 
 def test_zero_mass_links_refused(tmp_path):
-    text = _bundled_urdf("two_link_paper").read_text()
+    text = bundled_urdf("two_link_paper").read_text()
     import re
 
     text = re.sub(r"<inertial>.*?</inertial>", "", text, flags=re.S)
@@ -125,7 +125,7 @@ def test_mesh_paths_cannot_escape_package_dirs(tmp_path):
     pkg = tmp_path / "pkg"
     (pkg / "arm" / "meshes").mkdir(parents=True)
     (pkg / "arm" / "meshes" / "link.stl").write_text("solid x\nendsolid x\n")
-    template = _bundled_urdf("two_link_paper").read_text().replace(
+    template = bundled_urdf("two_link_paper").read_text().replace(
         '<geometry><sphere radius="0.03"/></geometry>', '<geometry><mesh filename="{mesh}"/></geometry>')
     ok = tmp_path / "ok.urdf"
     ok.write_text(template.format(mesh="package://arm/meshes/link.stl"))

@@ -8,7 +8,7 @@ from problems import SCENARIOS
 
 from cyclic_arm import ConfigError
 from cyclic_arm.cli.app import main
-from cyclic_arm.scenario import build_hybrid, load_scenario, parse_scenario
+from cyclic_arm.scenario import build, load_scenario, parse_scenario
 
 EXAMPLES = SCENARIOS
 
@@ -44,12 +44,13 @@ def test_shipped_scenarios_parse():
     np.testing.assert_allclose(np.degrees(np.arccos(-n_model[0])), 2.0, rtol=1e-9)
 
 
-def test_build_hybrid_uses_model_and_friction():
+def test_build_uses_model_and_friction():
     sc = _parse('friction = 0.5\n[constraint.model]\nnormal = [-0.99, -0.1, 0.0]')
-    _, ctrl, kw = build_hybrid(sc)
-    assert kw["constraint"] is not ctrl.constraint
+    b = build(sc)
+    ctrl = b.controller
+    assert b.plant.constraint is not ctrl.constraint  # the plant's true surface, the controller's model
     np.testing.assert_allclose(ctrl.constraint.offset, -0.6)  # inherited from the true plane
-    assert kw["tangential"].coefficient == 0.5
+    assert b.plant.tangential.coefficient == 0.5
     np.testing.assert_allclose(ctrl.forces[:, 0], [5.0, 10.0, 5.0])
 
 
@@ -113,7 +114,7 @@ def test_cli_bad_constraint_exits_2(tmp_path, capsys):
 @pytest.mark.parametrize("step", ["general", "shared-surface", pytest.param("native", marks=pytest.mark.native)])
 def test_step_is_chosen_in_the_simulation_table(tmp_path, step):
     text = BASE.format(extra_constraint="", forces="forces = [5.0, 10.0, 5.0]") + f'step = "{step}"\n'
-    assert build_hybrid(parse_scenario(text))[2]["step"] == step
+    assert build(parse_scenario(text)).options.step == step
     out = tmp_path / "out"
     path = tmp_path / "s.toml"
     path.write_text(text)

@@ -10,20 +10,19 @@ BASE = scenario_text()
 
 def test_default_scenario_loads_and_builds():
     sc = load_scenario("two_link_paper")
-    robot, ctrl, kwargs = build(sc)
-    assert robot.nv == 2 and ctrl.cycle.r == 3 and kwargs["cycles"] == 40
-    assert kwargs["disturbance"] is not None
+    b = build(sc)
+    assert b.robot.nv == 2 and b.controller.cycle.r == 3 and b.options.cycles == 40
+    assert b.disturbance is not None and b.plant.name == "pinocchio"
     np.testing.assert_allclose(sc.cycle.points[0], [np.pi / 4, -np.pi / 4])
 
 
 def test_urdf_path_relative_to_scenario(tmp_path):
-    from cyclic_arm.robot.catalog import _bundled_urdf
+    from cyclic_arm.robot.catalog import bundled_urdf
 
-    (tmp_path / "arm.urdf").write_text(_bundled_urdf("two_link_paper").read_text())
+    (tmp_path / "arm.urdf").write_text(bundled_urdf("two_link_paper").read_text())
     text = BASE.replace('name = "two_link_paper"', 'urdf = "arm.urdf"')
     (tmp_path / "s.toml").write_text(text)
-    robot, _, _ = build(load_scenario(tmp_path / "s.toml"))
-    assert robot.nv == 2
+    assert build(load_scenario(tmp_path / "s.toml")).robot.nv == 2
 
 
 @pytest.mark.parametrize(

@@ -7,10 +7,11 @@ import math
 
 import numpy as np
 import pytest
-from problems import WALL_JOINT_POINTS
+from problems import WALL_JOINT_POINTS, run_on_surface, run_with
 
 import cyclic_arm as ca
-from cyclic_arm.scenario import build_hybrid, parse_scenario
+from cyclic_arm import RunOptions, simulate
+from cyclic_arm.scenario import build, parse_scenario
 
 
 @pytest.fixture(scope="module")
@@ -23,8 +24,8 @@ def free():
 @pytest.fixture(scope="module")
 def hybrid():
     sc = parse_scenario(WALL_JOINT_POINTS.replace("cycles = 40", "cycles = 1"))
-    robot, ctrl, _ = build_hybrid(sc)
-    return robot, ctrl
+    b = build(sc)
+    return b.robot, b.controller
 
 
 NAN, INF = math.nan, math.inf
@@ -79,21 +80,21 @@ def _check(info, field):
 def test_simulate_bad_argument(free, case, kwargs, field):
     robot, ctrl = free
     with pytest.raises(ca.CyclicArmError) as info:
-        ca.simulate(robot, ctrl, **{"cycles": 1, **kwargs})
+        run_with(robot, ctrl, **{"cycles": 1, **kwargs})
     _check(info, field)
 
 
 @pytest.mark.parametrize("robot", ["two_link_paper", None, 3], ids=["string", "none", "int"])
 def test_simulate_bad_robot(free, robot):
     with pytest.raises(ca.CyclicArmError) as info:
-        ca.simulate(robot, free[1], cycles=1)
+        simulate(robot, free[1], RunOptions(cycles=1))
     _check(info, "robot")
 
 
 @pytest.mark.parametrize("ctrl", ["paper", None], ids=["string", "none"])
 def test_simulate_bad_controller(free, ctrl):
     with pytest.raises(ca.CyclicArmError) as info:
-        ca.simulate(free[0], ctrl, cycles=1)
+        simulate(free[0], ctrl, RunOptions(cycles=1))
     _check(info, "controller")
 
 
@@ -101,23 +102,23 @@ def test_simulate_bad_controller(free, ctrl):
 def test_simulate_hybrid_bad_argument(hybrid, case, kwargs, field):
     robot, ctrl = hybrid
     with pytest.raises(ca.CyclicArmError) as info:
-        ca.simulate_hybrid(robot, ctrl, **{"cycles": 1, **kwargs})
+        run_on_surface(robot, ctrl, **{"cycles": 1, **kwargs})
     _check(info, field)
 
 
 def test_simulate_hybrid_bad_robot_and_controller(hybrid, free):
     robot, ctrl = hybrid
     with pytest.raises(ca.CyclicArmError) as info:
-        ca.simulate_hybrid("two_link_paper", ctrl, cycles=1)
+        simulate("two_link_paper", ctrl, RunOptions(cycles=1))
     _check(info, "robot")
-    with pytest.raises(ca.CyclicArmError) as info:
-        ca.simulate_hybrid(robot, free[1], cycles=1)
-    _check(info, "controller")
+    with pytest.raises(ca.CyclicArmError, match="needs a constrained") as info:  # a surface for a free arm
+        simulate(robot, free[1], RunOptions(cycles=1), plant=ca.PinocchioPlant(constraint=ctrl.constraint))
+    _check(info, "plant")
 
 
 @pytest.fixture(scope="module")
 def result(free):
-    return ca.simulate(*free, cycles=1)
+    return run_with(*free, cycles=1)
 
 
 def test_save_onto_existing_file(result, tmp_path):
@@ -139,7 +140,7 @@ def test_save_bad_path(result, bad):
 def test_divergence_bound_is_not_a_divergence(free):
     """A negative bound is refused, not taken as a run that diverges in cycle 1."""
     with pytest.raises(ca.ConfigError):
-        ca.simulate(*free, cycles=2, divergence_bound=-1)
+        run_with(*free, cycles=2, divergence_bound=-1)
 
 
 def test_matrix_is_large_enough():

@@ -9,6 +9,7 @@ import pytest
 from problems import scenario_text
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.cli.app import main
 from cyclic_arm.sim.budget import DEFAULT_MAX_MEMORY, DEFAULT_MAX_STEPS, check_run, estimate, limits
 
@@ -85,11 +86,11 @@ def test_simulate_refuses_before_allocating():
     ctrl = ca.CyclicController(ca.Cycle(points=[[0.5, -0.5], [0.0, 0.0]], durations=[1.0, 1.0]))
     t0 = time.perf_counter()
     with pytest.raises(ca.ConfigError) as info:
-        ca.simulate(robot, ctrl, dt=1e-8, cycles=1)
+        simulate(robot, ctrl, RunOptions(cycles=1, dt=1e-8))
     assert info.value.field == "simulation.dt" and time.perf_counter() - t0 < 2.0
     with pytest.raises(ca.ConfigError) as info:
-        ca.simulate(robot, ctrl, cycles=10**9)
+        simulate(robot, ctrl, RunOptions(cycles=10**9))
     assert info.value.field == "simulation.cycles"
     with pytest.raises(ca.ConfigError) as info:
-        ca.simulate(robot, ctrl, cycles=3, max_steps=100)
+        simulate(robot, ctrl, RunOptions(cycles=3, max_steps=100))
     assert "limit of 100" in str(info.value)

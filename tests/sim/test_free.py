@@ -1,15 +1,16 @@
 import numpy as np
 import pytest
-from problems import PANDA_POINTS, UR5_POINTS
+from problems import PANDA_POINTS, UR5_POINTS, run_with
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 
 OFFSET = [0.05, -0.05]
 
 
 def run(robot, cycle, **kw):
     ctrl = ca.CyclicController(cycle, gain=kw.pop("gain", 0.5), law=kw.pop("law", "paper"))
-    return ca.simulate(robot, ctrl, **{"cycles": 40, "eps": 1e-3, "dt": 1e-3, **kw})
+    return run_with(robot, ctrl, **{"cycles": 40, "eps": 1e-3, "dt": 1e-3, **kw})
 
 
 @pytest.mark.parametrize("eps", [1e-3, 3e-4])
@@ -91,7 +92,7 @@ def test_errors_equal_measured_state_minus_target(two_link, paper_cycle):
 def test_starts_in_equilibrium_with_gravity(ur5):
     cyc = ca.Cycle(points=UR5_POINTS, durations=[1.0, 1.0, 1.0])
     ctrl = ca.CyclicController(cyc)
-    res = ca.simulate(ur5, ctrl, cycles=1, record=True, record_every=1)
+    res = simulate(ur5, ctrl, RunOptions(cycles=1, record=True, record_every=1))
     # at t = dt the robot has barely moved although gravity acts: the loop holds it
     assert np.max(np.abs(res.trajectory.q[0] - cyc.points[-1])) < 1e-6
 
@@ -107,9 +108,9 @@ def test_six_and_seven_dof_arms_converge(request, name, points):
 
 
 def test_limit_violation_matches_trajectory(tmp_path, two_link, paper_cycle):
-    from cyclic_arm.robot.catalog import _bundled_urdf
+    from cyclic_arm.robot.catalog import bundled_urdf
 
-    text = _bundled_urdf("two_link_paper").read_text().replace('lower="-3.14159265358979"', 'lower="-0.8"')
+    text = bundled_urdf("two_link_paper").read_text().replace('lower="-3.14159265358979"', 'lower="-0.8"')
     path = tmp_path / "tight.urdf"
     path.write_text(text)
     tight = ca.load_robot(str(path))
@@ -161,7 +162,7 @@ def test_wrong_point_dimension_and_limits(two_link, ur5):
 def test_start_out_of_equilibrium_measures_gravity_acceleration(ur5):
     cyc = ca.Cycle(points=UR5_POINTS, durations=[1.0, 1.0, 1.0])
     ctrl = ca.CyclicController(cyc)
-    res = ca.simulate(ur5, ctrl, cycles=1, start_in_equilibrium=False, record=True, record_every=1)
+    res = simulate(ur5, ctrl, RunOptions(cycles=1, start_in_equilibrium=False, record=True, record_every=1))
     # with zero initial torque the arm falls: after one step it moved by about dt²·B⁻¹(−g), far more than held
     q0 = np.asarray(cyc.points[-1])
     fall = ur5.forward_dynamics(q0, np.zeros(6), np.zeros(6))

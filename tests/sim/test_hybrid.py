@@ -3,7 +3,16 @@
 import numpy as np
 import pytest
 
-from cyclic_arm import ConfigError, ConstraintError, HybridCycleController, PeriodicTorque, load_robot, simulate_hybrid
+from cyclic_arm import (
+    ConfigError,
+    ConstraintError,
+    HybridCycleController,
+    PeriodicTorque,
+    PinocchioPlant,
+    RunOptions,
+    load_robot,
+    simulate,
+)
 from cyclic_arm.constraint import FrameLine, FramePlane, ViscousFriction
 
 # tip heights ≈ 0.3, 0.6, 0.45 m on x = 0.6 m; ζ = q1 stays ≥ 0.9 rad from the chart's fold at q1 = −1.91 rad
@@ -29,15 +38,15 @@ def dist():
 @pytest.fixture(scope="module")
 def wall_run(robot, wall, dist):
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
-    return ctrl, simulate_hybrid(robot, ctrl, cycles=10, disturbance=dist, initial_offset=[0.05, -0.05])
+    return ctrl, simulate(robot, ctrl, RunOptions(cycles=10, initial_offset=[0.05, -0.05]), disturbance=dist)
 
 
 def test_equation_7_along_a_trajectory(robot, wall, dist):
     """B S ζ̈ + γ = f + r^n + r^t − d at recorded states, with an independent RNEA and a finite-difference chart."""
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
     fric = ViscousFriction(wall, 0.8)
-    res = simulate_hybrid(robot, ctrl, cycles=1, disturbance=dist, tangential=fric, initial_offset=[0.05, -0.05],
-                          record=True, record_every=97)
+    res = simulate(robot, ctrl, RunOptions(cycles=1, initial_offset=[0.05, -0.05], record=True, record_every=97),
+                   plant=PinocchioPlant(tangential=fric), disturbance=dist)
     tr = res.trajectory
     chart = ctrl.chart
     assert tr.q.shape[0] >= 30
@@ -93,7 +102,8 @@ def test_tilted_surface_model_converges(robot, wall, dist):
     n = np.array([-np.cos(th), -np.sin(th), 0.0])
     model = FramePlane(robot, "tip", n, n @ [0.6, 0.2, 0.0])
     ctrl = HybridCycleController(model, POINTS, FORCES, [1.0, 1.0, 1.0])
-    res = simulate_hybrid(robot, ctrl, wall, cycles=8, disturbance=dist, initial_offset=[0.05, -0.05])
+    res = simulate(robot, ctrl, RunOptions(cycles=8, initial_offset=[0.05, -0.05]),
+                   plant=PinocchioPlant(constraint=wall), disturbance=dist)
     tan, force = res.errors["tangent"].max(axis=1), res.errors["force"].max(axis=1)
     assert not res.diverged
     assert tan[-1] < 2e-2 * tan[0] and force[-1] < 2e-2 * force[0]
@@ -105,7 +115,7 @@ def test_tilted_surface_model_converges(robot, wall, dist):
 def test_lifted_lqr_on_stacked_state(robot, wall):
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0], law="lifted-lqr")
     assert ctrl.slow_radius() < 1.0
-    res = simulate_hybrid(robot, ctrl, cycles=6, initial_offset=[0.05, -0.05])
+    res = simulate(robot, ctrl, RunOptions(cycles=6, initial_offset=[0.05, -0.05]))
     tan = res.errors["tangent"].max(axis=1)
     assert not res.diverged and tan[-1] < 0.05 * tan[0]
 
@@ -133,7 +143,7 @@ def test_ur5_on_a_line_two_force_components():
     pts = [q0 + np.array([0.2, 0, 0, 0, 0, 0.3]), q0, q0 + np.array([-0.2, 0.05, -0.05, 0.1, 0, 0])]
     ctrl = HybridCycleController(line, pts, [[3.0, 2.0], [5.0, -2.0], [3.0, 0.0]], [1.0, 1.0, 1.0])
     assert ctrl.targets.shape == (3, 3 * 4 + 2)
-    res = simulate_hybrid(ur5, ctrl, cycles=4, initial_offset=np.r_[0.02, np.zeros(5)])
+    res = simulate(ur5, ctrl, RunOptions(cycles=4, initial_offset=np.r_[0.02, np.zeros(5)]))
     tan, force = res.errors["tangent"].max(axis=1), res.errors["force"].max(axis=1)
     assert not res.diverged
     assert tan[-1] < 0.4 * tan[0] and force[-1] < 0.4 * force[0]
@@ -146,7 +156,7 @@ def test_leaving_the_chart_domain_stops_the_run(robot, wall):
     near_fold = [[-1.249, 2.014], [-0.411, 1.499], [-1.818, 2.094]]  # the last point is 0.09 rad from the fold
     ctrl = HybridCycleController(wall, near_fold, FORCES, [1.0, 1.0, 1.0], law="lifted-lqr",
                                  law_options={"q_int": 1.0})
-    res = simulate_hybrid(robot, ctrl, cycles=3, initial_offset=[0.05, -0.05])
+    res = simulate(robot, ctrl, RunOptions(cycles=3, initial_offset=[0.05, -0.05]))
     assert res.diverged and "left the chart's domain" in res.stop_reason
     assert res.cycles < 3
 

@@ -7,9 +7,9 @@ import pytest
 from problems import PAPER_POINTS
 
 import cyclic_arm as ca
-from cyclic_arm.sim.plants import PinocchioPlant
-from cyclic_arm.sim.servo import Servo
-from cyclic_arm.sim.ticks import run_ticks
+from cyclic_arm import RunOptions, Servo, Watchdog, run_ticks, simulate
+from cyclic_arm.sim.plants import PinocchioEngine
+from cyclic_arm.sim.run import prepare_run
 
 DIST = ca.PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2]).with_period(3.0)
 
@@ -18,21 +18,24 @@ def ctrl(law: str = "paper") -> ca.CyclicController:
     return ca.CyclicController(ca.Cycle(PAPER_POINTS, [1.0, 1.0, 1.0]), gain=0.5, law=law)
 
 
-def servo_run(robot, cycles, **kw):
-    inner = ca.HighGainLoop(1e-3, 2)
-    servo = Servo(kw.pop("controller", ctrl()), inner, dt=1e-3, damping_in_plant=True, **kw.pop("servo", {}))
-    plant = PinocchioPlant(robot, damping=inner.damping, dt=1e-3)
-    return servo, run_ticks(servo, plant, cycles=cycles, q0=np.array([0.05, -0.05]), robot_name=robot.name, **kw)
+def servo_run(robot, cycles, *, eps=1e-3, controller=None, watchdog=None, disturbance=None, **ticks):
+    inner = ca.HighGainLoop(eps, 2)
+    controller = controller if controller is not None else ctrl()
+    servo = Servo(controller, inner, dt=1e-3, damping_in_plant=True, watchdog=watchdog)
+    engine = PinocchioEngine(robot, damping=inner.damping, dt=1e-3)
+    run = prepare_run(robot, controller, RunOptions(cycles=cycles, q0=[0.05, -0.05]), disturbance=disturbance)
+    return servo, run_ticks(servo, engine, run, **ticks)
 
 
 def test_a_servo_loop_on_our_plant_reproduces_simulate(two_link):
     """The same steps, one tick at a time: the loop's bookkeeping adds only rounding."""
-    ref = ca.simulate(two_link, ctrl(), cycles=8, disturbance=DIST, initial_offset=[0.05, -0.05], step="python")
+    ref = simulate(two_link, ctrl(), RunOptions(cycles=8, initial_offset=[0.05, -0.05], step="python"),
+                   disturbance=DIST)
     _, res = servo_run(two_link, 8, disturbance=DIST)
     assert res.cycles == ref.cycles == 8
     np.testing.assert_allclose(res.states, ref.states, rtol=0, atol=1e-9)
     assert res.errors["position"][0].max() > 1e-2  # it moved and converged, the comparison is not vacuous
-    assert res.meta["plant"] == "pinocchio" and res.meta["servo"]["ticks"] == 8 * 3000 + 1
+    assert res.meta["plant"] == "pinocchio-ticks" and res.meta["servo"]["ticks"] == 8 * 3000 + 1
 
 
 def test_jittered_and_missed_ticks_still_converge(two_link):
@@ -43,7 +46,7 @@ def test_jittered_and_missed_ticks_still_converge(two_link):
 
 
 def test_saturation_is_applied_and_reported(two_link):
-    servo, res = servo_run(two_link, 2, servo={"effort_limit": np.array([0.3, 0.3])})
+    servo, res = servo_run(two_link, 2, watchdog=Watchdog(effort_limit=np.array([0.3, 0.3])))
     assert servo.log.saturated_ticks > 100
     assert res.meta["servo"]["saturated_ticks"] == servo.log.saturated_ticks
     assert res.limit_violation["effort"] <= 1e-12  # what reached the plant stayed inside ±0.3 N m
@@ -52,7 +55,7 @@ def test_saturation_is_applied_and_reported(two_link):
 @pytest.mark.parametrize("mode", ["hold", "stop"])
 def test_watchdog_on_a_non_finite_state(two_link, mode):
     inner = ca.HighGainLoop(1e-3, 2)
-    servo = Servo(ctrl(), inner, dt=1e-3, on_fault=mode)
+    servo = Servo(ctrl(), inner, dt=1e-3, watchdog=Watchdog(on_fault=mode))
     q = np.array([0.05, -0.05])
     servo.start(q, np.zeros(2), np.zeros(2))
     before = servo.torque(0.0, q, np.zeros(2)).copy()
@@ -67,18 +70,16 @@ def test_watchdog_on_a_non_finite_state(two_link, mode):
 
 def test_watchdog_outside_the_limits_and_on_growing_errors(two_link):
     inner = ca.HighGainLoop(1e-3, 2)
-    servo = Servo(ctrl(), inner, dt=1e-3, position_limits=(two_link.lower, two_link.upper))
+    servo = Servo(ctrl(), inner, dt=1e-3, watchdog=Watchdog(position_limits=(two_link.lower, two_link.upper)))
     q = np.array([0.05, -0.05])
     servo.start(q, np.zeros(2), np.zeros(2))
     servo.torque(0.0, np.array([4.0, 0.0]), np.zeros(2))
     assert servo.fault.startswith("outside the position limits")
     # ε = 1e-2 makes law (5) diverge: the divergence rule stops the servo loop
-    servo, res = servo_run(two_link, 30, servo={"divergence": ca.sim.loop.DivergenceRule(bound=1.0)})
+    tight = Watchdog(divergence=ca.DivergenceRule(bound=1.0))
+    servo, res = servo_run(two_link, 30, watchdog=tight)
     assert not res.diverged  # at ε = 1e-3 it converges
-    inner = ca.HighGainLoop(1e-1, 2)
-    servo = Servo(ctrl(), inner, dt=1e-3, damping_in_plant=True, divergence=ca.sim.loop.DivergenceRule(bound=1.0))
-    res = run_ticks(servo, PinocchioPlant(two_link, damping=inner.damping, dt=1e-3), cycles=30,
-                    q0=np.array([0.05, -0.05]), robot_name="two_link")
+    servo, res = servo_run(two_link, 30, eps=1e-1, watchdog=tight)
     assert res.diverged and "position error" in res.stop_reason and res.cycles < 30
 
 
@@ -86,7 +87,7 @@ def test_per_tick_work_does_not_allocate(two_link):
     import tracemalloc
 
     inner = ca.HighGainLoop(1e-3, 2)
-    servo = Servo(ctrl(), inner, dt=1e-3, effort_limit=np.array([50.0, 50.0]))
+    servo = Servo(ctrl(), inner, dt=1e-3, watchdog=Watchdog(effort_limit=np.array([50.0, 50.0])))
     q, v = np.array([0.05, -0.05]), np.zeros(2)
     servo.start(q, v, np.zeros(2))
     for j in range(1, 50):
@@ -105,7 +106,7 @@ def test_bad_servo_arguments():
     with pytest.raises(ca.ConfigError, match="must divide"):
         Servo(ctrl(), inner, dt=0.3)
     with pytest.raises(ca.ConfigError, match="hold"):
-        Servo(ctrl(), inner, dt=1e-3, on_fault="explode")
+        Servo(ctrl(), inner, dt=1e-3, watchdog=Watchdog(on_fault="explode"))
     with pytest.raises(ca.SimulationError, match="start"):
         Servo(ctrl(), inner, dt=1e-3).torque(0.0, np.zeros(2), np.zeros(2))
     with pytest.raises(ca.ConfigError, match="sampled position loop"):

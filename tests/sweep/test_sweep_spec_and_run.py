@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from problems import BASE, TINY
 
-from cyclic_arm import CyclicController, PeriodicTorque, load_robot, simulate
+from cyclic_arm import CyclicController, PeriodicTorque, RunOptions, load_robot, simulate
 from cyclic_arm.cli.app import main
 from cyclic_arm.errors import ConfigError, CyclicArmError
 from cyclic_arm.sweep import format_csv, parse_sweep, run_sweep
@@ -61,7 +61,7 @@ def test_rows_match_direct_simulations():
     (row,) = run_sweep(spec)
     robot = load_robot("two_link_paper")
     ctrl = CyclicController(spec.scenario.cycle, gain=1.0, basis="min-energy")
-    res = simulate(robot, ctrl, cycles=6, eps=1e-3, dt=1e-3, initial_offset=np.array([0.05, -0.05]),
+    res = simulate(robot, ctrl, RunOptions(cycles=6, eps=1e-3, dt=1e-3, initial_offset=np.array([0.05, -0.05])),
                    disturbance=PeriodicTorque.build(2, amplitude=0.4))
     e = res.errors["position"].max(axis=1)
     assert np.all(e > 1e-11)

@@ -17,16 +17,15 @@ def two_link_scenario():
 
 @pytest.fixture(scope="session")
 def two_link_robot(two_link_scenario):
-    robot, _, _ = build(two_link_scenario)
-    return robot
+    return build(two_link_scenario).robot
 
 
 def _run(scenario, cycles):
-    robot, ctrl, kw = build(scenario)
-    kw.update(cycles=cycles, record=True)
+    b = build(scenario)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return ca.simulate(robot, ctrl, **kw)
+        return ca.simulate(b.robot, b.controller, b.options.replace(cycles=cycles, record=True), plant=b.plant,
+                           disturbance=b.disturbance, inner=b.inner)
 
 
 @pytest.fixture(scope="session")

@@ -30,7 +30,11 @@ def _marker_positions(rec):
     return out
 
 
-@pytest.mark.parametrize("file, frame", [("wall_two_link.toml", "tip"), ("panda_table.toml", "panda_hand_tcp")])
+MUJOCO = pytest.mark.skipif(__import__("importlib").util.find_spec("mujoco") is None, reason="needs mujoco")
+
+
+@pytest.mark.parametrize("file, frame", [("wall_two_link.toml", "tip"), ("panda_table.toml", "panda_hand_tcp"),
+                                         pytest.param("wall_two_link_mujoco.toml", "tip", marks=MUJOCO)])
 def test_html_markers_sit_at_the_frame_of_the_projected_joint_points(file, frame):
     sc = load_scenario(f"{EXAMPLES}/{file}")
     with warnings.catch_warnings():
@@ -89,11 +93,16 @@ def test_live_scene_uses_the_same_markers(monkeypatch):
     assert not np.allclose(res.joint_points, res.targets[:, : res.nv])  # the projection moved them
 
 
-def test_cli_constrained_run_draws_the_wall_and_the_force_arrow(tmp_path):
-    out = tmp_path / "out.html"
-    proc = subprocess.run([sys.executable, "-m", "cyclic_arm.cli", "run", f"{EXAMPLES}/wall_two_link.toml",
-                           "--cycles", "2", "--html", str(out)], capture_output=True, text=True, timeout=300)
+@pytest.mark.parametrize("file", ["wall_two_link.toml", pytest.param("wall_two_link_mujoco.toml", marks=MUJOCO)])
+def test_cli_constrained_run_draws_the_wall_and_the_force_arrow(tmp_path, file):
+    """On our rigid wall and on MuJoCo's contact alike: the page, and the five plots of a constrained run."""
+    out, plots = tmp_path / "out.html", tmp_path / "plots"
+    proc = subprocess.run([sys.executable, "-m", "cyclic_arm.cli", "run", f"{EXAMPLES}/{file}",
+                           "--cycles", "2", "--html", str(out), "--plots", str(plots)],
+                          capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in plots.iterdir()) == ["convergence_force.png", "convergence_tangent.png",
+                                                       "last_cycle_q.png", "last_cycle_tau.png", "last_cycle_v.png"]
     text = out.read_text()
     assert "MeshCat.Viewer" in text
     # the recorder's commands are base64 msgpack inside the page: decode them

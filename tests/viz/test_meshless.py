@@ -14,7 +14,7 @@ from problems import scenario_text
 
 import cyclic_arm as ca
 from cyclic_arm.cli.app import main
-from cyclic_arm.robot.catalog import _bundled_urdf
+from cyclic_arm.robot.catalog import bundled_urdf
 from cyclic_arm.viz import scene as scene_module
 from cyclic_arm.viz.clips import cycle_clips
 from cyclic_arm.viz.html import animated_scene
@@ -40,7 +40,7 @@ def meshless_urdf(path: Path, *, collision: bool = False, extra: str = "") -> Pa
     With ``collision``, each link also gets a collision mesh ``meshes/<link>.obj`` that exists.
     ``extra`` is inserted before ``</robot>``.
     """
-    text = _bundled_urdf("two_link_paper").read_text()
+    text = bundled_urdf("two_link_paper").read_text()
     for cylinder, mesh in LINKS.items():
         assert cylinder in text
         text = text.replace(cylinder, f'<geometry><mesh filename="{mesh}"/></geometry>')

@@ -1,37 +1,59 @@
-"""Plants a servo loop drives tick by tick: ours on Pinocchio, and MuJoCo (an engine we do not own).
+"""Plants, one contract and one registry: what runs the arm, chosen by name.
 
-    base       the Plant contract: reset, step(τ, dt), the state, the holding torque
-    pinocchio  semi-implicit Euler on Pinocchio's ABA, the damping −D q̇ implicit
-    mujoco     MuJoCo's own integrator, the damping as its implicit joint damping
+    base             the contracts: Plant (a whole run), Engine (one tick), the capabilities
+    ideal            "pinocchio": our ideal plant, rigid-body dynamics in our step loops
+    ticked           TickPlant and run_ticks: an engine driven by a servo, tick by tick
+    pinocchio_ticks  "pinocchio-ticks": our dynamics one tick at a time (the servo path's reference)
+    mujoco           "mujoco": MuJoCo's own integrator and its soft plane contact
+    contact          PlaneContact, the geometry and soft-contact settings of a plane contact
 
-:data:`PLANTS` maps the ``[plant] engine`` names to their classes; :func:`make_plant` is the
-one place that builds them (it imports MuJoCo only when asked for it).
+:data:`PLANTS` maps each name to its class and :func:`make_plant` is the one place that
+chooses. A new plant is one module with a :class:`~.base.Plant` subclass (a
+:class:`~.ticked.TickPlant` when an engine is advanced tick by tick), added to
+:data:`PLANTS`; the scenario parser and the CLI ask the registry what it can run.
 """
 
 from __future__ import annotations
 
 from ...errors import ConfigError
-from .base import Plant
-from .pinocchio import PinocchioPlant
+from .base import CAPABILITIES, Engine, Plant
+from .contact import PlaneContact
+from .ideal import PinocchioPlant
+from .mujoco import MuJoCoEngine, MuJoCoPlant
+from .pinocchio_ticks import PinocchioEngine, PinocchioTickPlant
+from .ticked import TickPlant, run_ticks
 
-__all__ = ["ENGINES", "PinocchioPlant", "Plant", "make_plant"]
+__all__ = [
+    "CAPABILITIES",
+    "PLANTS",
+    "Engine",
+    "MuJoCoEngine",
+    "MuJoCoPlant",
+    "PinocchioEngine",
+    "PinocchioPlant",
+    "PinocchioTickPlant",
+    "PlaneContact",
+    "Plant",
+    "TickPlant",
+    "make_plant",
+    "run_ticks",
+]
 
-#: The engines a scenario's ``[plant] engine`` may name.
-ENGINES = ("pinocchio", "mujoco")
+#: name -> the plant's class; the first is the default.
+PLANTS: dict[str, type[Plant]] = {cls.name: cls for cls in (PinocchioPlant, PinocchioTickPlant, MuJoCoPlant)}
 
 
-def make_plant(engine: str, robot, *, damping, dt: float, **options) -> Plant:
-    """The plant ``engine`` for ``robot`` with the velocity loop −D q̇ (``damping`` [N m s/rad]) in it.
+def make_plant(plant: str | Plant) -> Plant:
+    """The plant named ``plant`` with its default settings, or ``plant`` itself when it is one.
 
     Raises:
-        ConfigError: an unknown engine, MuJoCo not installed, or options the engine does not take.
+        ConfigError: an unknown name (the message lists :data:`PLANTS`), or not a plant.
     """
-    if engine == "pinocchio":
-        if options:
-            raise ConfigError(f"the pinocchio plant takes no options, got {sorted(options)}", field="plant")
-        return PinocchioPlant(robot, damping=damping, dt=dt)
-    if engine == "mujoco":
-        from .mujoco import MuJoCoPlant
-
-        return MuJoCoPlant(robot, damping=damping, dt=dt, **options)
-    raise ConfigError(f"unknown engine {engine!r}; valid: {', '.join(ENGINES)}", field="plant.engine")
+    if isinstance(plant, Plant):
+        return plant
+    if isinstance(plant, str):
+        if plant not in PLANTS:
+            raise ConfigError(f"unknown plant {plant!r}; valid: {', '.join(PLANTS)}", field="plant.engine")
+        return PLANTS[plant]()
+    raise ConfigError(f"must be a plant name ({', '.join(PLANTS)}) or a Plant, got {type(plant).__name__}",
+                      field="plant")

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...constraint import FrameConstraint, make_constraint
 from ...errors import ConfigError
 
 __all__ = ["CONES", "DEFAULT_FRICTION", "DEFAULT_SOLIMP", "DEFAULT_SOLREF", "DEFAULT_SOLREFFRICTION", "PlaneContact"]
@@ -113,6 +114,10 @@ class PlaneContact:
         object.__setattr__(self, "solimp", imp)
         object.__setattr__(self, "solreffriction", fref)
         object.__setattr__(self, "impratio", float(imp_ratio))
+
+    def surface(self, robot) -> FrameConstraint:
+        """The plane as the constraint v(q) = n'p(q) − offset on ``robot``'s frame (the true surface of the contact)."""
+        return make_constraint(robot, "plane", self.frame, normal=np.array(self.normal), offset=self.offset)
 
     def plane_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position [m] and quaternion (w, x, y, z) of the MuJoCo plane geom: its z axis is n."""

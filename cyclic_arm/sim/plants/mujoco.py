@@ -27,16 +27,20 @@ from __future__ import annotations
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pinocchio as pin
 
 from ...errors import ConfigError, RobotModelError
 from ...robot import Robot
-from .base import Plant
+from ...robot.payload import Payload, with_payload
+from .base import Engine
 from .contact import PlaneContact
+from .mujoco_payload import attach_payload, payload_body
+from .ticked import TickPlant
 
-__all__ = ["MuJoCoPlant", "mujoco_xml"]
+__all__ = ["MuJoCoEngine", "MuJoCoPlant", "mujoco_xml"]
 
 #: Largest admissible relative mismatch of B(q) and g(q) between MuJoCo and Pinocchio.
 MODEL_TOL = 1e-6
@@ -82,7 +86,7 @@ def mujoco_xml(robot: Robot) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-class MuJoCoPlant(Plant):
+class MuJoCoEngine(Engine):
     """The robot simulated by MuJoCo, with its joint damping D as the inner loop's −D q̇.
 
     Args:
@@ -99,12 +103,15 @@ class MuJoCoPlant(Plant):
 
     name = "mujoco"
 
-    def __init__(self, robot: Robot, *, damping, dt: float, contact: PlaneContact | None = None) -> None:
+    def __init__(self, robot: Robot, *, damping, dt: float, contact: PlaneContact | None = None,
+                 payload: Payload | None = None) -> None:
         mujoco = self.mj = _mujoco()
-        self.robot, self.n, self.contact = robot, robot.nv, contact
+        # the reference of the load check is the arm as simulated: with its payload, when it carries one
+        self.robot = robot if payload is None else with_payload(robot, payload)
+        self.n, self.contact, self.payload = robot.nv, contact, payload
         xml = mujoco_xml(robot)
         try:
-            model = mujoco.MjModel.from_xml_string(xml) if contact is None else self._contact_model(xml, contact)
+            model = self._model(xml, contact, payload)
         except ValueError as exc:
             message = re.sub(r"\s+", " ", str(exc)).strip()
             raise ConfigError(f"MuJoCo cannot load the URDF of {robot.name!r}: {message}",
@@ -136,8 +143,24 @@ class MuJoCoPlant(Plant):
         self._f6 = np.zeros(6)
         self.check_model()
 
-    def _contact_model(self, xml: str, contact: PlaneContact):
-        """The URDF's model with the sphere on the constrained frame's link and the plane in the world."""
+    def _model(self, xml: str, contact: PlaneContact | None, payload: Payload | None):
+        """The URDF's model, with the contact's sphere and plane and the payload's body when given."""
+        mj = self.mj
+        if contact is None and payload is None:
+            return mj.MjModel.from_xml_string(xml)
+        spec = mj.MjSpec.from_string(xml)
+        if contact is not None:
+            self._add_contact(spec, xml, contact)
+        if payload is not None:
+            attach_payload(spec, *payload_body(self.robot, payload, xml), payload)
+        model = spec.compile()
+        if contact is not None:
+            self._tip_geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "cyclic_arm_tip")
+            self._plane_geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "cyclic_arm_surface")
+        return model
+
+    def _add_contact(self, spec, xml: str, contact: PlaneContact) -> None:
+        """The sphere on the constrained frame's link and the plane in the world, touching through one pair."""
         mj, robot = self.mj, self.robot
         if not robot.model.existFrame(contact.frame):
             raise ConfigError(f"unknown frame {contact.frame!r}", field="constraint.frame")
@@ -150,7 +173,6 @@ class MuJoCoPlant(Plant):
                      if j.get("name") == joint and j.find("child") is not None), None)
         if link is None:
             raise ConfigError(f"the URDF has no child link of joint {joint!r}", field="constraint.frame")
-        spec = mj.MjSpec.from_string(xml)
         body = spec.body(link)
         if body is None:
             raise ConfigError(f"MuJoCo's model has no body {link!r}", field="constraint.frame")
@@ -168,10 +190,6 @@ class MuJoCoPlant(Plant):
         pair.solreffriction = list(contact.solreffriction)
         spec.option.cone = mj.mjtCone.mjCONE_ELLIPTIC if contact.cone == "elliptic" else mj.mjtCone.mjCONE_PYRAMIDAL
         spec.option.impratio = contact.impratio
-        model = spec.compile()
-        self._tip_geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "cyclic_arm_tip")
-        self._plane_geom = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "cyclic_arm_surface")
-        return model
 
     def force(self) -> np.ndarray:
         """The normal force χ (1,) [N] the plane exerts on the arm along n, as read after the last step.
@@ -252,3 +270,20 @@ class MuJoCoPlant(Plant):
         self.data.qpos[:], self.data.qvel[:] = saved_q, saved_v
         self.mj.mj_forward(self.model, self.data)
         return out
+
+
+class MuJoCoPlant(TickPlant):
+    """MuJoCo as a plant: free arms, and arms on its soft, unilateral plane contact with a force reading.
+
+    Its settings are those of :class:`~.ticked.TickPlant`; the contact's are MuJoCo's
+    (:class:`~.contact.PlaneContact`).
+    """
+
+    name = "mujoco"
+    keys: ClassVar[frozenset[str]] = frozenset({"solref", "solimp", "friction", "contact_radius", "cone", "impratio",
+                                                "solreffriction", "force_law", "force_gain", "payload"})
+
+    def engine(self, robot: Robot, *, damping, dt: float, contact: PlaneContact | None = None) -> MuJoCoEngine:
+        """MuJoCo's model of ``robot``, joint damping D = ``damping`` [N m s/rad], the contact (default the plant's)."""
+        return MuJoCoEngine(robot, damping=damping, dt=dt, contact=self.contact if contact is None else contact,
+                            payload=self.payload)

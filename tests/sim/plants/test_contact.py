@@ -9,14 +9,15 @@ import pinocchio as pin
 import pytest
 from problems import ROOT, partition
 
+from cyclic_arm import MuJoCoPlant, RunOptions, simulate
 from cyclic_arm.cli.app import main
 from cyclic_arm.disturbance import PeriodicTorque
 from cyclic_arm.errors import ConfigError
 from cyclic_arm.inner.hybrid import HybridHighGainLoop
-from cyclic_arm.sim.plants import make_plant
+from cyclic_arm.sim.plants import MuJoCoEngine
 from cyclic_arm.sim.plants.contact import PlaneContact
+from cyclic_arm.sim.servo import Watchdog
 from cyclic_arm.sim.servo_hybrid import HybridServo
-from cyclic_arm.sim.ticks import simulate_hybrid_on
 
 pytest.importorskip("mujoco")
 
@@ -29,7 +30,7 @@ def _contact(true, **kw) -> PlaneContact:
 
 def test_the_sphere_touches_the_plane_exactly_on_the_surface(wall_scene):
     robot, ctrl, true = wall_scene
-    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, radius=0.02))
+    plant = MuJoCoEngine(robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, radius=0.02))
     mj = plant.mj
     n = np.asarray(true.normal)
     sphere, plane = plant._tip_geom, plant._plane_geom
@@ -53,7 +54,7 @@ def test_the_sphere_touches_the_plane_exactly_on_the_surface(wall_scene):
 def test_the_force_sensor_reads_a_static_push(wall_scene, push, friction):
     """Pressing with J'F under the holding torque: at rest the contact pushes back with F (χ > 0)."""
     robot, ctrl, true = wall_scene
-    plant = make_plant("mujoco", robot, damping=np.full(2, 5.0), dt=1e-3, contact=_contact(true, friction=friction))
+    plant = MuJoCoEngine(robot, damping=np.full(2, 5.0), dt=1e-3, contact=_contact(true, friction=friction))
     q = ctrl.joint_points[1]
     plant.reset(q, np.zeros(2))
     hold = plant.holding_torque(q) - true.jacobian(q).T @ np.array([push])
@@ -76,13 +77,13 @@ def test_bad_contact_settings_raise_our_error(wall_scene):
 def test_the_contact_settings_reach_mujoco(wall_scene):
     robot, _, true = wall_scene
     c = _contact(true, friction=0.7, cone="elliptic", impratio=4.0, solreffriction=(-1e-9, -0.01))
-    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=c)
+    plant = MuJoCoEngine(robot, damping=np.zeros(2), dt=1e-3, contact=c)
     m = plant.model
     assert m.npair == 1 and m.pair_dim[0] == 3 and m.opt.cone == plant.mj.mjtCone.mjCONE_ELLIPTIC
     np.testing.assert_array_equal(m.pair_friction[0], [0.7, 0.7, 0.005, 0.0001, 0.0001])
     np.testing.assert_array_equal(m.pair_solreffriction[0], [-1e-9, -0.01])
     assert m.opt.impratio == 4.0 and np.all(m.geom_contype == 0)  # the pair alone makes the contact
-    frictionless = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, friction=0.0))
+    frictionless = MuJoCoEngine(robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, friction=0.0))
     assert frictionless.model.pair_dim[0] == 1 and frictionless.model.opt.cone == plant.mj.mjtCone.mjCONE_PYRAMIDAL
 
 
@@ -114,7 +115,7 @@ def _slide(wall_scene, mu: float, **contact) -> tuple[float, float, float, float
     force, and the mean normal force of the ticks in contact against the Coulomb contact's [N].
     """
     robot, ctrl, true = wall_scene
-    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, friction=mu, **contact))
+    plant = MuJoCoEngine(robot, damping=np.zeros(2), dt=1e-3, contact=_contact(true, friction=mu, **contact))
     q0 = ctrl.joint_points[-1]
     plant.reset(q0, np.zeros(2))
     push = np.array([5.0])
@@ -207,8 +208,8 @@ def test_the_compliant_law_converges_on_a_frictionless_contact(wall_scene, solre
     """The wall cycle on MuJoCo's soft contact, the force read one tick late: measured errors fall to rounding."""
     robot, ctrl, true = wall_scene
     disturbance = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
-    res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0, solref=solref),
-                             cycles=20, eps=1e-3, dt=1e-3, disturbance=disturbance)
+    res = simulate(robot, ctrl, RunOptions(cycles=20, eps=1e-3, dt=1e-3),
+                   plant=MuJoCoPlant(contact=_contact(true, friction=0.0, solref=solref)), disturbance=disturbance)
     assert not res.diverged and res.meta["force_law"] == "compliant"
     tangent, force = res.errors["tangent"].max(axis=1), res.errors["force"].max(axis=1)
     assert tangent[0] > 1e-2 and force[0] > 0.1  # the first plan, from rest at the last point, misses
@@ -219,12 +220,12 @@ def test_after_a_fault_the_compliant_servo_brakes_the_arm_to_rest(wall_scene):
     """The held torque plus the law's brake: the undamped plant slows to a creep instead of running away."""
     robot, ctrl, true = wall_scene
     eps, dt = 1e-3, 1e-3
-    plant = make_plant("mujoco", robot, damping=np.zeros(2), dt=dt, contact=_contact(true, friction=0.0))
+    plant = MuJoCoEngine(robot, damping=np.zeros(2), dt=dt, contact=_contact(true, friction=0.0))
     q0 = ctrl.joint_points[-1]
     hold = plant.holding_torque(q0) - true.jacobian(q0).T @ ctrl.forces[-1]
     plant.reset(q0, np.zeros(2))
     servo = HybridServo(ctrl, HybridHighGainLoop(eps, ctrl.chart.independent, 2, 1), dt=dt, inertia=robot.mass_matrix,
-                        position_limits=(q0 - 0.02, q0 + 0.02))  # the first interval leaves them
+                        watchdog=Watchdog(position_limits=(q0 - 0.02, q0 + 0.02)))  # the first interval leaves them
     servo.start(plant.q, plant.v, hold, force=plant.force())
     t, speed = 0.0, []
     for _ in range(2000):
@@ -277,17 +278,15 @@ def test_the_servo_needs_the_force(wall_scene):
 
 def _readings(monkeypatch) -> list[float]:
     """Every force reading of MuJoCo plants from now on, in order [N]."""
-    from cyclic_arm.sim.plants.mujoco import MuJoCoPlant
-
     readings: list[float] = []
-    original = MuJoCoPlant.force
+    original = MuJoCoEngine.force
 
     def recorded(self):
         chi = original(self)
         readings.append(float(chi[0]))
         return chi
 
-    monkeypatch.setattr(MuJoCoPlant, "force", recorded)
+    monkeypatch.setattr(MuJoCoEngine, "force", recorded)
     return readings
 
 
@@ -295,17 +294,17 @@ def test_the_arm_settles_at_the_starting_force_under_a_disturbance(wall_scene, m
     robot, ctrl, true = wall_scene
     readings = _readings(monkeypatch)
     disturbance = PeriodicTorque.build(2, amplitude=[0.5, 0.3], offset=[0.0, 0.2])
-    simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=1, eps=1e-3,
-                       dt=1e-3, disturbance=disturbance)
+    simulate(robot, ctrl, RunOptions(cycles=1, eps=1e-3, dt=1e-3),
+             plant=MuJoCoPlant(contact=_contact(true, friction=0.0)), disturbance=disturbance)
     assert readings[0] == pytest.approx(ctrl.forces[-1][0], rel=1e-3)  # read once, at the end of the settle
 
 
-def test_a_contact_on_another_plane_is_refused(wall_scene):
+def test_a_contact_on_another_frame_is_refused(wall_scene):
     robot, ctrl, true = wall_scene
-    other = PlaneContact("tip", tuple(true.normal), true.offset + 0.01)
-    with pytest.raises(ConfigError) as err:
-        simulate_hybrid_on("mujoco", robot, ctrl, true, contact=other, cycles=1)
-    assert err.value.field == "contact"
+    other = PlaneContact("link2", tuple(true.normal), true.offset)
+    with pytest.raises(ConfigError, match="the contact is on frame 'link2', the controller's surface on 'tip'") as err:
+        simulate(robot, ctrl, RunOptions(cycles=1), plant=MuJoCoPlant(contact=other))
+    assert err.value.field == "plant"
 
 
 @pytest.mark.parametrize("eps", [1e-3, 1e-2])
@@ -317,8 +316,8 @@ def test_one_tick_late_force_feedback_grows_by_about_1_over_eps_per_tick(wall_sc
     """
     robot, ctrl, true = wall_scene
     readings = _readings(monkeypatch)
-    res = simulate_hybrid_on("mujoco", robot, ctrl, true, contact=_contact(true, friction=0.0), cycles=2,
-                             eps=eps, dt=1e-3, force_law="paper")
+    res = simulate(robot, ctrl, RunOptions(cycles=2, eps=eps, dt=1e-3),
+                   plant=MuJoCoPlant(contact=_contact(true, friction=0.0), force_law="paper"))
     assert res.diverged and res.errors["tangent"].shape[0] == 0
     chi = np.array(readings[:20])
     errors = np.abs(chi - ctrl.forces[-1][0])
@@ -342,7 +341,7 @@ def test_a_scenario_on_the_mujoco_contact_records_its_settings(tmp_path):
 
 @pytest.mark.parametrize(("extra", "line"), [
     ('[plant]\nsolref = [0.02, 1.0]\n', "error: plant: [plant] solref set(s) a MuJoCo contact or its servo's law; "
-                                       'our plant\'s surface is rigid (set [plant] engine = "mujoco")'),
+                                       'the pinocchio plant\'s surface is rigid (set [plant] engine = "mujoco")'),
     ('[plant]\nengine = "mujoco"\nsolimp = [0.9, 0.95]\n', "error: plant.solimp: must be 5 finite numbers, got "
                                                           "(0.9, 0.95)"),
     ('[plant]\nengine = "mujoco"\ncone = "round"\n', "error: plant.cone: must be one of pyramidal, elliptic, got "

@@ -10,11 +10,10 @@ import pytest
 from problems import PANDA_POINTS, ROOT, UR5_POINTS
 
 import cyclic_arm as ca
+from cyclic_arm import RunOptions, simulate
 from cyclic_arm.cli.app import main
 from cyclic_arm.robot import load_robot
 from cyclic_arm.scenario import load_scenario, run_scenario, with_plant
-from cyclic_arm.sim.plants import make_plant
-from cyclic_arm.sim.ticks import simulate_on
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -23,7 +22,7 @@ def test_mujoco_inertia_and_gravity_equal_pinocchios(ur5):
     """B(q) and g(q) of the two engines, compared here independently of the load check."""
     import pinocchio as pin
 
-    plant = make_plant("mujoco", ur5, damping=1e3, dt=1e-3)
+    plant = ca.MuJoCoPlant().engine(ur5, damping=1e3, dt=1e-3)
     rng = np.random.default_rng(5)
     full = np.zeros((6, 6))
     for q in rng.uniform(-2.0, 2.0, (4, 6)):
@@ -40,7 +39,7 @@ def test_a_model_that_differs_from_pinocchios_is_refused(two_link):
     heavy = load_robot("two_link_paper")
     heavy.model.inertias[2].mass *= 1.5  # Pinocchio's model no longer matches the URDF MuJoCo reads
     with pytest.raises(ca.RobotModelError, match="MuJoCo's model of 'two_link_paper' differs from Pinocchio's"):
-        make_plant("mujoco", heavy, damping=1e3, dt=1e-3)
+        ca.MuJoCoPlant().engine(heavy, damping=1e3, dt=1e-3)
 
 
 @pytest.mark.slow
@@ -55,7 +54,7 @@ def test_default_scenario_with_its_disturbance_on_mujoco():
 def test_ur5_and_panda_with_gravity_internal_state_law(request, arm, points):
     robot = request.getfixturevalue(arm)
     ctrl = ca.CyclicController(ca.Cycle(points, [1.0, 1.0, 1.0]), law="internal-state")
-    res = simulate_on("mujoco", robot, ctrl, cycles=30, initial_offset=np.full(robot.nv, 0.02))
+    res = simulate(robot, ctrl, RunOptions(cycles=30, initial_offset=np.full(robot.nv, 0.02)), plant="mujoco")
     assert np.linalg.norm(robot.model.gravity.linear) > 9.0
     assert not res.diverged and res.final()["position"] < 1e-8
 
@@ -91,7 +90,7 @@ def test_bad_plant_inputs_exit_2_with_one_line(tmp_path, capsys, monkeypatch):
     path.write_text((ROOT / "cyclic_arm" / "scenarios" / "two_link_paper.toml").read_text() + '\n[plant]\nengine = 3\n')
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["error: --plant: unknown engine 'bullet'; valid: pinocchio, mujoco",
+    assert err == ["error: --plant: unknown engine 'bullet'; valid: pinocchio, pinocchio-ticks, mujoco",
                    "error: --plant: the mujoco plant models a [constraint] plane only, not a sphere",
                    "error: plant.engine: must be a non-empty string, got 3"]
     monkeypatch.setitem(sys.modules, "mujoco", None)  # as if it were not installed

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from problems import PANDA_POINTS, UR5_POINTS, scenario_text
+from problems import PANDA_POINTS, UR5_POINTS, run_with, scenario_text
 
-from cyclic_arm import ConfigError, Cycle, CyclicController, PDLoop, PeriodicTorque, native, simulate
+from cyclic_arm import ConfigError, Cycle, CyclicController, PDLoop, PeriodicTorque, RunOptions, native, simulate
 from cyclic_arm.disturbance import CallableDisturbance
 from cyclic_arm.errors import NativeBuildError
 from cyclic_arm.inner import HighGainLoop
@@ -15,7 +15,7 @@ pytestmark = pytest.mark.native
 
 
 def both(robot, controller_factory, **kwargs):
-    return {step: simulate(robot, controller_factory(), step=step, **kwargs) for step in ("native", "python")}
+    return {step: run_with(robot, controller_factory(), step=step, **kwargs) for step in ("native", "python")}
 
 
 def test_the_default_scenario_agrees_to_1e9():
@@ -23,8 +23,9 @@ def test_the_default_scenario_agrees_to_1e9():
     sc = load_scenario("two_link_paper")
     out = {}
     for step in ("native", "python"):
-        robot, ctrl, kwargs = build(sc)
-        out[step] = simulate(robot, ctrl, **{**kwargs, "step": step, "record": True, "record_every": 7})
+        b = build(sc)
+        out[step] = simulate(b.robot, b.controller, b.options.replace(step=step, record=True, record_every=7),
+                             disturbance=b.disturbance)
     fast, ref = out["native"], out["python"]
     assert fast.meta["step"] == "native" and ref.meta["step"] == "python"
     assert fast.cycles == ref.cycles == 40
@@ -50,14 +51,14 @@ def test_ur5_and_panda_agree(request, arm, points):
 
 def test_auto_takes_native_where_it_applies(two_link, monkeypatch):
     ctrl = CyclicController(Cycle([[0.785, -0.785], [0.785, 0.0], [0.0, 0.0]], [1.0, 1.0, 1.0]), gain=0.5)
-    assert simulate(two_link, ctrl, cycles=1).meta["step"] == "native"
+    assert simulate(two_link, ctrl, RunOptions(cycles=1)).meta["step"] == "native"
     per_step = CallableDisturbance(lambda t, q, v: 0.1 * v, time_only=False)
     ctrl.reset(np.zeros(ctrl.targets.shape[1]))
-    assert simulate(two_link, ctrl, cycles=1, disturbance=per_step).meta["step"] == "python"
+    assert simulate(two_link, ctrl, RunOptions(cycles=1), disturbance=per_step).meta["step"] == "python"
     with pytest.raises(ConfigError, match="step: the native step needs"):
-        simulate(two_link, ctrl, cycles=1, disturbance=per_step, step="native")
+        simulate(two_link, ctrl, RunOptions(cycles=1, step="native"), disturbance=per_step)
     monkeypatch.setenv("CYCLIC_ARM_NATIVE", "off")
-    assert simulate(two_link, ctrl, cycles=1).meta["step"] == "python"
+    assert simulate(two_link, ctrl, RunOptions(cycles=1)).meta["step"] == "python"
 
 
 def test_a_pd_loop_stays_in_python(two_link):
@@ -68,7 +69,7 @@ def test_a_pd_loop_stays_in_python(two_link):
         make_step("native", problem)
     assert make_step("auto", problem).name == "python"
     with pytest.raises(ConfigError, match="unknown step 'fast'; valid: auto, native, python"):
-        simulate(two_link, CyclicController(Cycle([[0.0, 0.0]], [1.0])), cycles=1, step="fast")
+        simulate(two_link, CyclicController(Cycle([[0.0, 0.0]], [1.0])), RunOptions(cycles=1, step="fast"))
 
 
 def test_a_failed_build_falls_back_with_one_warning(two_link, monkeypatch):
@@ -79,10 +80,10 @@ def test_a_failed_build_falls_back_with_one_warning(two_link, monkeypatch):
         return CyclicController(Cycle([[0.785, -0.785], [0.0, 0.0]], [1.0, 1.0]), gain=0.5)
 
     with pytest.warns(RuntimeWarning, match="no compiler here") as record:
-        steps = [simulate(two_link, ctrl(), cycles=1).meta["step"] for _ in range(2)]
+        steps = [simulate(two_link, ctrl(), RunOptions(cycles=1)).meta["step"] for _ in range(2)]
     assert steps == ["python", "python"] and len(record) == 1
     with pytest.raises(NativeBuildError, match="no compiler here"):
-        simulate(two_link, ctrl(), cycles=1, step="native")
+        simulate(two_link, ctrl(), RunOptions(cycles=1, step="native"))
 
 
 def test_the_kernel_checks_its_buffers(two_link):
@@ -101,7 +102,7 @@ def test_the_kernel_checks_its_buffers(two_link):
 
 def test_step_is_read_from_the_simulation_table(tmp_path):
     sc = parse_scenario(scenario_text(cycles=1) + 'step = "python"\n')
-    assert sc.simulation.step == "python" and build(sc)[2]["step"] == "python"
+    assert sc.simulation.step == "python" and build(sc).options.step == "python"
     with pytest.raises(ConfigError, match="unknown step 'general'; valid: auto, native, python") as exc:
         parse_scenario(scenario_text(cycles=1) + 'step = "general"\n')
     assert exc.value.field == "simulation.step"

@@ -2,14 +2,17 @@
 
 import numpy as np
 import pytest
+from problems import run_on_surface
 
 from cyclic_arm import (
     ConfigError,
     HybridCycleController,
     PeriodicTorque,
+    PinocchioPlant,
+    RunOptions,
     SimulationError,
     load_robot,
-    simulate_hybrid,
+    simulate,
 )
 from cyclic_arm.constraint import CallableConstraint, FrameLine, FramePlane, FrameSphere, ViscousFriction, project
 from cyclic_arm.errors import LeftChartError
@@ -41,7 +44,7 @@ def both(robot, surface, points, fast_step, **kwargs):
     out = {}
     for step in (fast_step, "general"):
         ctrl = HybridCycleController(surface, points, FORCES, [1.0, 1.0, 1.0])
-        out[step] = simulate_hybrid(robot, ctrl, step=step, **kwargs)
+        out[step] = run_on_surface(robot, ctrl, step=step, **kwargs)
     return out[fast_step], out["general"]
 
 
@@ -86,10 +89,10 @@ def test_panda_on_a_table_equals_the_general_step(panda, fast_step):
 def test_general_step_is_used_where_the_shared_one_does_not_apply(robot, wall):
     tilted = FramePlane(robot, "tip", [-np.cos(0.03), np.sin(0.03), 0.0], -0.6)
     ctrl = HybridCycleController(tilted, POINTS, FORCES, [1.0, 1.0, 1.0])
-    res = simulate_hybrid(robot, ctrl, wall, cycles=1)
+    res = simulate(robot, ctrl, RunOptions(cycles=1), plant=PinocchioPlant(constraint=wall))
     assert res.meta["step"] == "general"  # the controller's surface is not the true one
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
-    res = simulate_hybrid(robot, ctrl, cycles=1, tangential=ViscousFriction(wall, 0.5))
+    res = simulate(robot, ctrl, RunOptions(cycles=1), plant=PinocchioPlant(tangential=ViscousFriction(wall, 0.5)))
     assert res.meta["step"] == "general"  # a tangential reaction
 
 
@@ -120,7 +123,7 @@ def test_both_steps_stop_at_the_chart_fold_alike(robot, wall, fast_step):
     for step in (fast_step, "general"):
         ctrl = HybridCycleController(wall, near_fold, FORCES, [1.0, 1.0, 1.0], law="lifted-lqr",
                                      law_options={"q_int": 1.0})
-        out.append(simulate_hybrid(robot, ctrl, cycles=3, initial_offset=[0.05, -0.05], step=step))
+        out.append(simulate(robot, ctrl, RunOptions(cycles=3, initial_offset=[0.05, -0.05], step=step)))
     fast, general = out
     assert fast.meta["step"] == fast_step
     assert fast.diverged and general.diverged and "left the chart's domain" in fast.stop_reason
@@ -152,7 +155,7 @@ def test_state_after_an_interval_stopped_at_the_chart_limit(robot, wall, fast_st
 def test_unknown_step_is_refused(robot, wall):
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
     with pytest.raises(ConfigError, match="unknown step 'fast'"):
-        simulate_hybrid(robot, ctrl, cycles=1, step="fast")
+        simulate(robot, ctrl, RunOptions(cycles=1, step="fast"))
 
 
 def test_shared_steps_refuse_per_step_terms_and_wrong_grids(robot, wall, fast_step):

@@ -5,8 +5,17 @@ import time
 
 import numpy as np
 import pytest
+from problems import run_on_surface
 
-from cyclic_arm import ConfigError, HybridCycleController, PeriodicTorque, native, simulate_hybrid
+from cyclic_arm import (
+    ConfigError,
+    HybridCycleController,
+    PeriodicTorque,
+    PinocchioPlant,
+    RunOptions,
+    native,
+    simulate,
+)
 from cyclic_arm.constraint import FramePlane, project
 from cyclic_arm.errors import NativeBuildError
 from cyclic_arm.sim.steps import Grid, HybridProblem, make_step
@@ -19,7 +28,7 @@ pytestmark = pytest.mark.native
 
 def run(robot, surface, step, **kwargs):
     ctrl = HybridCycleController(surface, POINTS, FORCES, [1.0, 1.0, 1.0])
-    return simulate_hybrid(robot, ctrl, step=step, initial_offset=[0.05, -0.05], **kwargs)
+    return run_on_surface(robot, ctrl, step=step, initial_offset=[0.05, -0.05], **kwargs)
 
 
 def test_native_equals_the_python_step_over_a_long_run(two_link, wall):
@@ -64,7 +73,7 @@ def test_native_and_python_shared_steps_refuse_where_they_do_not_apply(two_link,
     for step in ("native", "shared-surface"):
         ctrl = HybridCycleController(tilted, POINTS, FORCES, [1.0, 1.0, 1.0])
         with pytest.raises(ConfigError, match=f"step: the {step} step needs the controller's surface"):
-            simulate_hybrid(two_link, ctrl, wall, cycles=1, step=step)
+            simulate(two_link, ctrl, RunOptions(cycles=1, step=step), plant=PinocchioPlant(constraint=wall))
 
 
 def stepper(robot, wall):

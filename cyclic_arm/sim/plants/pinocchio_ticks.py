@@ -1,29 +1,34 @@
-r"""Our plant: semi-implicit Euler on Pinocchio's ABA, with the damping −D q̇ implicit.
+r"""``"pinocchio-ticks"``: our dynamics one tick at a time, the reference engine of the servo path.
 
 One ABA call on a model copy whose armature is raised by dt·D solves
-(B + dt·D) Δq̇ = dt (τ − D q̇_n − c), then q̇ += Δq̇ and q += dt q̇, exactly the step of
-:func:`cyclic_arm.simulate` (the free-arm Python step), here one tick at a time.
+(B + dt·D) Δq̇ = dt (τ − D q̇_n − c), then q̇ += Δq̇ and q += dt q̇, exactly the free-arm step
+of the ideal plant (its Python step), here one tick at a time under a servo. On it, the servo
+path reproduces the ideal plant's run (tested): the proof that the per-tick API suffices.
 """
 
 from __future__ import annotations
+
+from typing import ClassVar
 
 import numpy as np
 import pinocchio as pin
 
 from ...errors import ConfigError
 from ...robot import Robot
-from .base import Plant
+from .base import Engine
+from .contact import PlaneContact
+from .ticked import TickPlant
 
-__all__ = ["PinocchioPlant"]
+__all__ = ["PinocchioEngine", "PinocchioTickPlant"]
 
 
-class PinocchioPlant(Plant):
+class PinocchioEngine(Engine):
     """A robot on Pinocchio dynamics, advanced with the nominal tick ``dt`` [s].
 
     A step of another length rebuilds the armature (a jittered tick costs one model copy).
     """
 
-    name = "pinocchio"
+    name = "pinocchio-ticks"
 
     def __init__(self, robot: Robot, *, damping, dt: float) -> None:
         self.robot, self.n = robot, robot.nv
@@ -60,3 +65,17 @@ class PinocchioPlant(Plant):
     def holding_torque(self, q: np.ndarray) -> np.ndarray:
         """c(q, 0) by RNEA [N m]."""
         return self.robot.nonlinear_effects(q, np.zeros(self.n))
+
+
+class PinocchioTickPlant(TickPlant):
+    """Our dynamics driven by the servo tick by tick (free arms; no contact model)."""
+
+    name = "pinocchio-ticks"
+    capabilities: ClassVar[frozenset[str]] = frozenset({"free", "ticks", "payload"})
+    keys: ClassVar[frozenset[str]] = frozenset({"payload"})
+
+    def engine(self, robot: Robot, *, damping, dt: float, contact: PlaneContact | None = None) -> PinocchioEngine:
+        """The per-tick Pinocchio engine (a contact is refused: the rigid surface is the ideal plant's)."""
+        if contact is not None:
+            raise ConfigError("the pinocchio-ticks engine has no contact model", field="plant")
+        return PinocchioEngine(self.arm(robot), damping=damping, dt=dt)
