@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
 from ..errors import ConfigError, RobotModelError
+from .urdf_xml import read_urdf
 
 __all__ = ["MeshPathError", "MeshSurvey", "check_mesh_paths", "survey_meshes"]
 
@@ -152,7 +153,7 @@ def survey_meshes(urdf: Path, package_dirs: tuple[str, ...], *, roots: tuple[str
     urdf = Path(urdf)
     allowed = _allowed_roots(urdf, tuple(package_dirs), roots)
     try:
-        tree = ET.parse(urdf)
+        tree = read_urdf(urdf)
     except ET.ParseError as exc:
         raise RobotModelError(f"cannot parse URDF {str(urdf)!r}: {exc}", field="robot.urdf") from exc
     parents = {child: node for node in tree.iter() for child in node}

@@ -19,6 +19,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from ..checks import positive_number
 from ..errors import ConfigError
 
 __all__ = ["DEFAULT_MAX_MEMORY", "DEFAULT_MAX_STEPS", "Budget", "check_run", "format_bytes", "limits"]
@@ -50,19 +51,14 @@ def _env(name: str, default: int) -> int:
         val = float(raw)
     except ValueError:
         raise ConfigError(f"must be a number, got {raw!r}", field=name) from None
-    if not (math.isfinite(val) and val > 0):
-        raise ConfigError(f"must be a finite number > 0, got {raw!r}", field=name)
-    return int(val)
+    return int(positive_number(val, name))
 
 
 def limits(max_memory: float | None = None, max_steps: float | None = None) -> tuple[int, int]:
     """The memory [bytes] and step budgets: the keywords, else the environment, else the defaults."""
     mem = _env("CYCLIC_ARM_MAX_MEMORY", DEFAULT_MAX_MEMORY) if max_memory is None else max_memory
     stp = _env("CYCLIC_ARM_MAX_STEPS", DEFAULT_MAX_STEPS) if max_steps is None else max_steps
-    for name, val in (("max_memory", mem), ("max_steps", stp)):
-        if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
-            raise ConfigError(f"must be a finite number > 0, got {val!r}", field=name)
-    return int(mem), int(stp)
+    return int(positive_number(mem, "max_memory")), int(positive_number(stp, "max_steps"))
 
 
 @dataclass(frozen=True)

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
-import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ..checks import count, positive_number
 from ..errors import ConfigError
 from ..results import Results, Trajectory
 from .budget import format_bytes, limits
@@ -97,13 +97,11 @@ class DivergenceRule:
 
     def __post_init__(self) -> None:
         for name in ("bound", "growth", "floor"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (math.isfinite(val) and val > 0):
-                raise ConfigError(f"must be a finite number > 0, got {val!r}",
-                                  field=f"simulation.divergence_{name}")
-        if isinstance(self.patience, bool) or not isinstance(self.patience, int) or self.patience < 1:
-            raise ConfigError(f"must be a positive integer, got {self.patience!r}",
-                              field="simulation.divergence_patience")
+            positive_number(getattr(self, name), f"simulation.divergence_{name}")
+        fld = "simulation.divergence_patience"
+        if isinstance(self.patience, (float, np.floating)):  # a whole float is no count of cycles
+            raise ConfigError(f"must be a positive integer, got {self.patience!r}", field=fld)
+        count(self.patience, fld)
 
 
 @dataclass

@@ -91,9 +91,7 @@ def test_ctrl_c_keeps_the_completed_runs_and_exits_130(tmp_path, workers):
     proc, path = start(tmp_path, "--workers", workers)
     wait_for_rows(proc, path, 1)
     os.killpg(proc.pid, signal.SIGINT)
-    t0 = time.monotonic()
-    out, err = finish(proc)
-    elapsed = time.monotonic() - t0
+    out, err = finish(proc)  # a sweep that does not stop fails there, after its timeout
     assert proc.returncode == 130, err
     assert "Traceback" not in err, err
     rows = check_complete_rows(path)
@@ -101,7 +99,6 @@ def test_ctrl_c_keeps_the_completed_runs_and_exits_130(tmp_path, workers):
     last = err.strip().splitlines()[-1]
     assert last.startswith(f"interrupted: {len(rows)} of 8 runs completed, kept in"), err
     assert "under way dropped, not written" in last  # the signal landed inside a run: that run is not a row
-    assert elapsed < 30, f"{elapsed:.1f} s to stop"
     assert group_gone(proc.pid), "worker processes left behind"
     md = (path.parent / "sweep.md").read_text()
     assert md.startswith("**Incomplete sweep (interrupted)") and md.count("| poly3 |") + md.count(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import time
+import tracemalloc
 
 import pytest
 from problems import TINY, scenario_text
@@ -23,12 +23,16 @@ HUGE = scenario_text() + "\n# " + "x" * (40 * 1024**2) + "\n"  # 40 MB
 def test_cli_refuses_deep_or_huge_file(tmp_path, capsys, command, case, text, match):
     path = tmp_path / "s.toml"
     path.write_text(text)
-    t0 = time.perf_counter()
-    code = main([command, str(path)])
+    tracemalloc.start()
+    try:
+        code = main([command, str(path)])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     err = capsys.readouterr().err
     assert code == 2, err
     assert err.count("\n") == 1 and "Traceback" not in err and match in err and str(path) in err, err
-    assert time.perf_counter() - t0 < 2.0
+    assert peak < 4 * len(text.encode()) + 2**20  # refused before the parser built its objects (~15 B per byte)
 
 
 @pytest.mark.parametrize("case, text", [("nested", TINY + "x = " + "[" * 50_000 + "]" * 50_000 + "\n"),

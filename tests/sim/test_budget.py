@@ -1,9 +1,9 @@
 """Runs too large for the machine are refused before anything is allocated: exit 2, one line
-giving the estimate and the limit, within 2 s."""
+giving the estimate and the limit, with the memory Python allocated on the way counted (no wall time)."""
 
 from __future__ import annotations
 
-import time
+import tracemalloc
 
 import pytest
 from problems import scenario_text
@@ -18,6 +18,9 @@ POINTS = "[[0.7853981634, -0.7853981634], [0.7853981634, 0.0], [0.0, 0.0]]"
 N_POINTS = 10**5
 MANY = BASE.replace(POINTS, "[" + ",".join(["[0,0]"] * N_POINTS) + "]").replace(
     "durations = [1.0, 1.0, 1.0]", "durations = [" + ",".join(["1"] * N_POINTS) + "]")
+
+#: Most Python may allocate before a refusal [bytes]: a 1e5-point file parses into about 100 MiB.
+PEAK = 512 * 2**20
 
 # (id, scenario text, extra argv, expected substrings of the one stderr line)
 CASES = [
@@ -35,26 +38,34 @@ CASES = [
 def test_huge_run_is_refused_quickly(tmp_path, capsys, case, text, extra, match):
     path = tmp_path / "s.toml"
     path.write_text(text)
-    t0 = time.perf_counter()
-    code = main(["run", str(path), *extra])
-    elapsed = time.perf_counter() - t0
+    tracemalloc.start()
+    try:
+        code = main(["run", str(path), *extra])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     err = capsys.readouterr().err
     assert code == 2, err
     assert err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err
     for m in match:
         assert m in err, err
-    assert elapsed < 2.0, elapsed
+    print(f"{case}: peak {peak / 2**20:.1f} MiB")
+    assert peak < PEAK  # what the refused run would need is terabytes; parsing the file is all that happened
 
 
 def test_check_samples_is_capped(tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.write_text(BASE)
-    t0 = time.perf_counter()
-    with pytest.raises(SystemExit) as info:
-        main(["check", str(path), "--samples", "1e9"])
+    tracemalloc.start()
+    try:
+        with pytest.raises(SystemExit) as info:
+            main(["check", str(path), "--samples", "1e9"])
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     err = capsys.readouterr().err
     assert info.value.code == 2 and err.count("\n") == 1 and "--samples" in err and "limit" in err, err
-    assert time.perf_counter() - t0 < 2.0
+    assert peak < PEAK
 
 
 def test_estimate_counts_cycles_steps_and_buffers():
@@ -84,10 +95,14 @@ def test_budget_is_overridable(monkeypatch):
 def test_simulate_refuses_before_allocating():
     robot = ca.load_robot("two_link_paper")
     ctrl = ca.CyclicController(ca.Cycle(points=[[0.5, -0.5], [0.0, 0.0]], durations=[1.0, 1.0]))
-    t0 = time.perf_counter()
-    with pytest.raises(ca.ConfigError) as info:
-        simulate(robot, ctrl, RunOptions(cycles=1, dt=1e-8))
-    assert info.value.field == "simulation.dt" and time.perf_counter() - t0 < 2.0
+    tracemalloc.start()
+    try:
+        with pytest.raises(ca.ConfigError) as info:
+            simulate(robot, ctrl, RunOptions(cycles=1, dt=1e-8))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert info.value.field == "simulation.dt" and peak < 2**20  # the buffers of 1e8 steps were never allocated
     with pytest.raises(ca.ConfigError) as info:
         simulate(robot, ctrl, RunOptions(cycles=10**9))
     assert info.value.field == "simulation.cycles"

@@ -5,6 +5,8 @@
     ticked           TickPlant and run_ticks: an engine driven by a servo, tick by tick
     pinocchio_ticks  "pinocchio-ticks": our dynamics one tick at a time (the servo path's reference)
     mujoco           "mujoco": MuJoCo's own integrator and its soft plane contact
+    drake            "drake": Drake's discrete MultibodyPlant (free arms)
+    engine_model     the URDF every engine loads, and the B(q)/g(q) check at load
     contact          PlaneContact, the geometry and soft-contact settings of a plane contact
 
 :data:`PLANTS` maps each name to its class and :func:`make_plant` is the one place that
@@ -18,6 +20,7 @@ from __future__ import annotations
 from ...errors import ConfigError
 from .base import CAPABILITIES, Engine, Plant
 from .contact import PlaneContact
+from .drake import DrakeEngine, DrakePlant
 from .ideal import PinocchioPlant
 from .mujoco import MuJoCoEngine, MuJoCoPlant
 from .pinocchio_ticks import PinocchioEngine, PinocchioTickPlant
@@ -26,6 +29,8 @@ from .ticked import TickPlant, run_ticks
 __all__ = [
     "CAPABILITIES",
     "PLANTS",
+    "DrakeEngine",
+    "DrakePlant",
     "Engine",
     "MuJoCoEngine",
     "MuJoCoPlant",
@@ -40,7 +45,8 @@ __all__ = [
 ]
 
 #: name -> the plant's class; the first is the default.
-PLANTS: dict[str, type[Plant]] = {cls.name: cls for cls in (PinocchioPlant, PinocchioTickPlant, MuJoCoPlant)}
+PLANTS: dict[str, type[Plant]] = {cls.name: cls for cls in (PinocchioPlant, PinocchioTickPlant, MuJoCoPlant,
+                                                             DrakePlant)}
 
 
 def make_plant(plant: str | Plant) -> Plant:

@@ -26,24 +26,21 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
-from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
-import pinocchio as pin
 
-from ...errors import ConfigError, RobotModelError
+from ...errors import ConfigError
 from ...robot import Robot
 from ...robot.payload import Payload, with_payload
 from .base import Engine
 from .contact import PlaneContact
+from .engine_model import check_dynamics, engine_urdf
 from .mujoco_payload import attach_payload, payload_body
 from .ticked import TickPlant
 
 __all__ = ["MuJoCoEngine", "MuJoCoPlant", "mujoco_xml"]
 
-#: Largest admissible relative mismatch of B(q) and g(q) between MuJoCo and Pinocchio.
-MODEL_TOL = 1e-6
 
 
 def _mujoco():
@@ -57,27 +54,7 @@ def _mujoco():
 
 def mujoco_xml(robot: Robot) -> str:
     """The robot's URDF as MuJoCo should import it (locked joints fixed, no geometry)."""
-    if robot.urdf_path is None:
-        raise ConfigError(f"robot {robot.name!r} has no URDF for MuJoCo to load", field="plant.engine")
-    try:
-        tree = ET.parse(Path(robot.urdf_path))
-    except (OSError, ET.ParseError) as exc:
-        raise ConfigError(f"MuJoCo cannot read {robot.urdf_path}: {exc}", field="plant.engine") from exc
-    root = tree.getroot()
-    for link in root.iter("link"):
-        for tag in ("visual", "collision"):
-            for el in link.findall(tag):
-                link.remove(el)
-    locked = set(robot.locked_joints)
-    for joint in root.iter("joint"):
-        if joint.get("name") in locked:
-            joint.set("type", "fixed")
-            for tag in ("limit", "dynamics", "mimic", "axis", "calibration", "safety_controller"):
-                for el in joint.findall(tag):
-                    joint.remove(el)
-        elif joint.find("mimic") is not None:
-            raise ConfigError(f"joint {joint.get('name')!r} mimics another: the MuJoCo plant does not model that",
-                              field="plant.engine")
+    root = engine_urdf(robot, "MuJoCo")
     for el in root.findall("mujoco"):
         root.remove(el)
     ext = ET.SubElement(root, "mujoco")
@@ -216,31 +193,16 @@ class MuJoCoEngine(Engine):
 
     def check_model(self, samples: int = 3, seed: int = 0) -> float:
         """Compare B(q) and g(q) with Pinocchio's at ``samples`` configurations; return the worst mismatch."""
-        mj, robot = self.mj, self.robot
-        rng = np.random.default_rng(seed)
-        lo, hi = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
-        worst = 0.0
+        mj = self.mj
         full = np.zeros((self.model.nv, self.model.nv))
-        pdata = robot.model.createData()
-        for _ in range(samples):
-            q = rng.uniform(lo, hi)
+
+        def mass_gravity(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             self._set(q, np.zeros(self.n))
             mj.mj_forward(self.model, self.data)
             mj.mj_fullM(self.model, self.data, full)
-            b_mj = full[np.ix_(self.vi, self.vi)]
-            b_pin = pin.crba(robot.model, pdata, q)
-            b_pin = np.triu(b_pin) + np.triu(b_pin, 1).T
-            g_mj = np.array(self.data.qfrc_bias[self.vi])
-            g_pin = np.array(pin.computeGeneralizedGravity(robot.model, pdata, q))
-            scale_b = max(np.abs(b_pin).max(), 1e-12)
-            scale_g = max(np.abs(g_pin).max(), 1.0)
-            err_b = float(np.abs(b_mj - b_pin).max() / scale_b)
-            err_g = float(np.abs(g_mj - g_pin).max() / scale_g)
-            worst = max(worst, err_b, err_g)
-            if err_b > MODEL_TOL or err_g > MODEL_TOL:
-                raise RobotModelError(f"MuJoCo's model of {robot.name!r} differs from Pinocchio's at q = "
-                                      f"{np.round(q, 3).tolist()}: relative |ΔB| = {err_b:.3g}, |Δg| = {err_g:.3g} "
-                                      f"(tolerance {MODEL_TOL:g})", field="plant.engine")
+            return full[np.ix_(self.vi, self.vi)], np.array(self.data.qfrc_bias[self.vi])
+
+        worst = check_dynamics(self.robot, "MuJoCo", mass_gravity, samples=samples, seed=seed)
         self._set(self.q, self.v)
         return worst
 
