@@ -7,6 +7,7 @@ rooms below it; the layer sketch is in docs/architecture.md, and
 
 from .constraint import (
     Constraint,
+    CoulombFriction,
     FrameConstraint,
     FrameLine,
     FramePlane,
@@ -86,6 +87,7 @@ __all__ = [
     "ConfigError",
     "Constraint",
     "ConstraintError",
+    "CoulombFriction",
     "Cycle",
     "CyclicArmError",
     "CyclicController",

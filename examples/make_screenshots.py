@@ -2,8 +2,8 @@
 
 Runs the two-link default (40 cycles) and the UR5 example's cycle (30 cycles), exports
 each as the self-contained HTML of ``cyclic-arm run --html``, and photographs it at a
-given page time. Writes docs/generated/img/two_link_cycle.png and docs/generated/img/ur5_cycle.png (or
-into --out). Needs chromium (Debian: apt-get install chromium); ends by itself.
+given page time. Writes docs/generated/img/two_link_cycle.png and docs/generated/img/ur5_cycle.png
+(or into --out). Needs chromium (Debian: apt-get install chromium); ends by itself.
 """
 
 import argparse
@@ -19,7 +19,9 @@ from cyclic_arm.scenario import build, load_scenario, run_scenario
 from cyclic_arm.viz import export_html, screenshot
 
 p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-p.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "docs" / "img"), help="output directory")
+# docs/generated/img is where the README and docs/scenario.md take the images from
+OUT = Path(__file__).resolve().parent.parent / "docs" / "generated" / "img"
+p.add_argument("--out", default=str(OUT), help="output directory (default docs/generated/img)")
 p.add_argument("--at", type=float, default=4.5, help="page time of the shot [s] (in the last cycle: both traces shown)")
 p.add_argument("--size", default="960x600", help="image size WIDTHxHEIGHT [px]")
 args = p.parse_args()

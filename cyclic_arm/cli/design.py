@@ -113,8 +113,17 @@ def cmd_check(args: argparse.Namespace) -> int:
     frame = sc.task.frame if sc.task is not None else (sc.constraint.frame if sc.constraint else robot.frame_names[-1])
     man = manipulability(rep.plan, robot, frame)
     i = man.worst
-    print(f"manipulability of {frame!r} ({man.rows} rows of its Jacobian) along the slow solution: smallest "
-          f"{man.w.min():.4g}, smallest σ_min/σ_max {man.inverse_condition[i]:.4g} at t = {man.t[i]:.4g} s")
+    if man.rank == 0:
+        print(f"manipulability of {frame!r}: its Jacobian is zero at every configuration tried (the frame does "
+              "not move with the joints): no singularity to check")
+    else:
+        # a rank below min(rows, n) holds at every configuration: say so, and measure σ_min against it
+        built_in = "" if man.rank == min(man.rows, robot.nv) else (
+            f", rank {man.rank} at generic configurations: the frame moves in {man.rank} "
+            f"direction{'s' if man.rank > 1 else ''} by construction, so σ_min is σ_{man.rank}")
+        print(f"manipulability of {frame!r} ({man.rows} rows of its Jacobian{built_in}) along the slow solution: "
+              f"smallest {man.w.min():.4g}, smallest σ_min/σ_max {man.inverse_condition[i]:.4g} "
+              f"at t = {man.t[i]:.4g} s")
     if man.near_singular:
         q = np.round(rep.plan.q[i], 4).tolist()
         print(f"warning: the cycle passes near a singularity of {frame!r} at t = {man.t[i]:.4g} s, q = {q} rad "
@@ -153,12 +162,16 @@ def _chart_warning(sc) -> None:
     """On a surface: warn when a projected point is near the fold of the controller's chart."""
     from ..scenario import build
 
-    hctrl = build(sc).controller
+    built = build(sc)
+    hctrl = built.controller
     chart = hctrl.chart
     conds = [chart.condition(q) for q in hctrl.joint_points]
     k = int(np.argmax(conds))
-    print(f"chart ζ = q{(chart.independent + 1).tolist()}: largest σ_max(J)/σ_min(J_D) at the points "
-          f"{conds[k]:.4g} (point {k + 1}; the run stops beyond 100)")
+    # indices from 0, as the [constraint] independent key takes them, so that the line can be pasted back
+    idx = chart.independent.tolist()
+    names = ", ".join(built.robot.joint_names[j] for j in idx)
+    print(f"chart ζ = q{idx} ({names}; 0-based, as the [constraint] independent key): largest "
+          f"σ_max(J)/σ_min(J_D) at the points {conds[k]:.4g} (point {k + 1}; the run stops beyond 100)")
     if conds[k] > 20.0:
         print(f"warning: point {k + 1} is near the fold of the chart (σ_max(J)/σ_min(J_D) = {conds[k]:.3g}): "
               "choose other independent joints or move the point", file=sys.stderr)
@@ -177,24 +190,52 @@ def cmd_bases(args: argparse.Namespace) -> int:
 
     sc = load_scenario(args.scenario)
     names = [b.strip() for b in args.bases.split(",") if b.strip()]
+    note = _bases_eps(sc, names)
+    print(note, end="")  # before the simulations: the choice of ε is known, the rates take a while
     with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler,
                        warn=_warn) as ex:
         rows = compare_bases(sc, names, executor=ex)
-    text = format_bases(rows)
-    print(text, end="")
+    table = format_bases(rows)
+    print(table, end="")
+    text = note + "\n" + table
     if args.out:
         print(f"wrote {atomic_write_bytes(Path(args.out) / 'bases.md', text.encode())}")
     return EXIT_OK
+
+
+def _bases_eps(sc, names: list[str]) -> str:
+    """Which ε each basis of ``bases`` runs at, as Markdown lines (ε in s/(kg m²)).
+
+    A number is the scenario's for every basis. ``"auto"`` is resolved per basis, as ``run``
+    resolves it for a scenario with that basis (the basis changes the predicted largest ε).
+    """
+    from ..scenario.build import load_scenario_robot, resolve_eps
+
+    if sc.controller.eps != "auto":
+        return f"eps = {sc.controller.eps:g} (the scenario's) for every basis\n"
+    robot = load_scenario_robot(sc.robot)
+    lines = ['eps = "auto", resolved for each basis:', ""]
+    for b in names:
+        _, auto = resolve_eps(replace(sc, controller=replace(sc.controller, basis=b)), robot)
+        lines.append(f"- {b}: eps = {auto['eps']:.4g} ({auto['fraction']:g} × the predicted largest eps "
+                     f"{auto['predicted_limit']:.4g})")
+    return "\n".join(lines) + "\n"
 
 
 def cmd_region(args: argparse.Namespace) -> int:
     """``cyclic-arm region SCENARIO``: Lyapunov function and sampled region of convergence."""
     from ..analysis.lyapunov import lyapunov
     from ..scenario import build, load_scenario
+    from ..scenario.build import load_scenario_robot, resolve_eps
     from ..studies.region import estimate_region
     from ..sweep.executors import open_executor
 
     sc = load_scenario(args.scenario)
+    # "auto" resolved once, here: build and every sample then take the number
+    sc, auto = resolve_eps(sc, load_scenario_robot(sc.robot))
+    if auto is not None:
+        print(f'eps = "auto": {auto["eps"]:.4g} ({auto["fraction"]:g} × the predicted largest eps '
+              f'{auto["predicted_limit"]:.4g})')
     ctrl = build(sc).controller
     lyap = lyapunov(ctrl)
     eig = np.linalg.eigvalsh(lyap.X)
@@ -206,6 +247,7 @@ def cmd_region(args: argparse.Namespace) -> int:
                        warn=_warn) as ex:
         est = estimate_region(sc, ctrl, levels=args.levels, samples=args.samples, max_radius=args.max_radius,
                               cycles=args.cycles, seed=args.seed, executor=ex)
+    est = replace(est, eps_auto=auto)  # it got the number: say where the number came from
     text = est.format()
     print(text)
     if args.out:
@@ -236,9 +278,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     total = spec.size
     name = spec.scenario.name
     tty = sys.stderr.isatty()
+    started: list[bool] = []  # filled when run_sweep reports its start
+    if "auto" in spec.eps:  # resolved before the first run, about 0.5 s per pair: say why nothing runs yet
+        pairs = len(set(spec.gain)) * len(set(spec.basis))
+        print(f'sweep {name}: eps = "auto": predicting the largest eps of {pairs} gain/basis '
+              f'pair{"s" if pairs > 1 else ""} (sweep.csv records each run\'s eps)', file=sys.stderr)
 
     def progress(done: int, n: int) -> None:
         if done == 0:  # the sweep has started: its checks passed and the directory is ours
+            started.append(True)
             print(f"sweep {name}: {total} runs -> {csv_path}", file=sys.stderr)
             return
         if tty or done == n:
@@ -251,7 +299,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             rows = run_sweep(spec, executor=ex, out=out, progress=progress, keep_rows=total <= REPORT_ROWS)
     except (SweepInterrupted, SweepIncomplete) as exc:
         stopped, rows = exc, exc.rows
-    except KeyboardInterrupt:  # a second Ctrl-C while sweep.csv was being put in index order
+    except KeyboardInterrupt:
+        if not started:  # during the checks (resolving "auto" takes seconds): sweep.csv not yet begun
+            sys.stderr.write("\ninterrupted before the first run: nothing written\n")
+            return EXIT_SIGINT
+        # a second Ctrl-C while sweep.csv was being put in index order
         sys.stderr.write(f"\ninterrupted: {csv_path} keeps the completed runs, perhaps in completion order; "
                          "sweep.md and sweep.png not written\n")
         return EXIT_SIGINT

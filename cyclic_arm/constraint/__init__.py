@@ -7,7 +7,7 @@ from .base import CallableConstraint, Constraint, fd_drift, fd_jacobian, project
 from .chart import PARTITION_COND_LIMIT, Chart, choose_partition
 from .decomposition import G_COND_LIMIT, Decomposition, check_G, decompose
 from .frames import FrameConstraint, FrameLine, FramePlane, FrameSphere, make_constraint
-from .reaction import TangentialReaction, ViscousFriction
+from .reaction import CoulombFriction, SumOfReactions, TangentialReaction, ViscousFriction
 
 __all__ = [
     "G_COND_LIMIT",
@@ -15,11 +15,13 @@ __all__ = [
     "CallableConstraint",
     "Chart",
     "Constraint",
+    "CoulombFriction",
     "Decomposition",
     "FrameConstraint",
     "FrameLine",
     "FramePlane",
     "FrameSphere",
+    "SumOfReactions",
     "TangentialReaction",
     "ViscousFriction",
     "check_G",

@@ -91,6 +91,14 @@ class FrameConstraint(Constraint):
         """p(q) [m] in the base frame."""
         return self._position_jacobian(np.asarray(q, float))[0]
 
+    def position_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(p(q) [m], J_p(q) (3×n) [m/rad]) of the frame point, in the base frame's axes."""
+        return self._position_jacobian(np.asarray(q, float))
+
+    def normals(self, p: np.ndarray) -> np.ndarray:
+        """∇φ(p) (m×3): the surface's unit normals at the point p [m] (the rows the force χ acts along)."""
+        return self._grad(np.asarray(p, float))
+
     def value(self, q: np.ndarray) -> np.ndarray:
         """v(q) = φ(p(q)) [m], from one placement pass."""
         model, data, fid = self._model, self._data, self.frame_index

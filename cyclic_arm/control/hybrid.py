@@ -99,8 +99,9 @@ class HybridCycleController:
         for k, (q, jac) in enumerate(zip(projected, jacs, strict=True)):
             cond = self.chart.condition(q)
             if not cond < PARTITION_COND_LIMIT:
-                raise ConstraintError(f"the partition ζ = q{(self.chart.independent + 1).tolist()} is ill-conditioned "
-                                      f"at point {k + 1} (cond J_D = {cond:.3g}); give other independent joints",
+                joints = self.chart.independent.tolist()
+                raise ConstraintError(f"the partition ζ = q{joints} (0-based) is ill-conditioned at point {k + 1} "
+                                      f"(cond J_D = {cond:.3g}); give other independent joints",
                                       field="constraint.independent")
             check_G(self.chart.tangent_from_jacobian(jac), jac, what="G̃", field="constraint")
         self.joint_points = projected

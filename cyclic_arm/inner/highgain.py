@@ -30,7 +30,7 @@ class HighGainLoop(InnerLoop):
         self.damping = np.full(self.n, 1.0 / self.eps)
         self.eta = np.zeros(self.n)
         self.eta_dot = np.zeros(self.n)
-        self._cache: dict[tuple[int, float, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._cache: dict[tuple[int, float, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def reset(self, q0: np.ndarray, v0: np.ndarray, f_hold: np.ndarray) -> None:
         """η(0) = q̇(0) + ε f_hold, η̇(0) = 0, so that f(0) = f_hold."""
@@ -38,7 +38,7 @@ class HighGainLoop(InnerLoop):
         self.eta_dot = np.zeros(self.n)
 
     def _integrals(self, basis: Basis, delta: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        key = (id(basis), float(delta), t.size)
+        key = (id(basis), float(delta), t.tobytes())  # the times themselves: two grids may share a length
         if key not in self._cache:
             i1 = iterated_integrals(basis, delta, t, 1)  # η part: ∫(t−s)λ, as one (T·n, p) matrix
             end = np.array([float(delta)])

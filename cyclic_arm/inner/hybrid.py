@@ -50,7 +50,7 @@ class HybridHighGainLoop:
         self._select = np.zeros((self.p, self.n))
         self._select[np.arange(self.p), self.independent] = 1.0
         self.dependent = np.setdiff1d(np.arange(self.n), self.independent)
-        self._cache: dict[tuple[int, float, int], tuple[np.ndarray, ...]] = {}
+        self._cache: dict[tuple[int, float, bytes], tuple[np.ndarray, ...]] = {}
 
     def reset(self, f_hold: np.ndarray, S: np.ndarray, Jt: np.ndarray, chi0: np.ndarray,
               zeta_dot0: np.ndarray | None = None) -> None:
@@ -68,7 +68,7 @@ class HybridHighGainLoop:
         self.u_zeta_dot = np.zeros(self.p)
 
     def _integrals(self, basis: Basis, delta: float, t: np.ndarray) -> tuple[np.ndarray, ...]:
-        key = (id(basis), float(delta), t.size)
+        key = (id(basis), float(delta), t.tobytes())  # the times themselves: two grids may share a length
         if key not in self._cache:
             p = self.p
             end = np.array([float(delta)])

@@ -1,6 +1,9 @@
 """Loading an arm: a bundled name, an example-robot-data name or a URDF path, into a :class:`Robot`.
 
-urdfdom's own stderr lines are captured around the parse and folded into one error of ours.
+urdfdom's own stderr lines are captured around the parse and folded into one error of ours;
+a xacro source is refused before it with the command that expands it. An arm from a file is
+named after its URDF's ``<robot name>``, a bundled or example-robot-data arm after the name
+asked for. The locked joints' names are checked before their mimic pairing.
 Continuous joints are rewritten by the :class:`Robot` (after locking, so that a locked
 continuous joint is fixed at its neutral (cos, sin) = (1, 0), i.e. θ = 0). Mimic joints are
 read from the URDF and must be locked together with their drivers (see :mod:`.joints` for
@@ -10,12 +13,14 @@ neutral value.
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import RobotModelError, RobotNotFound
+from ..errors import ConfigError, RobotModelError, RobotNotFound
 from .capture import native_output
 from .catalog import BUNDLED_ROBOTS, bundled_urdf, example_kind, example_robot_names
 from .joints import Mimic, joint_coordinates, mimic_group, pinocchio_configuration, urdf_mimics
@@ -33,14 +38,54 @@ def _native_reason(text: str) -> str:
     return ""
 
 
+#: a xacro element (``<xacro:macro``, ``<xacro:include`` …); the ``xmlns:xacro`` declaration alone
+#: is no sign, since xacro's own output keeps it
+_XACRO_TAG = re.compile(r"<\s*xacro:")
+_COMMENT = re.compile(r"<!--.*?-->", re.DOTALL)
+
+
+def _is_xacro(urdf: Path) -> bool:
+    """Whether ``urdf`` is a xacro source: a ``.xacro`` file, or one with xacro elements outside comments."""
+    if urdf.suffix == ".xacro":
+        return True
+    try:
+        text = urdf.read_text(errors="replace")
+    except OSError:  # the parser proper reports a file it cannot read
+        return False
+    return bool(_XACRO_TAG.search(_COMMENT.sub("", text)))
+
+
+def _expanded_name(urdf: Path) -> str:
+    """Where the expanded URDF of the xacro file ``urdf`` may go: ``arm.urdf.xacro``, ``arm.xacro`` -> ``arm.urdf``."""
+    name = urdf.name.removesuffix(".xacro")
+    if name == urdf.name:  # a .urdf that holds xacro: do not suggest overwriting it
+        name = f"{urdf.stem}.expanded.urdf"
+    elif not name.endswith(".urdf"):
+        name += ".urdf"
+    return str(urdf.with_name(name))
+
+
 def _build_model(urdf: Path) -> pin.Model:
     """Parse ``urdf`` into a Pinocchio model, turning parse failures into our error.
 
     urdfdom's own stderr lines are captured; on failure the first of them is folded into
-    the message (it names the offending joint), on success they are dropped.
+    the message (it names the offending joint), on success they are dropped. A xacro source
+    is refused before parsing: urdfdom reads its macros as unknown tags and fails on the
+    links they would have made (or builds a model without them), with no word of xacro.
+
+    Raises:
+        RobotNotFound: field ``robot.urdf``, the file does not exist.
+        RobotModelError: field ``robot.urdf``, a xacro file, or a URDF that does not parse.
     """
     if not urdf.is_file():
         raise RobotNotFound(f"URDF file {str(urdf)!r} does not exist", field="robot.urdf")
+    if _is_xacro(urdf):
+        raise RobotModelError(
+            f"{str(urdf)!r} is a xacro file, not a URDF: expand it first, e.g. "
+            f"`xacro {urdf} > {_expanded_name(urdf)}` (`pip install xacro` gives the command, without ROS), "
+            "and load the URDF it writes",
+            field="robot.urdf",
+        )
     printed: list[str] = []
     try:
         with native_output(2, printed):
@@ -52,33 +97,72 @@ def _build_model(urdf: Path) -> pin.Model:
         raise RobotModelError(f"cannot parse URDF {str(urdf)!r}: {detail}", field="robot.urdf") from exc
 
 
+def _locked_names(locked_joints: object) -> tuple[str, ...]:
+    """``locked_joints`` as a tuple of names: ``None`` is none; one string is refused.
+
+    A string is iterable, so ``"joint1"`` would otherwise be read as the joints ``j``, ``o``, …
+
+    Raises:
+        ConfigError: field ``robot.locked_joints``, not a list of names (``robot.locked_joints[i]``
+            for an entry that is not a string).
+    """
+    if locked_joints is None:
+        return ()
+    if isinstance(locked_joints, (str, bytes)):
+        raise ConfigError(
+            f"must be a list of joint names, got the string {locked_joints!r}: write [{locked_joints!r}]",
+            field="robot.locked_joints",
+        )
+    if not isinstance(locked_joints, Iterable):
+        raise ConfigError(
+            f"must be a list of joint names, got {type(locked_joints).__name__}", field="robot.locked_joints"
+        )
+    names = tuple(locked_joints)
+    for i, n in enumerate(names):
+        if not isinstance(n, str):
+            raise ConfigError(f"must be a joint name, got {type(n).__name__} {n!r}", field=f"robot.locked_joints[{i}]")
+    return names
+
+
+def _urdf_robot_name(model: pin.Model, urdf: Path) -> str:
+    """The ``<robot name>`` of the URDF ``model`` was parsed from, or the file's stem when it is empty."""
+    name = str(model.name).strip()
+    return name or urdf.stem
+
+
 def load_robot(
     source: str | Path,
     *,
     package_dirs: list[str | Path] | None = None,
-    locked_joints: list[str] | tuple[str, ...] = (),
+    locked_joints: list[str] | tuple[str, ...] | None = (),
     gravity: bool = True,
 ) -> Robot:
     """Load an arm from a bundled name, an example-robot-data name, or a URDF path.
 
     Args:
         source: ``"two_link_paper"``, an example-robot-data name (``"ur5"``, ``"panda"``,
-            …), or a path to a ``.urdf`` file.
+            …), or a path to a ``.urdf`` file. An arm loaded from a file is named after the
+            URDF's ``<robot name>`` (its file's stem when that is empty); a named one keeps the
+            name asked for. A xacro file must be expanded into a URDF first.
         package_dirs: directories against which ``package://`` mesh URIs resolve, and from
             which meshes may be read (default: the URDF's own directory; for a bundled or
             example-robot-data robot, its package directory). No directory above those is
             searched unless named here.
-        locked_joints: joints to lock at their neutral position (a reduced model),
-            e.g. panda's fingers; a mimic joint must be locked with its driver, and is held at
-            multiplier · q_driver + offset. Continuous joints left free run on their unwrapped
-            angle, without position limits (:mod:`cyclic_arm.robot.joints`).
+        locked_joints: names of the joints to lock at their neutral position (a reduced
+            model), e.g. panda's fingers; ``None`` or empty: none. A mimic joint must be
+            locked with its driver, and is held at multiplier · q_driver + offset. Continuous
+            joints left free run on their unwrapped angle, without position limits
+            (:mod:`cyclic_arm.robot.joints`).
         gravity: keep the model's gravity (``True``) or set it to zero.
 
     Raises:
-        RobotNotFound: unknown name (the message lists the valid ones), or missing file.
-        RobotModelError: URDF that does not parse, singular inertia, or a mimic joint not
-            locked together with its driver (the message lists the joints to lock).
+        RobotNotFound: unknown name or locked joint (the message lists the valid ones), or
+            missing file.
+        RobotModelError: URDF that does not parse, a xacro file, singular inertia, or a mimic
+            joint not locked together with its driver (the message lists the joints to lock).
+        ConfigError: ``locked_joints`` is not a list of names (e.g. one string).
     """
+    locked = _locked_names(locked_joints)
     src = str(source)
     pkg = tuple(str(p) for p in (package_dirs or ()))
     roots: tuple[str, ...] = ()
@@ -87,9 +171,10 @@ def load_robot(
         urdf = bundled_urdf(src)
         model, name = _build_model(urdf), src
         pkg = pkg or (str(urdf.parent),)
-    elif src.endswith(".urdf") or Path(src).suffix == ".urdf" or "/" in src:
+    elif Path(src).suffix in (".urdf", ".xacro") or "/" in src:
         urdf = Path(src).expanduser().resolve()
-        model, name = _build_model(urdf), urdf.stem
+        model = _build_model(urdf)
+        name = _urdf_robot_name(model, urdf)
         pkg = pkg or (str(urdf.parent),)
     else:
         names = example_robot_names()
@@ -127,16 +212,19 @@ def load_robot(
     full = model
     lock_ids: tuple[int, ...] = ()
     q_lock = None
-    mimics = _checked_mimics(full, urdf, tuple(locked_joints), name, source_field)
-    if locked_joints:
-        lock_ids = tuple(_joint_id(full, j, name) for j in locked_joints)
+    # every name is checked before the mimic pairs: a misspelt name would otherwise read as half
+    # of a pair left free, and the message would not name the typo
+    ids = tuple(_joint_id(full, j, name) for j in locked)
+    mimics = _checked_mimics(full, urdf, locked, name, source_field)
+    if locked:
+        lock_ids = ids
         q_lock = _lock_configuration(full, mimics)
         try:
             model = pin.buildReducedModel(full, list(lock_ids), q_lock)
         except Exception as exc:  # e.g. locking a floating root joint: "Several frames match the filter"
             text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise RobotModelError(
-                f"cannot lock {', '.join(locked_joints)} on robot {name!r}: {text}", field="robot.locked_joints"
+                f"cannot lock {', '.join(locked)} on robot {name!r}: {text}", field="robot.locked_joints"
             ) from exc
     if not gravity:
         model.gravity = pin.Motion.Zero()
@@ -145,7 +233,7 @@ def load_robot(
         model=model,
         urdf_path=urdf,
         package_dirs=pkg,
-        locked_joints=tuple(locked_joints),
+        locked_joints=locked,
         mesh_roots=roots,
         _full_model=full if lock_ids else None,
         _lock_ids=lock_ids,

@@ -17,7 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from ..constraint import FrameConstraint, ViscousFriction, make_constraint
+from ..constraint import (
+    CoulombFriction,
+    FrameConstraint,
+    SumOfReactions,
+    TangentialReaction,
+    ViscousFriction,
+    make_constraint,
+)
 from ..control.cyclic import CyclicController
 from ..control.epsilon import corrected_maps
 from ..control.epsilon_limit import predicted_limit
@@ -46,13 +53,15 @@ def resolve_eps(sc: Scenario, robot: Robot) -> tuple[Scenario, dict[str, Any] | 
     """``sc`` with ``eps = "auto"`` replaced by :data:`AUTO_EPS_FRACTION` × the predicted limit.
 
     Returns the scenario (unchanged when ε is a number) and, for "auto", the record
-    ``{"fraction", "predicted_limit", "eps"}`` (:func:`run_scenario` puts the same in the
-    results' meta as ``eps_auto``, hence in summary.json).
+    ``{"fraction", "predicted_limit", "eps"}`` with ε and the limit in s/(kg m²)
+    (:func:`run_scenario` puts the same in the results' meta as ``eps_auto``, hence in
+    summary.json). The studies and sweeps call it on their own, before any :func:`build`,
+    to resolve "auto" once per controller instead of once per simulation.
 
     Raises:
         ConfigError: "auto" with the ``eps-corrected`` law (its maps depend on ε), with a
-            ``[constraint]`` table, or when no ε is predicted
-            to converge.
+            ``[constraint]`` table, with points that do not fit the robot, or when no ε is
+            predicted to converge.
     """
     if sc.controller.eps != "auto":
         return sc, None
@@ -61,6 +70,9 @@ def resolve_eps(sc: Scenario, robot: Robot) -> tuple[Scenario, dict[str, Any] | 
         raise ConfigError('"auto" is not available for law "eps-corrected" (its maps depend on ε)', field=fld)
     if sc.constraint is not None:
         raise ConfigError('"auto" is derived for the free arm only, not with a [constraint] table', field=fld)
+    # called without build (studies, sweeps), points of the wrong size would reach the predictor's
+    # matrices and fail there with no field; build has checked them already, and the check is cheap
+    sc.cycle.check_limits(robot.lower, robot.upper)
     ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
                             law_options=dict(sc.controller.options))
     limit = float(predicted_limit(ctrl, robot, sc.simulation.dt))
@@ -155,7 +167,7 @@ def make_surface(robot: Robot, kind: str, frame: str, geo: dict[str, Any]) -> Fr
     return make_constraint(robot, kind, frame, **kwargs)
 
 
-def _hybrid(sc: Scenario, robot: Robot) -> tuple[HybridCycleController, FrameConstraint, ViscousFriction | None]:
+def _hybrid(sc: Scenario, robot: Robot) -> tuple[HybridCycleController, FrameConstraint, TangentialReaction | None]:
     """The hybrid controller on the model surface, the true surface and its friction (``[constraint]``)."""
     spec = sc.constraint
     true = make_surface(robot, spec.kind, spec.frame, spec.geometry)
@@ -170,7 +182,9 @@ def _hybrid(sc: Scenario, robot: Robot) -> tuple[HybridCycleController, FrameCon
     ctrl = HybridCycleController(model, sc.cycle.points, forces, sc.cycle.durations, gain=sc.controller.gain,
                                  basis=sc.controller.basis, law=sc.controller.law,
                                  law_options=sc.controller.options, independent=spec.independent)
-    tangential = ViscousFriction(true, spec.friction) if spec.friction > 0 else None
+    parts = [ViscousFriction(true, spec.friction)] if spec.friction > 0 else []
+    parts += [CoulombFriction(true, spec.coulomb)] if spec.coulomb > 0 else []
+    tangential = None if not parts else parts[0] if len(parts) == 1 else SumOfReactions(parts)
     return ctrl, true, tangential
 
 
@@ -205,7 +219,7 @@ def force_law_of(sc: Scenario) -> dict[str, Any]:
     return {"force_law": name, "force_gain": k}
 
 
-def make_scenario_plant(sc: Scenario, true: FrameConstraint | None, tangential: ViscousFriction | None) -> Plant:
+def make_scenario_plant(sc: Scenario, true: FrameConstraint | None, tangential: TangentialReaction | None) -> Plant:
     """The plant ``[plant] engine`` names, with the scenario's settings.
 
     Our plant takes the true surface (a rigid one) and its friction; a plant whose engine a
@@ -243,6 +257,7 @@ def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[
     res.meta["slow_radius"] = b.controller.slow_radius()
     if sc.constraint is not None:
         res.meta["friction"] = sc.constraint.friction
+        res.meta["coulomb"] = sc.constraint.coulomb
     if sc.task is not None:
         res.meta["task_space"] = sc.task.summary()
     return res

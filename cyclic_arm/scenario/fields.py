@@ -32,7 +32,7 @@ TABLES = {
     "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
     "plant": {"engine", "solref", "solimp", "friction", "contact_radius", "cone", "impratio", "solreffriction",
               "force_law", "force_gain", "payload"},
-    "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "model",
+    "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "coulomb", "model",
                    "independent"},
     "viz": {"frames"},
 }

@@ -265,9 +265,10 @@ def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario
 
             contact_of(sc)  # its values are checked here, before any run
             force_law_of(sc)
-        if sc.constraint.friction and not cls.can("tangential"):
-            raise ConfigError(f"constraint.friction is our plant's viscous friction; on {engine} set "
-                              "[plant] friction (the contact's sliding friction)", field=field)
+        for key, what in (("friction", "viscous"), ("coulomb", "Coulomb")):
+            if getattr(sc.constraint, key) and not cls.can("tangential"):
+                raise ConfigError(f"constraint.{key} is our plant's {what} friction; on {engine} set "
+                                  "[plant] friction (the contact's sliding friction)", field=field)
     elif sc.contact is not None:
         raise ConfigError("[plant] contact settings need a [constraint] plane", field="plant")
     if sc.payload is not None and not cls.can("payload"):
@@ -371,6 +372,9 @@ def parse_constraint(tab: Any) -> ConstraintSpec:
     friction = number(tab.get("friction", 0.0), "constraint.friction")
     if friction < 0:
         raise ConfigError(f"must be >= 0 N s/m, got {friction}", field="constraint.friction")
+    coulomb = number(tab.get("coulomb", 0.0), "constraint.coulomb")
+    if coulomb < 0:
+        raise ConfigError(f"must be >= 0 (a friction coefficient), got {coulomb}", field="constraint.coulomb")
     model_kind = model_geo = None
     if "model" in tab:
         mod = tab["model"]
@@ -388,7 +392,7 @@ def parse_constraint(tab: Any) -> ConstraintSpec:
         if not isinstance(raw, list) or not all(isinstance(i, int) and not isinstance(i, bool) for i in raw):
             raise ConfigError("must be a list of 0-based joint indices", field="constraint.independent")
         independent = tuple(raw)
-    return ConstraintSpec(kind, frame, geo, friction, model_kind, model_geo, independent)
+    return ConstraintSpec(kind, frame, geo, friction, model_kind, model_geo, independent, coulomb=coulomb)
 
 
 def parse_forces(raw: Any, r: int) -> tuple[tuple[float, ...], ...]:

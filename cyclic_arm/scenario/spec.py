@@ -24,6 +24,7 @@ class ConstraintSpec:
     model_kind: str | None = None
     model_geometry: dict[str, Any] | None = None
     independent: tuple[int, ...] | None = None
+    coulomb: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -116,7 +116,7 @@ class ConstrainedArm(ClosedLoop):
             rows = st.run(Grid(t0, step0, kuz, gain * uc, dgrid, record))
         except LeftChartError as exc:
             raise RunStopped(
-                f"the arm left the chart's domain in cycle {h + 1}: ζ = q{(self.chart.independent + 1).tolist()} "
+                f"the arm left the chart's domain in cycle {h + 1}: ζ = q{self.chart.independent.tolist()} (0-based) "
                 f"is ill-conditioned at q = {np.round(exc.q, 4).tolist()} (σ_max(J)/σ_min(J_D) > "
                 f"{self.chart_limit:.0e}); move the cycle points away from there or choose other "
                 "independent joints") from exc
@@ -146,7 +146,7 @@ class ConstrainedArm(ClosedLoop):
             stop = f"non-finite state in cycle {h + 1}, interval {k + 1}"
         elif not self.chart.well_conditioned(q, limit=self.chart_limit):
             stop = (f"the arm left the chart's domain in cycle {h + 1}, interval {k + 1}: "
-                    f"ζ = q{(self.chart.independent + 1).tolist()} is ill-conditioned there "
+                    f"ζ = q{self.chart.independent.tolist()} (0-based) is ill-conditioned there "
                     f"(σ_max(J)/σ_min(J_D) = {self.chart.condition(q):.3g})")
         return IntervalReport(
             z=z,

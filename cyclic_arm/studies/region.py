@@ -5,12 +5,16 @@ equilibrium, at q_r^d + e. The estimate draws initial errors on the boundaries o
 level sets {V(e) = c} of the slow loop's Lyapunov function (:mod:`cyclic_arm.analysis.lyapunov`),
 simulates each on the robot, and reports the largest level whose sampled errors (and those
 of every smaller level) all converged, with the sample counts.
+
+With ``eps = "auto"`` the ε is resolved once for the study, as a run resolves it
+(:func:`~cyclic_arm.scenario.build.resolve_eps`), and every sample runs at that number.
 """
 
 from __future__ import annotations
 
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -19,6 +23,7 @@ from ..checks import count, positive_number
 from ..control.cyclic import CyclicController
 from ..errors import ConfigError
 from ..scenario import run_scenario
+from ..scenario.build import load_scenario_robot, resolve_eps
 
 __all__ = ["LevelSample", "RegionEstimate", "estimate_region", "run_offset"]
 
@@ -49,9 +54,12 @@ class RegionEstimate:
         levels: per level set, what the samples did (increasing levels).
         level: largest level c whose sampled errors, and those of all smaller levels,
             all converged (0 when the first level already fails).
-        eps: ε of the simulations; cycles: cycles simulated per sample.
+        eps: ε of the simulations [s/(kg m²)]; cycles: cycles simulated per sample.
         shrink: a sample converged when it did not diverge and its last cycle's position
             error is ≤ shrink × its peak error over the run.
+        eps_auto: when the scenario said ``eps = "auto"``, how ε was chosen: the record
+            ``{"fraction", "predicted_limit", "eps"}`` of
+            :func:`~cyclic_arm.scenario.build.resolve_eps`; None when ε was given.
     """
 
     levels: tuple[LevelSample, ...]
@@ -59,6 +67,14 @@ class RegionEstimate:
     eps: float
     cycles: int
     shrink: float
+    eps_auto: dict[str, Any] | None = None
+
+    def eps_text(self) -> str:
+        """ε of the simulations, and for "auto" the fraction of the predicted largest ε it is."""
+        a = self.eps_auto
+        if a is None:
+            return f"ε = {self.eps:g}"
+        return f'ε = {self.eps:.4g} ("auto": {a["fraction"]:g} × the predicted largest ε {a["predicted_limit"]:.4g})'
 
     def format(self) -> str:
         """Table of the levels and the estimate."""
@@ -68,7 +84,7 @@ class RegionEstimate:
             rows.append(f"{s.level:>11.4g} {s.radius_min:>9.4f} {s.radius_max:>9.4f} {s.samples:>8d} "
                         f"{s.converged:>10d} {s.worst:>12.3g}")
         total = sum(s.samples for s in self.levels)
-        rows.append(f"estimate: V(e) ≤ {self.level:.4g} ({total} simulated initial errors, ε = {self.eps:g}, "
+        rows.append(f"estimate: V(e) ≤ {self.level:.4g} ({total} simulated initial errors, {self.eps_text()}, "
                     f"{self.cycles} cycles, converged = final ≤ {self.shrink:g} × peak error)")
         return "\n".join(rows)
 
@@ -102,7 +118,9 @@ def estimate_region(
     """Sample initial errors on growing level sets of V and simulate each.
 
     Args:
-        scenario: the scenario (robot, cycle, ε, disturbance) to simulate.
+        scenario: the scenario (robot, cycle, ε, disturbance) to simulate; ``eps = "auto"``
+            is resolved here, once (:func:`~cyclic_arm.scenario.build.resolve_eps`), and
+            recorded in the estimate's ``eps_auto``.
         controller: its controller (for the Lyapunov function).
         levels: number of level sets, geometrically spaced so the largest reaches
             ``max_radius`` [rad] along its longest axis and the smallest is 1/16 of it.
@@ -115,12 +133,20 @@ def estimate_region(
             not |e|, is the reference).
         seed: seed of the directions.
         executor: runs the simulations (None: serially here).
+
+    Raises:
+        ConfigError: a bad argument, or an ``eps = "auto"`` that cannot be resolved.
     """
     for name, val in (("levels", levels), ("samples", samples), ("cycles", cycles)):
         count(val, name)
     positive_number(max_radius, "max_radius", unit="rad")
     if not (0 < shrink < 1):
         raise ConfigError(f"must be in (0, 1), got {shrink!r}", field="shrink")
+    auto = None
+    if scenario.controller.eps == "auto":
+        # once here: left to each sample's run, "auto" would be predicted again per simulation
+        # (about 0.5 s each on the two-link arm), all to the same number
+        scenario, auto = resolve_eps(scenario, load_scenario_robot(scenario.robot))
     lyap = lyapunov(controller)
     lam_min = float(np.linalg.eigvalsh(lyap.Xe)[0])
     top = max_radius**2 * lam_min
@@ -149,4 +175,4 @@ def estimate_region(
         ok_so_far = ok_so_far and conv == len(block)
         if ok_so_far:
             best = float(c)
-    return RegionEstimate(tuple(out), best, float(scenario.controller.eps), int(cycles), float(shrink))
+    return RegionEstimate(tuple(out), best, float(scenario.controller.eps), int(cycles), float(shrink), auto)

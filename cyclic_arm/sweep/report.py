@@ -12,8 +12,9 @@ __all__ = ["RATE_CLIP", "format_markdown", "plot_sweep"]
 def format_markdown(rows: list[dict[str, Any]], *, note: str | None = None) -> str:
     """Markdown table: ε, gain, basis, [amplitude,] rate, cycles to 1e-6 rad, final errors, diverged.
 
-    The amplitude column is left out when the sweep does not vary it. ``note`` (e.g. that
-    the sweep was interrupted and the table has only its completed runs) heads the table.
+    The amplitude column is left out when the sweep does not vary it. An ε resolved from
+    ``"auto"`` (a row with ``eps_auto_limit``) is marked "(auto)". ``note`` (e.g. that the
+    sweep was interrupted and the table has only its completed runs) heads the table.
     """
     amp = any(r["amplitude"] is not None for r in rows)
     head = (
@@ -25,7 +26,7 @@ def format_markdown(rows: list[dict[str, Any]], *, note: str | None = None) -> s
     for r in sorted(rows, key=lambda r: r["index"]):
         c = r["cycles_to_1e-6"]
         lines.append(
-            f"| {r['eps']:g} | {r['gain']:g} | {r['basis']} |"
+            f"| {r['eps']:g}{' (auto)' if r.get('eps_auto_limit') is not None else ''} | {r['gain']:g} | {r['basis']} |"
             + (f" {amplitude_label(r['amplitude'])} |" if amp else "")
             + f" {r['rate']:.3f} | {'—' if c is None else c} | {r['final_position']:.2e} | "
             f"{r['final_velocity']:.2e} | {'yes' if r['diverged'] else 'no'} |"

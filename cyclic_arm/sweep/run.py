@@ -12,6 +12,10 @@ written: every line is a complete run. When the sweep ends (finished, interrupte
 lost runs) the file is published in index order: replaced atomically by a sorted, fsync'd
 copy (or just fsync'd when already in order). The rows carry no timings, so the CSV of a
 parallel run equals, byte for byte, the CSV of the serial run.
+
+``eps = "auto"`` is resolved before any run, in this process, once per (gain, basis) pair
+(:func:`validate`): each point then runs at a number, the one a ``run`` of the same
+scenario would choose, and its row records that number and the prediction behind it.
 """
 
 from __future__ import annotations
@@ -22,8 +26,9 @@ import io
 import operator
 import os
 from array import array
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, Executor, Future, wait
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +39,7 @@ from ..control.cyclic import CyclicController
 from ..errors import ConfigError, CyclicArmError, SimulationError
 from ..io import atomic_write_bytes, block_interrupts, locked_directory, staged_file, unblock_interrupts
 from ..scenario import Scenario, run_scenario
+from ..scenario.build import load_scenario_robot, resolve_eps
 from .executors import executor_slots, limit_blas_threads
 from .spec import SweepPoint, SweepSpec
 
@@ -41,10 +47,12 @@ __all__ = [
     "COLUMNS",
     "IN_FLIGHT_PER_SLOT",
     "TOL",
+    "AutoEps",
     "RunInterrupted",
     "SweepIncomplete",
     "SweepInterrupted",
     "format_csv",
+    "resolved_points",
     "run_point",
     "run_point_in_worker",
     "run_sweep",
@@ -69,7 +77,12 @@ COLUMNS = (
     "diverged",
     "cycles",
     "slow_radius",
+    "eps_auto_limit",
 )
+
+#: What :func:`validate` resolves ``eps = "auto"`` to: per (gain, basis), the record
+#: ``{"fraction", "predicted_limit", "eps"}`` of :func:`~cyclic_arm.scenario.build.resolve_eps`.
+AutoEps = dict[tuple[float, str], dict[str, Any]]
 
 #: Runs in flight per worker slot by default: two keep every worker busy while the parent
 #: collects a result and submits the next.
@@ -140,6 +153,9 @@ def run_point(base: Scenario, point: SweepPoint) -> dict[str, Any]:
         (:func:`cyclic_arm.analysis.rate.convergence_rate`), the first cycle after which
         the position error stays below 1e-6 rad (None if never), the final max errors
         per block, whether the run diverged, the completed cycles and ρ of the slow loop.
+        ``eps`` is the number the run used [s/(kg m²)]; ``eps_auto_limit`` is, for an ε
+        resolved from ``"auto"``, the predicted largest ε it is a fraction of (None when
+        ε was given). A point still at ``"auto"`` is resolved by its run, as ``run`` does.
 
     Raises:
         RunInterrupted: SIGINT or SIGTERM stopped the run (the run loop returns the cycles
@@ -150,9 +166,13 @@ def run_point(base: Scenario, point: SweepPoint) -> dict[str, Any]:
     if res.interrupted:
         raise RunInterrupted(point.index, res.cycles, sc.simulation.cycles)
     fin = res.final()
+    eps, limit = point.eps, point.eps_auto_limit
+    if eps == "auto":  # not resolved by run_sweep (a caller's own point): the run chose it, and says how
+        auto = res.meta["eps_auto"]
+        eps, limit = auto["eps"], auto["predicted_limit"]
     return {
         "index": point.index,
-        "eps": point.eps,
+        "eps": eps,
         "gain": point.gain,
         "basis": point.basis,
         "amplitude": point.amplitude,
@@ -164,6 +184,7 @@ def run_point(base: Scenario, point: SweepPoint) -> dict[str, Any]:
         "diverged": bool(res.diverged),
         "cycles": res.cycles,
         "slow_radius": float(res.meta["slow_radius"]),
+        "eps_auto_limit": limit,
     }
 
 
@@ -173,25 +194,64 @@ def run_point_in_worker(base: Scenario, point: SweepPoint) -> dict[str, Any]:
     return run_point(base, point)
 
 
-def validate(spec: SweepSpec) -> None:
-    """Check every gain/basis pair and amplitude before any simulation starts.
+def validate(spec: SweepSpec) -> AutoEps:
+    """Check every gain/basis pair and amplitude before any simulation starts; resolve ``"auto"``.
+
+    With an ε of ``"auto"``, each (gain, basis) pair gets its ε from
+    :func:`~cyclic_arm.scenario.build.resolve_eps`, the function ``run`` uses: the gain and
+    the basis change the predicted largest ε, the disturbance amplitude does not. It costs
+    one prediction per pair (about 0.5 s on the two-link arm), made here once instead of in
+    every run.
+
+    Returns:
+        The resolved ``"auto"`` per (gain, basis) (:data:`AutoEps`); empty when every ε is a number.
 
     Raises:
-        CyclicArmError: the first bad value, naming its ``sweep.*`` field.
+        CyclicArmError: the first bad value, naming its ``sweep.*`` field (``controller.eps``
+            when the scenario's ``"auto"`` cannot be resolved for a pair).
     """
     sc = spec.scenario
-    for g in spec.gain:
-        for b in spec.basis:
-            try:
-                CyclicController(sc.cycle, gain=g, basis=b, law=sc.controller.law, law_options=sc.controller.options)
-            except CyclicArmError as exc:
-                fld = "sweep.basis" if exc.field == "controller.basis" else "sweep.gain"
-                raise type(exc)(f"{exc.message} (gain {g:g}, basis {b!r})", field=fld) from exc
-    for i, a in enumerate(spec.amplitude):
+    for i, a in enumerate(spec.amplitude):  # the cheap checks first: resolving "auto" takes seconds
         if isinstance(a, tuple) and len(a) != sc.cycle.n:
             raise ConfigError(
                 f"must have {sc.cycle.n} entries (one per joint), got {len(a)}", field=f"sweep.amplitude[{i}]"
             )
+    robot = load_scenario_robot(sc.robot) if "auto" in spec.eps else None
+    eps_field = "controller.eps"
+    if robot is not None and sc.controller.eps != "auto":
+        eps_field = f"sweep.eps[{spec.eps.index('auto')}]"  # the list's "auto", not the scenario's
+    auto: AutoEps = {}
+    for g in spec.gain:
+        for b in spec.basis:
+            try:
+                if robot is not None and (g, b) not in auto:
+                    ctl = replace(sc.controller, eps="auto", gain=g, basis=b)
+                    _, auto[(g, b)] = resolve_eps(replace(sc, controller=ctl), robot)
+                CyclicController(sc.cycle, gain=g, basis=b, law=sc.controller.law, law_options=sc.controller.options)
+            except CyclicArmError as exc:
+                fld = _sweep_field(exc.field, eps_field)
+                raise type(exc)(f"{exc.message} (gain {g:g}, basis {b!r})", field=fld) from exc
+    return auto
+
+
+def _sweep_field(fld: str | None, eps_field: str) -> str | None:
+    """The field to name for a pair's error: the ``[sweep]`` key that set the controller's value."""
+    if fld == "controller.basis":
+        return "sweep.basis"
+    if fld == "controller.eps":
+        return eps_field
+    if fld is not None and fld.startswith(("robot", "cycle.")):  # the arm or its points: not the sweep's
+        return fld
+    return "sweep.gain"  # the gain, or a law option checked together with it
+
+
+def resolved_points(spec: SweepSpec, auto: AutoEps) -> Iterator[SweepPoint]:
+    """The combinations in product order, an ε of ``"auto"`` replaced by its pair's number from ``auto``."""
+    for p in spec.iter_points():
+        if p.eps == "auto":
+            rec = auto[(p.gain, p.basis)]
+            p = replace(p, eps=rec["eps"], eps_auto_limit=rec["predicted_limit"])
+        yield p
 
 
 def _cell(x: Any) -> str:
@@ -364,10 +424,11 @@ def run_sweep(
             are cancelled, runs under way dropped, and ``sweep.csv`` holds the completed ones.
         SweepIncomplete: runs lost with a worker (a broken pool stops the sweep; Dask's
             KilledWorker loses that run only); the completed rows are in ``sweep.csv``.
-        CyclicArmError: a bad value, before any run (:func:`validate`); ``ConfigError`` (field
-            ``--out``) when another sweep or save is writing into ``out``.
+        CyclicArmError: a bad value or an ``"auto"`` that cannot be resolved, before any run
+            (:func:`validate`); ``ConfigError`` (field ``--out``) when another sweep or save
+            is writing into ``out``.
     """
-    validate(spec)
+    auto = validate(spec)
     bound = _in_flight_bound(executor, max_in_flight)
     total = spec.size
     live = _LiveCSV(Path(out) / "sweep.csv") if out is not None else None
@@ -391,7 +452,7 @@ def run_sweep(
         if progress is not None:
             progress(0, total)  # the sweep has started: its checks passed, its sweep.csv is fresh
         if executor is None:
-            for p in spec.iter_points():
+            for p in resolved_points(spec, auto):
                 current[:] = [p.index]
                 row = run_point(spec.scenario, p)
                 block_interrupts()  # the finished row is written and counted, or listed as dropped
@@ -401,7 +462,7 @@ def run_sweep(
                 finally:
                     unblock_interrupts()
         else:
-            _run_parallel(spec, executor, bound, running, done, lost, causes)
+            _run_parallel(spec.scenario, resolved_points(spec, auto), executor, bound, running, done, lost, causes)
     except KeyboardInterrupt as exc:
         for fut in running:
             fut.cancel()
@@ -433,7 +494,8 @@ def run_sweep(
 
 
 def _run_parallel(
-    spec: SweepSpec,
+    base: Scenario,
+    points: Iterator[SweepPoint],
     executor: Executor,
     bound: int,
     running: dict[Future, int],
@@ -449,7 +511,6 @@ def _run_parallel(
     lost_errors = _lost_run_errors()
     dask = getattr(executor, "_client", None) is not None  # distributed's ClientExecutor
     fn = run_point_in_worker if dask else run_point  # a local pool bounds its threads in init_worker
-    points = spec.iter_points()
     broken = False
     while True:
         while not broken and len(running) < bound:
@@ -457,7 +518,7 @@ def _run_parallel(
             if p is None:
                 break
             try:
-                running[executor.submit(fn, spec.scenario, p)] = p.index
+                running[executor.submit(fn, base, p)] = p.index
             except BrokenExecutor as exc:
                 causes.append(exc)
                 broken = True

@@ -1,13 +1,16 @@
 """Sweep files: a scenario plus a ``[sweep]`` table of lists.
 
     [sweep]
-    eps = [1e-3, 3e-3]                 # high-gain ε
+    eps = [1e-3, 3e-3]                 # high-gain ε [s/(kg m²)], or "auto"
     gain = [0.5, 1.0]                  # E_k = gain·I
     basis = ["poly3", "min-energy"]    # any name make_basis accepts
     amplitude = [0.0, 0.5]             # disturbance amplitude [N m]: a number (every joint) or a list per joint
 
 Every key is optional; a missing key keeps the scenario's value. The combinations are
 the Cartesian product in the order eps, gain, basis, amplitude (the last varies fastest).
+An ε of ``"auto"`` (in the list, or the scenario's when the list is missing) is resolved
+for each combination as a run resolves it, since the gain and the basis change the
+predicted largest ε it is a fraction of (:func:`cyclic_arm.sweep.run.validate`).
 They are generated lazily (:meth:`SweepSpec.iter_points`), so a sweep of 10⁶ combinations
 costs no memory for the ones not yet run; more than :data:`MAX_POINTS` are refused.
 """
@@ -41,13 +44,23 @@ Amplitude = float | tuple[float, ...] | None
 
 @dataclass(frozen=True)
 class SweepPoint:
-    """One combination: index in the product, ε, gain, basis, disturbance amplitude [N m]."""
+    """One combination of a sweep.
+
+    Attributes:
+        index: its index in the product.
+        eps: ε [s/(kg m²)], or ``"auto"`` until the sweep resolves it.
+        gain: E_k = gain·I. basis: the basis name.
+        amplitude: the disturbance amplitude [N m] (None: the scenario's).
+        eps_auto_limit: for an ε resolved from ``"auto"``, the predicted largest ε
+            [s/(kg m²)] it is a fraction of; None when ε was given as a number.
+    """
 
     index: int
-    eps: float
+    eps: float | str
     gain: float
     basis: str
     amplitude: Amplitude
+    eps_auto_limit: float | None = None
 
     def scenario(self, base: Scenario) -> Scenario:
         """``base`` with this point's values substituted."""
@@ -63,7 +76,7 @@ class SweepSpec:
     """A validated sweep: the base scenario and the value lists."""
 
     scenario: Scenario
-    eps: tuple[float, ...]
+    eps: tuple[float | str, ...]
     gain: tuple[float, ...]
     basis: tuple[str, ...]
     amplitude: tuple[Amplitude, ...]
@@ -87,6 +100,21 @@ def _numbers(val: Any, fld: str, *, positive: bool) -> tuple[float, ...]:
     if not isinstance(val, list) or not val:
         raise ConfigError("must be a non-empty list", field=fld)
     return tuple(number(x, f"{fld}[{i}]", positive=positive) for i, x in enumerate(val))
+
+
+def _eps_values(val: Any) -> tuple[float | str, ...]:
+    """The ``eps`` list: numbers > 0 [s/(kg m²)] or ``"auto"``, as the scenario's ``eps``."""
+    if not isinstance(val, list) or not val:
+        raise ConfigError("must be a non-empty list", field="sweep.eps")
+    out: list[float | str] = []
+    for i, x in enumerate(val):
+        if isinstance(x, str):
+            if x != "auto":
+                raise ConfigError(f'must be a number > 0 or "auto", got {x!r}', field=f"sweep.eps[{i}]")
+            out.append(x)
+        else:
+            out.append(number(x, f"sweep.eps[{i}]", positive=True))
+    return tuple(out)
 
 
 def _amplitudes(val: Any) -> tuple[Amplitude, ...]:
@@ -121,7 +149,7 @@ def parse_sweep(text: str, *, name: str = "sweep", base_dir: str | Path = ".", s
         msg = f"unknown key {unknown[0]!r}; valid keys: {', '.join(SWEEP_KEYS)}"
         raise ConfigError(msg, field=f"sweep.{unknown[0]}")
     sc = parse_scenario(text, name=name, base_dir=base_dir, ignore_tables=("sweep",))
-    eps = _numbers(sw["eps"], "sweep.eps", positive=True) if "eps" in sw else (sc.controller.eps,)
+    eps = _eps_values(sw["eps"]) if "eps" in sw else (sc.controller.eps,)
     gain = _numbers(sw["gain"], "sweep.gain", positive=False) if "gain" in sw else (sc.controller.gain,)
     if "basis" in sw:
         names = sw["basis"]

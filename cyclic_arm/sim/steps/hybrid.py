@@ -152,7 +152,8 @@ class GeneralHybridStep(Step):
                     dj = dgrid[j]
                 elif disturbance is not None:
                     dj = disturbance.torque(t0 + (j + 1) * dt, q, v)
-                rt = tangential.torque(q, v) if tangential is not None else None
+                # a force-dependent reaction (Coulomb) takes the normal force of the last step
+                rt = tangential.torque(q, v, x[sl["chi"]]) if tangential is not None else None
                 # the matrix: B + dt·D (armature on I, then the dependent rows), C − J', J;
                 # the right-hand side: f₀ − D q̇ − c − d + r^t, then −drift − 2α J q̇ − α² v
                 np.copyto(k11, M)
