@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 from .joints import mimic_group, urdf_mimics
+from .urdf_xml import read_urdf
 
 __all__ = ["BUNDLED_ROBOTS", "LOCKS_GROUP", "available_robots", "bundled_urdf", "example_kind", "example_robot_names"]
 
@@ -77,7 +78,7 @@ def example_kind(name: str) -> str:
         return "floating"
     path = _example_urdf(name)
     try:
-        types = {j.get("type") for j in ET.parse(path).getroot().findall("joint")} if path else set()
+        types = {j.get("type") for j in read_urdf(path).getroot().findall("joint")} if path else set()
     except (ET.ParseError, OSError):  # the file cannot be read here: let load_robot tell
         return "arm"
     if types & {"floating", "planar"}:
@@ -127,7 +128,7 @@ def _example_locks(name: str) -> str:
     if path is None:
         return ""
     try:
-        root = ET.parse(path).getroot()
+        root = read_urdf(path).getroot()
     except (ET.ParseError, OSError):
         return ""
     movable = frozenset(str(j.get("name")) for j in root.findall("joint") if j.get("type") not in (None, "fixed"))

@@ -41,6 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotModelError
+from .urdf_xml import read_urdf
 
 __all__ = [
     "Mimic",
@@ -199,7 +200,7 @@ def urdf_mimics(urdf: Path) -> tuple[Mimic, ...]:
     Defaults are the URDF's (multiplier 1, offset 0); a value that is not a number is NaN.
     """
     try:
-        root = ET.parse(Path(urdf)).getroot()
+        root = read_urdf(urdf).getroot()
     except (ET.ParseError, OSError):  # the parser proper reports a file it cannot read
         return ()
     out = []
