@@ -34,7 +34,7 @@ q0 = controller.cycle.points[-1] + np.array(options.initial_offset)  # rad, at r
 data.qpos[qi], data.qvel[vi] = q0, 0.0
 mujoco.mj_forward(model, data)
 servo = ca.Servo(controller, inner, dt=dt, damping_in_plant=True,
-                 watchdog=ca.Watchdog(position_limits=(robot.lower, robot.upper)))
+                 watchdog=ca.Watchdog.for_robot(robot))
 servo.start(q0, np.zeros(robot.nv), sim.holding_torque(q0) + disturbance.torque(0.0, q0, np.zeros(robot.nv)))
 
 t = 0.0  # s

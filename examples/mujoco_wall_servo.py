@@ -47,7 +47,7 @@ for _ in range(round(1.0 / dt)):  # press for 1 s, so that the soft contact reac
 
 inner = ca.HybridHighGainLoop(eps, controller.chart.independent, n, controller.m)
 servo = ca.HybridServo(controller, inner, dt=dt, force_law="compliant", inertia=robot.mass_matrix,
-                       watchdog=ca.Watchdog(position_limits=(robot.lower, robot.upper)))
+                       watchdog=ca.Watchdog.for_robot(robot))
 servo.start(np.array(data.qpos[qi]), np.array(data.qvel[vi]), hold, force=sim.force())
 
 t = 0.0  # s

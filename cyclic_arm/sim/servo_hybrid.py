@@ -28,7 +28,7 @@ from ..control.hybrid import HybridCycleController
 from ..errors import ConfigError
 from ..inner.force_laws import TickLaw, make_force_law
 from ..inner.hybrid import HybridHighGainLoop
-from .servo import Servo, Watchdog
+from .servo import ABSURD, LOG_EVENTS, Servo, Watchdog, _finite
 
 __all__ = ["HybridServo"]
 
@@ -36,11 +36,16 @@ __all__ = ["HybridServo"]
 class HybridServo(Servo):
     """Law (10) and the hybrid cycle controller, one call per tick with the measured normal force.
 
+    Its arguments and readings are checked as :class:`~.servo.Servo`'s, the force reading too
+    (a non-finite one, or one beyond the watchdog's ``force_limit``, trips the watchdog before
+    it can be observed); like it, it is not thread-safe: one loop calls it.
+
     Args:
         controller: the hybrid cycle controller (its ``constraint`` is the model ṽ, its chart s̃).
         inner: law (10)'s integrators, :class:`~cyclic_arm.inner.hybrid.HybridHighGainLoop`.
         dt: the nominal tick [s]; it must divide every δ_k.
-        watchdog, accel_window, guard: as for :class:`~.servo.Servo`.
+        watchdog, accel_window, guard, log_events: as for :class:`~.servo.Servo`; the watchdog's
+            ``force_limit`` bounds the force readings.
         force_law: ``"compliant"`` (law (10) for a compliant contact read one tick late, the form a
             real arm needs) or ``"paper"`` (law (10) as written), by name of
             :data:`~cyclic_arm.inner.force_laws.FORCE_LAWS`, or a :class:`~cyclic_arm.inner.force_laws.TickLaw`.
@@ -53,7 +58,7 @@ class HybridServo(Servo):
     def __init__(self, controller: HybridCycleController, inner: HybridHighGainLoop, *, dt: float,
                  watchdog: Watchdog | None = None, force_law: str | TickLaw = "compliant", force_gain: float = 0.0,
                  inertia: Callable[[np.ndarray], np.ndarray] | None = None, damping_in_plant: bool | None = None,
-                 accel_window: int = 2, guard=None) -> None:
+                 accel_window: int = 2, guard=None, log_events: int = LOG_EVENTS) -> None:
         if not isinstance(controller, HybridCycleController):
             raise ConfigError(f"must be a HybridCycleController, got {type(controller).__name__}",
                               field="controller")
@@ -64,7 +69,8 @@ class HybridServo(Servo):
             force_law, controller.constraint, controller.chart, eps=inner.eps, dt=dt,
             damping_in_plant=damping_in_plant, inertia=inertia, force_gain=force_gain)
         self._setup(controller, inner, dt=dt, n=controller.n, points=controller.joint_points, watchdog=watchdog,
-                    damping_in_plant=law.plant_damps, accel_window=accel_window, guard=guard)
+                    damping_in_plant=law.plant_damps, accel_window=accel_window, guard=guard,
+                    log_events=log_events)
         self.m, self.p = controller.m, p
         self.law = law
         self.damping = np.full(self.n, law.gain) if law.plant_damps else np.zeros(self.n)  # the plant's −D q̇
@@ -72,14 +78,36 @@ class HybridServo(Servo):
         self._uc = {ns: np.zeros((ns + 1, self.m)) for ns in set(self.steps)}  # u_χ at j·dt
         self._chi = np.zeros(self.m)
         self._uz_start, self._uc_start = np.zeros(p), np.zeros(self.m)
+        self._force_limit = self.watchdog.force_limit
 
-    def _sense(self, force: np.ndarray | None) -> None:
+    def _reading(self, force: Any) -> np.ndarray:
+        """A force reading as m floats [N]; a wrong type or shape is a ConfigError naming ``force``."""
         if force is None:
             raise ConfigError("a constrained arm's servo needs the measured normal force", field="force")
-        chi = np.asarray(force, float).reshape(-1)
+        if isinstance(force, (str, bytes)):
+            raise ConfigError(f"must be {self.m} number(s) [N], got {type(force).__name__} {force!r}", field="force")
+        try:
+            chi = np.asarray(force, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ConfigError(f"must be {self.m} number(s) [N], got {type(force).__name__}", field="force") from None
         if chi.shape != (self.m,):
             raise ConfigError(f"must be {self.m} value(s) [N], got shape {np.shape(force)}", field="force")
-        self._chi[:] = chi
+        return chi
+
+    def _sense(self, t: float, force: Any) -> None:
+        """Take the tick's force reading; a non-finite one, or one beyond the force limit, trips the watchdog."""
+        self._chi[:] = chi = self._reading(force)
+        if self.fault is not None:
+            return
+        if not np.all(np.isfinite(chi)):
+            # the law's torque and the measured y would both be non-finite: trip before either is formed
+            self._trip(t, f"non-finite torque at t = {t:.4g} s (the force reading χ is not finite)")
+            return
+        limit = self._force_limit if self._force_limit is not None else (None if _finite(chi) else ABSURD)
+        if limit is not None and np.any(np.abs(chi) > limit):
+            worst = float(chi[int(np.argmax(np.abs(chi)))])
+            what = "the force limit" if limit == self._force_limit else "any arm's"
+            self._trip(t, f"force reading χ = {worst:.4g} N at t = {t:.4g} s, beyond {what} ±{limit:g} N")
 
     # ------------------------------------------------------------------ set-up
     def start(self, q: np.ndarray, qdot: np.ndarray, f_hold: np.ndarray, t: float = 0.0, *,
@@ -88,20 +116,23 @@ class HybridServo(Servo):
 
         ``f_hold`` [N m] is the torque that holds the arm there (c(q, 0) + d − J'χ on a model,
         or the drive's reading). Law (10)'s integrators start so that it delivers ``f_hold``.
-        Returns the measured y = [ζ; ζ̇; ζ̈; χ] at t.
+        Returns the measured y = [ζ; ζ̇; ζ̈; χ] at t. ``force`` must be finite and within the
+        watchdog's force limit.
         """
-        q, qdot, f_hold = (np.asarray(x, float) for x in (q, qdot, f_hold))
-        for name, x in (("q", q), ("qdot", qdot), ("f_hold", f_hold)):
-            if x.shape != (self.n,) or not np.all(np.isfinite(x)):
-                raise ConfigError(f"must be {self.n} finite values", field=name)
-        self._sense(force)
+        q, qdot, f_hold, t = self._check_start(q, qdot, f_hold, t)
+        chi = self._reading(force)
+        if not _finite(chi):
+            raise ConfigError(f"must be finite and within ±{ABSURD:g} [N], got {chi.tolist()}", field="force")
+        if self._force_limit is not None and np.any(np.abs(chi) > self._force_limit):
+            raise ConfigError(f"must be within the force limit ±{self._force_limit:g} N, got {chi.tolist()}",
+                              field="force")
+        self._chi[:] = chi
         self.inner.start_at(*self.law.start(q, qdot, f_hold, self._chi))
         y = self.inner.measure(q, qdot, np.zeros(self.n), self._chi.copy())
         self.core.start(y)
         self._uz_start, self._uc_start = self.inner.u_zeta.copy(), self.inner.u_chi.copy()
-        self._v_prev[:], self._t_prev = qdot, float(t)
-        self._started = True
-        self._begin_interval(0, float(t), y)
+        self._begin(qdot, t, y)
+        self._hold_from(f_hold + self.damping * qdot, qdot)
         return y
 
     def _feedforward(self, k: int, w: np.ndarray) -> None:

@@ -121,7 +121,7 @@ def test_a_plant_refuses_what_it_cannot_run_in_one_line(two_link):
         with pytest.raises(ca.ConfigError, match=match) as info:
             ca.simulate(two_link, _free(), opts, plant=plant, **kwargs)
         assert info.value.field == "plant" and "\n" not in str(info.value)
-    with pytest.raises(ca.ConfigError, match="unknown plant 'bullet'; valid: pinocchio, pinocchio-ticks, mujoco"):
+    with pytest.raises(ca.ConfigError, match="unknown plant 'bullet'; valid: pinocchio, pinocchio-ticks, mujoco, dr"):
         ca.simulate(two_link, _free(), plant="bullet")
     with pytest.raises(ca.ConfigError, match="starts pressing"):
         ca.simulate(two_link, _wall(two_link), ca.RunOptions(cycles=1, start_in_equilibrium=False), plant="mujoco")

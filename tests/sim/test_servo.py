@@ -18,10 +18,10 @@ def ctrl(law: str = "paper") -> ca.CyclicController:
     return ca.CyclicController(ca.Cycle(PAPER_POINTS, [1.0, 1.0, 1.0]), gain=0.5, law=law)
 
 
-def servo_run(robot, cycles, *, eps=1e-3, controller=None, watchdog=None, disturbance=None, **ticks):
+def servo_run(robot, cycles, *, eps=1e-3, controller=None, watchdog=None, disturbance=None, servo_cls=Servo, **ticks):
     inner = ca.HighGainLoop(eps, 2)
     controller = controller if controller is not None else ctrl()
-    servo = Servo(controller, inner, dt=1e-3, damping_in_plant=True, watchdog=watchdog)
+    servo = servo_cls(controller, inner, dt=1e-3, damping_in_plant=True, watchdog=watchdog)
     engine = PinocchioEngine(robot, damping=inner.damping, dt=1e-3)
     run = prepare_run(robot, controller, RunOptions(cycles=cycles, q0=[0.05, -0.05]), disturbance=disturbance)
     return servo, run_ticks(servo, engine, run, **ticks)
@@ -46,10 +46,21 @@ def test_jittered_and_missed_ticks_still_converge(two_link):
 
 
 def test_saturation_is_applied_and_reported(two_link):
-    servo, res = servo_run(two_link, 2, watchdog=Watchdog(effort_limit=np.array([0.3, 0.3])))
-    assert servo.log.saturated_ticks > 100
+    """The motor torque b − D q̇ (the plant damps here) is saturated to ±0.3 N m at each tick's q̇, and counted."""
+    motor = []
+
+    class Recorded(Servo):
+        def torque(self, t, q, qdot, **kwargs):
+            out = super().torque(t, q, qdot, **kwargs)
+            motor.append(np.abs(out - self.damping * qdot).max())
+            return out
+
+    # effort_trip=None: saturate only (the plan needs far more than 0.3 N m, which would trip at 2 × 0.3)
+    servo, res = servo_run(two_link, 2, watchdog=Watchdog(effort_limit=np.array([0.3, 0.3]), effort_trip=None),
+                           servo_cls=Recorded)
+    assert servo.fault is None and servo.log.saturated_ticks > 100
     assert res.meta["servo"]["saturated_ticks"] == servo.log.saturated_ticks
-    assert res.limit_violation["effort"] <= 1e-12  # what reached the plant stayed inside ±0.3 N m
+    assert max(motor) <= 0.3 + 1e-12  # what the motor was told to deliver stayed inside ±0.3 N m
 
 
 @pytest.mark.parametrize("mode", ["hold", "stop"])

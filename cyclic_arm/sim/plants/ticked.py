@@ -89,12 +89,14 @@ def run_ticks(servo: Servo, engine: Engine, run: Run, *, start: Callable[[], Non
             if missed_every and ticks % missed_every == missed_every - 1:
                 step += dt
             tau = command - disturbance.torque(t + step, engine.q, engine.v) if disturbance is not None else command
-            viol.update(engine.q, engine.q, np.abs(engine.v), np.abs(tau))
+            # the effort limit is the actuators': the motor torque, not the feed-forward of a damping engine
+            motor = command if damping is None else command - damping * engine.v
+            viol.update(engine.q, engine.q, np.abs(engine.v), np.abs(motor))
             engine.step(tau, step)
             t += step
             ticks += 1
             if recorder.recording and ticks % every == 0:  # the state, the motor torque and the force at t
-                motor = command if damping is None else command - damping * engine.v
+                motor = command if damping is None else command - damping * engine.v  # at t, after the step
                 rows.append((t, engine.q.copy(), engine.v.copy(), motor, engine.force() if sensing else None))
                 if len(rows) >= 1024:
                     recorder.add(_part(rows), t)
@@ -212,7 +214,7 @@ class TickPlant(Plant):
         opts, robot = run.options, run.robot
         inner = HighGainLoop(opts.eps, robot.nv)
         engine = self.engine(robot, damping=inner.damping, dt=opts.dt)
-        dog = Watchdog(position_limits=(robot.lower, robot.upper), divergence=opts.divergence)
+        dog = Watchdog.for_robot(robot, divergence=opts.divergence)
         servo = Servo(run.controller, inner, dt=opts.dt, watchdog=dog, damping_in_plant=True, guard=opts.guard)
         return run_ticks(servo, engine, run, jitter=self.jitter, missed_every=self.missed_every, seed=self.seed)
 
@@ -222,7 +224,7 @@ class TickPlant(Plant):
         contact = self.contact_for(run)
         surface = contact.surface(robot)
         inner = HybridHighGainLoop(opts.eps, ctrl.chart.independent, n, ctrl.m)
-        dog = Watchdog(position_limits=(robot.lower, robot.upper), divergence=opts.divergence)
+        dog = Watchdog.for_robot(robot, divergence=opts.divergence)
         servo = HybridServo(ctrl, inner, dt=dt, watchdog=dog, force_law=self.force_law, force_gain=self.force_gain,
                             inertia=robot.mass_matrix if self.force_law == "compliant" else None, guard=opts.guard)
         damping = np.full(n, 1.0 / opts.eps) if servo.damping_in_plant else np.zeros(n)

@@ -90,7 +90,7 @@ def test_bad_plant_inputs_exit_2_with_one_line(tmp_path, capsys, monkeypatch):
     path.write_text((ROOT / "cyclic_arm" / "scenarios" / "two_link_paper.toml").read_text() + '\n[plant]\nengine = 3\n')
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["error: --plant: unknown engine 'bullet'; valid: pinocchio, pinocchio-ticks, mujoco",
+    assert err == ["error: --plant: unknown engine 'bullet'; valid: pinocchio, pinocchio-ticks, mujoco, drake",
                    "error: --plant: the mujoco plant models a [constraint] plane only, not a sphere",
                    "error: plant.engine: must be a non-empty string, got 3"]
     monkeypatch.setitem(sys.modules, "mujoco", None)  # as if it were not installed
