@@ -13,6 +13,7 @@ import hashlib
 import json
 import os
 import signal
+import stat
 import tempfile
 import threading
 from collections.abc import Callable, Iterator
@@ -24,6 +25,7 @@ import numpy as np
 
 __all__ = [
     "INTERRUPTS",
+    "FileRefused",
     "HeldInterrupts",
     "StagedFile",
     "atomic_write_bytes",
@@ -33,10 +35,73 @@ __all__ = [
     "held_interrupts",
     "locked_directory",
     "npz_bytes",
+    "read_regular_file",
     "remove_stale_temporaries",
     "staged_file",
     "unblock_interrupts",
 ]
+
+
+class FileRefused(OSError):
+    """A file :func:`read_regular_file` will not read: not a regular file, or larger than its limit.
+
+    Args:
+        path: the file.
+        reason: what is wrong with it, as a predicate ("is a FIFO, not a regular file").
+        oversize: whether it is refused for its size (a limit the caller may let the user raise).
+    """
+
+    def __init__(self, path: str | Path, reason: str, *, oversize: bool = False) -> None:
+        super().__init__(f"{str(path)!r} {reason}")
+        self.path, self.reason, self.oversize = str(path), reason, oversize
+
+
+_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def read_regular_file(path: str | Path, *, limit: int) -> bytes:
+    """The bytes of the regular file ``path``, at most ``limit`` bytes, read from one descriptor.
+
+    The file is opened once without blocking (a FIFO would otherwise wait for a writer
+    forever), the descriptor is checked to be a regular file (a link to ``/dev/zero`` or
+    a FIFO is refused, never read), and no more than ``limit`` + 1 bytes are ever read,
+    so a file that grows while it is read is refused rather than followed.
+
+    Args:
+        path: the file; a symbolic link is followed to what it names, which must itself
+            be a regular file.
+        limit: the largest size accepted [bytes].
+
+    Raises:
+        FileRefused: not a regular file, or larger than ``limit``.
+        OSError: it cannot be opened or read (FileNotFoundError when missing).
+    """
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | os.O_CLOEXEC)
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
+            raise FileRefused(path, f"is {kind}, not a regular file")
+        if st.st_size > limit:
+            raise FileRefused(path, f"is {st.st_size} bytes, over the limit of {limit} bytes", oversize=True)
+        chunks, size = [], 0
+        while size <= limit:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        if size > limit:
+            raise FileRefused(path, f"grew past the limit of {limit} bytes while it was read", oversize=True)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

@@ -9,16 +9,20 @@ Reads :class:`~cyclic_arm.results.Results` only. Used by ``cyclic-arm run --plot
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.legend import Legend
+from matplotlib.text import Text
 
 from ..errors import ConfigError
+from ..io import atomic_write_bytes
 from ..results import Results
 
-__all__ = ["POINT_MARKERS", "plot_convergence", "plot_cycle_signal"]
+__all__ = ["POINT_MARKERS", "plain_text", "plot_convergence", "plot_cycle_signal", "write_png"]
 
 #: Markers of points 1, 2, 3 as in the paper's Figures 6–8 (then cycling).
 POINT_MARKERS = ("*", "x", "o", "s", "^", "v", "d", "+")
@@ -36,7 +40,7 @@ def plot_convergence(
     Args:
         values: errors per cycle (rows) and point (columns); non-positive values are
             clipped to the smallest positive float so they remain visible.
-        path: PNG file to write.
+        path: PNG file to write (atomically: a link planted there is replaced, never followed).
         ylabel: label of the y axis, with its unit.
         title: figure title.
     """
@@ -69,7 +73,7 @@ def plot_cycle_signal(
         res: a run recorded with a trajectory.
         cycle: 1-based cycle number.
         signal: ``"q"`` [rad], ``"v"`` [rad/s] or ``"tau"`` [N m].
-        path: PNG file to write.
+        path: PNG file to write (atomically: a link planted there is replaced, never followed).
         title: figure title.
     """
     if res.trajectory is None:
@@ -99,14 +103,43 @@ def plot_cycle_signal(
     return _finish(fig, ax, path, label, title)
 
 
+def plain_text(*items: Text | Legend | None) -> None:
+    r"""Draw texts as the characters they hold: no mathtext, no LaTeX.
+
+    Titles, labels and legend entries carry user strings (a robot's file name, a basis
+    named in a sweep file); matplotlib would read ``$...$`` in them as mathtext (and a
+    malformed one, ``x$\foo{$y``, raises while the figure is saved) or hand them to
+    LaTeX when ``text.usetex`` is set. Tick labels are left alone: their formatters
+    write mathtext on purpose (``10^{-3}`` on a log axis).
+
+    Args:
+        items: Text objects, and legends (whose entries are all made plain); None is skipped.
+    """
+    for item in items:
+        for text in item.get_texts() if isinstance(item, Legend) else [] if item is None else [item]:
+            text.set_parse_math(False)
+            text.set_usetex(False)
+
+
+def write_png(fig: Figure, path: str | Path, *, dpi: float = 110) -> Path:
+    """Render ``fig`` as PNG into memory, then write it atomically to ``path``; returns the path.
+
+    Rendered first and written whole through :func:`~cyclic_arm.io.atomic_write_bytes`:
+    readers see the old figure or the new one, never half, and a symbolic link planted at
+    ``path`` is replaced, never followed (``savefig(path)`` would write through it).
+
+    Args:
+        fig: the figure.
+        path: the PNG file to write; its directory is created if missing.
+        dpi: resolution [dots per inch].
+    """
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
 def _finish(fig: Figure, ax: Axes, path: str | Path, ylabel: str, title: str) -> Path:
-    """Label, legend, save as PNG [110 dpi] and close a figure; returns the path."""
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title)
-    ax.legend()
+    """Label, legend, and write a figure as PNG [110 dpi]; returns the path."""
+    plain_text(ax.set_ylabel(ylabel), ax.xaxis.label, ax.set_title(title) if title else None, ax.legend())
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
+    return write_png(fig, path)

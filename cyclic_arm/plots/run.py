@@ -3,7 +3,9 @@
 Composes the figure functions of :mod:`cyclic_arm.plots` (the same code that draws the
 paper's figures): one semilog convergence plot per slow-state block (errors per point
 per cycle), and the joint positions, velocities and torques of the last cycle with the
-interval ends marked. Reads Results only.
+interval ends marked. Reads Results only. Each PNG is rendered in memory and written
+atomically (:func:`~cyclic_arm.plots.figures.write_png`): what was planted at its path
+(a symbolic link, a hard link, a FIFO) is replaced, never written through.
 """
 
 from __future__ import annotations

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..io import atomic_write_bytes
+from .figures import plain_text, write_png
 
 __all__ = ["RATE_CLIP", "amplitude_label", "plot_sweep"]
 
@@ -32,8 +31,6 @@ def plot_sweep(rows: list[dict[str, Any]], path: str | Path, *, title: str = "")
     One line per (basis, gain, amplitude): colour by gain and amplitude, line style by
     basis; diverged runs are marked ×, rates above :data:`RATE_CLIP` are drawn at it as ▲.
     """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     groups: dict[tuple[str, float, str], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["basis"], r["gain"], amplitude_label(r["amplitude"])), []).append(r)
@@ -59,15 +56,10 @@ def plot_sweep(rows: list[dict[str, Any]], path: str | Path, *, title: str = "")
                 a.plot(eps[div], y[div], "x", color="k", markersize=10, mew=2)
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_ylim(0.0, RATE_CLIP + 0.05)
-    ax.set_xlabel("ε")
-    ax.set_ylabel(f"measured rate per cycle (▲: > {RATE_CLIP:g})")
-    ax2.set_xlabel("ε")
-    ax2.set_ylabel("final max position error [rad]")
+    plain_text(ax.set_xlabel("ε"), ax.set_ylabel(f"measured rate per cycle (▲: > {RATE_CLIP:g})"),
+               ax2.set_xlabel("ε"), ax2.set_ylabel("final max position error [rad]"), ax.legend(fontsize=8),
+               fig.suptitle(title or "convergence rate per cycle (× = diverged)"))
     for a in (ax, ax2):
         a.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.suptitle(title or "convergence rate per cycle (× = diverged)")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    return atomic_write_bytes(path, buf.getvalue())  # readers see the old figure or the new one, never half
+    return write_png(fig, path)

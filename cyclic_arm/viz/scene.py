@@ -39,6 +39,7 @@ __all__ = [
     "is_tree",
     "leaf_frames",
     "marker_points",
+    "scene_key",
 ]
 
 #: Colours of points 1, 2, 3, … (matplotlib's tab10, as in the plots).
@@ -46,6 +47,31 @@ POINT_COLORS = (0x1F77B4, 0xFF7F0E, 0x2CA02C, 0xD62728, 0x9467BD, 0x8C564B, 0xE3
 _FIRST, _LAST = np.array([0.85, 0.15, 0.1]), np.array([0.1, 0.6, 0.2])  # trace colours, first → last cycle
 
 ROOT = "cyclic_arm"
+
+#: The own properties of JavaScript's ``Object.prototype`` (ECMAScript and its Annex B),
+#: which every plain object inherits. meshcat's page keeps a scene node's children, and
+#: dat.gui its folders, in plain objects keyed by path component, and takes any value found
+#: under a key for an existing node: a component named ``__proto__`` or ``constructor`` finds
+#: Object.prototype or the Object function instead, and the page stops (``n.find is not a
+#: function``).
+JS_OBJECT_KEYS = frozenset({
+    "__proto__", "__defineGetter__", "__defineSetter__", "__lookupGetter__", "__lookupSetter__",
+    "constructor", "hasOwnProperty", "isPrototypeOf", "propertyIsEnumerable", "toLocaleString",
+    "toString", "valueOf",
+})
+
+
+def scene_key(name: str) -> str:
+    """A name from a URDF (a frame's, a geometry's) as one meshcat path component the page can key by.
+
+    A ``/`` becomes ``_`` (meshcat splits paths at ``/``). A name that is one of
+    :data:`JS_OBJECT_KEYS` followed by zero or more ``~`` gets one more ``~``: the result is
+    never an inherited property of a JavaScript object, and two different names without a
+    ``/`` never meet (``constructor`` becomes ``constructor~``, ``constructor~`` becomes
+    ``constructor~~``). Every other name is kept as it is.
+    """
+    key = str(name).replace("/", "_")
+    return key + "~" if key.rstrip("~") in JS_OBJECT_KEYS else key
 
 #: Stand-in warnings already printed by this process: a run drawn twice (``--html`` and
 #: ``--viz``) says once what it drew instead of its meshes.
@@ -238,6 +264,8 @@ class CycleScene:
         self.trace_frames = list(dict.fromkeys(frames))  # each frame once, in the order given
         self.overlay = overlay
         geom, self.visual_fallback = arm_geometry(robot)
+        for obj in geom.geometryObjects:  # Pinocchio names each node after its geometry object
+            obj.name = scene_key(obj.name)
         self.arm = MeshcatVisualizer(robot.model, None, geom)
         self.arm.initViewer(viewer=vis)
         with warnings.catch_warnings():
@@ -293,7 +321,7 @@ class CycleScene:
     def trace_path(self, cycle: int, frame: str) -> str:
         """The scene path (below the visualizer's root) of ``frame``'s trace in cycle ``cycle``."""
         base = f"{ROOT}/traces/cycle{cycle}"
-        return base if frame == self.trace_frames[0] else f"{base}/{frame.replace('/', '_')}"
+        return base if frame == self.trace_frames[0] else f"{base}/{scene_key(frame)}"
 
     def _draw_traces(self) -> None:
         for frame, traces in self.frame_traces.items():

@@ -7,6 +7,12 @@ in, WebSocket and static viewer files out) with its web server bound to loopback
 its ZeroMQ socket too. :class:`LiveServer` starts it as a child process, reads the two
 URLs it prints, and stops exactly that process (by PID) on exit.
 
+Listening on loopback is not enough against DNS rebinding: a page from ``evil.example``
+whose name is made to resolve to 127.0.0.1 reaches the server from the user's browser,
+with ``Host: evil.example``, and the browser treats the answers as the page's own. So every
+request, HTTP or WebSocket, whose Host is not a loopback name (:func:`loopback_host`) is
+refused with 403 before any handler sees it.
+
 Run by hand: ``python -m cyclic_arm.viz.server`` (Ctrl-C stops it).
 """
 
@@ -24,9 +30,27 @@ from pathlib import Path
 
 from ..errors import ConfigError, VizError
 
-__all__ = ["LOOPBACK", "LiveServer", "loopback_zmq_url", "main"]
+__all__ = ["LOOPBACK", "LiveServer", "loopback_host", "loopback_zmq_url", "main"]
 
 LOOPBACK = "127.0.0.1"
+
+#: A Host header naming this machine's loopback, with or without a port.
+_LOOPBACK_HOST = re.compile(r"(?:127\.0\.0\.1|localhost|\[::1\])(?::(\d{1,5}))?", re.IGNORECASE)
+
+
+def loopback_host(host: str | None) -> bool:
+    """Whether a request's Host header is ``127.0.0.1``, ``localhost`` or ``[::1]``, with any port.
+
+    Anything else is refused, a missing Host included: a browser always sends one, and a
+    DNS-rebinding page's is its own name.
+
+    Args:
+        host: the Host header's value, or None when the request has none.
+    """
+    if not isinstance(host, str):
+        return False
+    m = _LOOPBACK_HOST.fullmatch(host)
+    return m is not None and (m.group(1) is None or 0 < int(m.group(1)) < 65536)
 
 
 def loopback_zmq_url(url: str) -> str:
@@ -47,13 +71,33 @@ def _bridge_class():
     import tornado.web
     from meshcat.servers import zmqserver as zs
 
+    class ForeignHost(tornado.web.RequestHandler):
+        """Answers 403 to every method: the request's Host is not a loopback name."""
+
+        def prepare(self):
+            self.set_status(403)
+            self.set_header("Content-Type", "text/plain; charset=utf-8")
+            self.finish("403 Forbidden: this meshcat server answers only requests whose Host is 127.0.0.1, "
+                        "localhost or [::1]\n")
+
     class LoopbackApplication(tornado.web.Application):
-        """A tornado application whose ``listen`` ignores the address and uses loopback."""
+        """A tornado application on loopback that serves only requests addressed to loopback.
+
+        Its ``listen`` ignores the address and uses 127.0.0.1; its ``find_handler`` routes a
+        request whose Host is foreign (:func:`loopback_host`) to a 403, so neither the
+        viewer's files nor the scene's WebSocket answer a rebound name.
+        """
 
         def listen(self, port, address=None, **kwargs):  # the address is forced
             server = super().listen(port, address=LOOPBACK, **kwargs)
             self.http_server = server  # its socket tells the port when the system chose it (--port 0)
             return server
+
+        def find_handler(self, request, **kwargs):
+            hosts = request.headers.get_list("Host")
+            if len(hosts) != 1 or not loopback_host(hosts[0]):
+                return self.get_handler_delegate(request, ForeignHost)
+            return super().find_handler(request, **kwargs)
 
     class LoopbackBridge(zs.ZMQWebSocketBridge):
         """The bridge, its web server on 127.0.0.1, plus a ``clients`` query."""

@@ -115,8 +115,8 @@ def test_the_check_fails_on_an_upward_import_and_a_circle(tmp_path):
     with (copy / "slow" / "model.py").open("a") as fh:
         fh.write("\n\ndef _late():\n    from ..cli import app  # noqa: F401\n")
     bad = upward(copy)
-    assert bad == ["cyclic_arm.slow.model (floor 3) imports cyclic_arm.cli (floor 11)",
-                   "cyclic_arm.slow.model (floor 3) imports cyclic_arm.cli.app (floor 11)"]
+    assert bad == ["cyclic_arm.slow.model (floor 4) imports cyclic_arm.cli (floor 12)",
+                   "cyclic_arm.slow.model (floor 4) imports cyclic_arm.cli.app (floor 12)"]
     with (copy / "errors.py").open("a") as fh:
         fh.write("\nfrom . import io  # noqa: E402,F401\n")
     with (copy / "io.py").open("a") as fh:

@@ -40,7 +40,8 @@ def meshless_urdf(path: Path, *, collision: bool = False, extra: str = "") -> Pa
     With ``collision``, each link also gets a collision mesh ``meshes/<link>.obj`` that exists.
     ``extra`` is inserted before ``</robot>``.
     """
-    text = bundled_urdf("two_link_paper").read_text()
+    text = bundled_urdf("two_link_paper").read_text().replace('<robot name="two_link_paper"', '<robot name="meshless"')
+    assert '<robot name="meshless"' in text  # an arm loaded from a file takes its <robot name>
     for cylinder, mesh in LINKS.items():
         assert cylinder in text
         text = text.replace(cylinder, f'<geometry><mesh filename="{mesh}"/></geometry>')
