@@ -38,10 +38,10 @@ def _drake():
         from pydrake.math import RigidTransform, RotationMatrix
         from pydrake.multibody.parsing import Parser
         from pydrake.multibody.plant import MultibodyPlant
-        from pydrake.multibody.tree import SpatialInertia
+        from pydrake.multibody.tree import RotationalInertia, SpatialInertia
     except ImportError as exc:
         raise ConfigError("the Drake plant needs drake: pip install 'cyclic_arm[drake]'", field="plant.engine") from exc
-    return MultibodyPlant, Parser, RigidTransform, RotationMatrix, SpatialInertia
+    return MultibodyPlant, Parser, RigidTransform, RotationMatrix, SpatialInertia, RotationalInertia
 
 
 class DrakeEngine(Engine):
@@ -61,7 +61,7 @@ class DrakeEngine(Engine):
     name = "drake"
 
     def __init__(self, robot: Robot, *, damping, dt: float, payload: Payload | None = None) -> None:
-        multibody_plant, parser, rigid_transform, rotation, spatial_inertia = _drake()
+        multibody_plant, parser, rigid_transform, rotation, spatial_inertia, rotational = _drake()
         self.robot = robot if payload is None else with_payload(robot, payload)
         self.n, self.dt = robot.nv, float(dt)
         root = engine_urdf(robot, "Drake")
@@ -78,8 +78,9 @@ class DrakeEngine(Engine):
             plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base, instance))
         if payload is not None:
             link, translation, rot = payload_body(robot, payload, text)
-            body = plant.AddRigidBody("cyclic_arm_payload", instance,
-                                      spatial_inertia.PointMass(payload.mass, np.array(payload.com)))
+            com, none = np.array(payload.com), rotational(0.0, 0.0, 0.0)  # a point mass: no inertia of its own
+            point = spatial_inertia.MakeFromCentralInertia(payload.mass, com, none)
+            body = plant.AddRigidBody("cyclic_arm_payload", instance, point)
             plant.WeldFrames(plant.GetFrameByName(link, instance), body.body_frame(),
                              rigid_transform(rotation(rot), translation))
         d = np.broadcast_to(np.asarray(damping, float), (self.n,))

@@ -92,3 +92,13 @@ def test_the_cli_runs_the_demo_on_drake_and_refuses_a_surface_in_one_line(tmp_pa
                            "--plant", "drake", "--cycles", "1"], capture_output=True, text=True, timeout=600)
     lines = proc.stderr.strip().splitlines()
     assert proc.returncode == 2 and len(lines) == 1 and "drake" in lines[0] and "free arms only" in lines[0], lines
+
+
+def test_a_payload_on_drake_is_the_loaded_pinocchio_model(ur5):
+    """0.5 kg on tool0: the load check passes against with_payload's model, and fails against the nominal one."""
+    pay = ca.Payload("tool0", 0.5, (0.0, 0.0, 0.05))
+    engine = DrakeEngine(ur5, damping=1e3, dt=1e-3, payload=pay)  # checked at load against with_payload(ur5)
+    q = np.array([0.3, -1.1, 0.9, -0.4, 0.6, 0.2])
+    loaded = ca.with_payload(ur5, pay)
+    np.testing.assert_allclose(engine.holding_torque(q), loaded.nonlinear_effects(q, np.zeros(6)), atol=1e-9)
+    assert np.max(np.abs(engine.holding_torque(q) - ur5.nonlinear_effects(q, np.zeros(6)))) > 0.1
