@@ -2,11 +2,11 @@
 
 For each case it measures, interleaved repeat by repeat in one process:
 
-* ``simulate_hybrid`` with the step it picks by default ("auto": the native step, the
+* ``simulate`` of a constrained controller on our plant, with the step it picks by default ("auto": the native step, the
   shared-surface loop compiled, when the controller's surface is the true plane);
-* ``simulate_hybrid(step="shared-surface")``: that loop in Python, one ``pin.forwardDynamics``
+* ``RunOptions(step="shared-surface")``: that loop in Python, one ``pin.forwardDynamics``
   per step (where it applies);
-* ``simulate_hybrid(step="general")``: the KKT step (``computeAllTerms`` + one LAPACK
+* ``RunOptions(step="general")``: the KKT step (``computeAllTerms`` + one LAPACK
   solve) that every other case uses;
 * (b) of docs/generated/benchmarks.md: a bare Python loop of one ``pin.aba`` call per step on the same
   model, the floor for a Pinocchio loop driven from Python.
@@ -62,7 +62,7 @@ def hybrid_case(robot: ca.Robot, *, tilt_deg: float = 0.0) -> tuple[ca.HybridCyc
 
 
 def hybrid_us(robot: ca.Robot, cycles: int, step: str, *, tilt_deg: float = 0.0) -> tuple[float, ca.Results]:
-    """µs per step of one ``simulate_hybrid`` run of the case, and its results."""
+    """µs per step of one constrained ``simulate`` run of the case, and its results."""
     ctrl, true, off = hybrid_case(robot, tilt_deg=tilt_deg)
     res = simulate(robot, ctrl, RunOptions(cycles=cycles, eps=EPS, dt=DT, initial_offset=off, step=step),
                    plant=PinocchioPlant(constraint=true))

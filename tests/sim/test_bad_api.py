@@ -1,4 +1,4 @@
-"""The API bad-input matrix: every bad argument of simulate, simulate_hybrid and Results.save
+"""The API bad-input matrix: every bad argument of simulate (free, and constrained on our plant) and Results.save
 raises a CyclicArmError subclass whose ``field`` names the argument."""
 
 from __future__ import annotations
@@ -99,14 +99,14 @@ def test_simulate_bad_controller(free, ctrl):
 
 
 @pytest.mark.parametrize("case, kwargs, field", HYBRID, ids=[c[0] for c in HYBRID])
-def test_simulate_hybrid_bad_argument(hybrid, case, kwargs, field):
+def test_simulate_constrained_bad_argument(hybrid, case, kwargs, field):
     robot, ctrl = hybrid
     with pytest.raises(ca.CyclicArmError) as info:
         run_on_surface(robot, ctrl, **{"cycles": 1, **kwargs})
     _check(info, field)
 
 
-def test_simulate_hybrid_bad_robot_and_controller(hybrid, free):
+def test_simulate_constrained_bad_robot_and_controller(hybrid, free):
     robot, ctrl = hybrid
     with pytest.raises(ca.CyclicArmError) as info:
         simulate("two_link_paper", ctrl, RunOptions(cycles=1))

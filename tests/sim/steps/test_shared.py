@@ -118,7 +118,7 @@ def test_applies_only_to_one_affine_frame_constraint_of_the_same_model(robot, wa
 
 
 def test_both_steps_stop_at_the_chart_fold_alike(robot, wall, fast_step):
-    near_fold = [[-1.249, 2.014], [-0.411, 1.499], [-1.818, 2.094]]  # as in test_simulate_hybrid
+    near_fold = [[-1.249, 2.014], [-0.411, 1.499], [-1.818, 2.094]]  # as in tests/sim/test_hybrid.py
     out = []
     for step in (fast_step, "general"):
         ctrl = HybridCycleController(wall, near_fold, FORCES, [1.0, 1.0, 1.0], law="lifted-lqr",
