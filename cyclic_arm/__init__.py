@@ -31,6 +31,7 @@ from .errors import (
     RobotModelError,
     RobotNotFound,
     SimulationError,
+    UnitsWarning,
 )
 from .inner import HighGainLoop, HybridHighGainLoop, InnerLoop, PDLoop
 from .laws import LAWS, LiftedLQRLaw, PaperUpdateLaw, UpdateLaw
@@ -129,6 +130,7 @@ __all__ = [
     "SlowModel",
     "TangentialReaction",
     "Trajectory",
+    "UnitsWarning",
     "UpdateLaw",
     "ViscousFriction",
     "Watchdog",

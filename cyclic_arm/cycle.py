@@ -12,7 +12,11 @@ import numpy as np
 
 from .errors import ConfigError
 
-__all__ = ["Cycle"]
+__all__ = ["MAX_COORDINATE", "Cycle"]
+
+#: The largest joint coordinate a point may have [rad or m]: a double resolves 1.2e-10 there,
+#: beyond it the errors the cycle is judged by (1e-6 and below) drown in rounding.
+MAX_COORDINATE = 1e6
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,14 @@ class Cycle:
             )
         if not np.all(np.isfinite(pts)):
             raise ConfigError("points contain NaN or inf", field="cycle.points")
+        big = np.argwhere(np.abs(pts) > MAX_COORDINATE)
+        if big.size:
+            k, j = (int(i) for i in big[0])
+            raise ConfigError(
+                f"point {k + 1} joint {j + 1} = {pts[k, j]:.6g} is beyond ±{MAX_COORDINATE:g} rad (or m), where a "
+                f"double resolves only {np.spacing(pts[k, j]):.2g}: give the coordinate itself, not whole turns",
+                field="cycle.points",
+            )
         if not np.all(np.isfinite(dur)) or np.any(dur <= 0):
             raise ConfigError(f"durations must be finite and > 0 s, got {dur.tolist()}", field="cycle.durations")
         pts.setflags(write=False)

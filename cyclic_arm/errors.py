@@ -74,3 +74,7 @@ class LeftChartError(SimulationError):
     def __init__(self, q, message: str = "the arm left the chart's domain") -> None:
         super().__init__(message, field="constraint.independent")
         self.q = tuple(float(v) for v in q)  # a copy: q is often a view of a live state
+
+
+class UnitsWarning(UserWarning):
+    """A value that is legal but looks like it was given in the wrong unit (e.g. degrees for radians)."""

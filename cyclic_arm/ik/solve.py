@@ -155,6 +155,57 @@ def _solve_one(
     return np.array(configuration.q), steps
 
 
+#: Configurations drawn within the limits, and the best of them the search restarts from, when a point fails.
+CLOSEST_SAMPLES, CLOSEST_SEEDS = 2000, 4
+
+
+def _closest(robot: Robot, model: pin.Model, frame: str, pose: Pose, tried: np.ndarray, *,
+             surface: Constraint | None, tol: float, max_steps: int) -> tuple[float, float]:
+    """The closest (position [m], orientation [rad]) residual found for an unreachable pose.
+
+    One IK solve can stall far from the target (at a singular or limit-bound configuration), so
+    the distance a refusal reports is the best of: the solve from ``tried``, the ``CLOSEST_SAMPLES``
+    configurations drawn uniformly within the (shrunk) limits (a fixed seed keeps the message
+    reproducible), and a bounded least-squares descent of |p(q) − p*|² (with the orientation error
+    when a rotation is asked) from the ``CLOSEST_SEEDS`` best of them. The descent never ends above
+    its start, so the reported distance is never beyond a random sample's closest. On a surface
+    the samples are off it: they only seed IK solves with the surface as an equality.
+    """
+    from scipy.optimize import least_squares
+
+    fid = robot.frame_id(frame)
+    lo, hi = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
+    lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
+    samples = np.random.default_rng(0).uniform(lo, hi, (CLOSEST_SAMPLES, robot.nv))
+    candidates = [_residuals(robot, tried, fid, pose)]
+    scores = [sum(_residuals(robot, q, fid, pose)) for q in samples]
+    best = [samples[i] for i in np.argsort(scores)[:CLOSEST_SEEDS]]
+    if surface is not None:
+        for q0 in best:
+            q, _ = _solve_one(robot, model, frame, pose, q0, limits=True, surface=surface, tol=tol,
+                              max_steps=max_steps)
+            candidates.append(_residuals(robot, q, fid, pose))
+        return min(candidates, key=sum)
+    data = robot.model.createData()
+
+    def error(q: np.ndarray) -> np.ndarray:
+        pin.framesForwardKinematics(robot.model, data, q)
+        m = data.oMf[fid]
+        e = m.translation - pose.position
+        return e if pose.rotation is None else np.concatenate([e, pin.log3(m.rotation.T @ pose.rotation)])
+
+    def jacobian(q: np.ndarray) -> np.ndarray:
+        return pin.computeFrameJacobian(robot.model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+
+    # the orientation error's Jacobian is not the frame's angular one: differences there
+    jac = jacobian if pose.rotation is None else "2-point"
+    for q0 in best:
+        candidates.append(_residuals(robot, q0, fid, pose))
+        fit = least_squares(error, q0, jac=jac, bounds=(lo, hi), max_nfev=max_steps)
+        candidates.append(_residuals(robot, fit.x, fid, pose))
+    return min(candidates, key=sum)
+
+
 def solve_points(
     robot: Robot,
     frame: str,
@@ -224,6 +275,7 @@ def solve_points(
                 if fpos <= accept and frot <= accept
                 else "unreachable"
             )
+            pos, rot = _closest(robot, model, frame, pose, q, surface=surface, tol=tol, max_steps=max_steps)
             raise ConfigError(
                 f"point {k + 1} at {np.round(pose.position, 6).tolist()} m is {where}: the "
                 f"closest {frame!r} gets is {pos:.3g} m away"

@@ -9,6 +9,7 @@ plant then takes the same :class:`Run`.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,13 +18,13 @@ from ..checks import check_type, finite_vector, is_number
 from ..control.cyclic import CyclicController
 from ..control.hybrid import HybridCycleController
 from ..disturbance import Disturbance, PeriodicTorque
-from ..errors import ConfigError
+from ..errors import ConfigError, UnitsWarning
 from ..inner import InnerLoop
 from ..robot import Robot
 from .budget import check_run, estimate
 from .options import RunOptions
 
-__all__ = ["Run", "interval_steps", "prepare_run"]
+__all__ = ["Run", "degrees_hint", "interval_steps", "prepare_run"]
 
 
 def interval_steps(durations: np.ndarray, dt: float) -> list[int]:
@@ -94,6 +95,40 @@ class Run:
         return robot.lower, robot.upper, robot.velocity_limit, robot.effort_limit
 
 
+def degrees_hint(robot: Robot, points: np.ndarray) -> str | None:
+    """One line asking whether degrees were meant, when a revolute joint's points span over a turn.
+
+    A cycle whose points on one revolute joint reach beyond ±2π rad, or span more than 2π rad,
+    is legal on a continuous joint (or one with wide limits) but is far more often a point
+    typed in degrees. The first such joint is named; prismatic joints [m] are never hinted at.
+    """
+    points = np.asarray(points, float)
+    model = robot.model
+    for j in range(1, model.njoints):
+        if not model.joints[j].shortname().startswith("JointModelR"):  # RX/RY/RZ, unaligned, unbounded
+            continue
+        column = points[:, model.joints[j].idx_v]
+        lo, hi = float(column.min()), float(column.max())
+        if max(abs(lo), abs(hi)) > 2 * np.pi or hi - lo > 2 * np.pi:
+            return (f"the cycle takes joint {model.names[j]!r} from {lo:g} to {hi:g} rad, more than a turn "
+                    "(2π rad): points are in radians; were degrees meant?")
+    return None
+
+
+def _check_time_scales(robot: Robot, points: np.ndarray, durations: np.ndarray, options: RunOptions) -> None:
+    """Refuse an ε whose velocity loop is not faster than the shortest interval.
+
+    The slow level of Section 2 holds for ε → 0: the loop f = −(1/ε)(q̇ − η) settles with the
+    time constants ε·λ(B(q)) [s]. When the slowest of them, at any point of the cycle, is not
+    below the shortest interval δ, the arm cannot follow its plan at all and the run means nothing.
+    """
+    tau = options.eps * max(float(np.linalg.eigvalsh(robot.mass_matrix(q)).max()) for q in points)
+    if not tau < float(durations.min()):
+        raise ConfigError(f"{options.eps:g} makes the velocity loop's time constant ε·λ_max(B) = {tau:.3g} s, not "
+                          f"below the shortest interval δ = {durations.min():g} s: the slow model needs ε far smaller",
+                          field="controller.eps")
+
+
 def prepare_run(robot: Robot, controller, options: RunOptions | None = None, *,
                 disturbance: Disturbance | None = None, inner: InnerLoop | None = None) -> Run:
     """Check a run's arguments for any plant, before anything is allocated.
@@ -124,6 +159,16 @@ def prepare_run(robot: Robot, controller, options: RunOptions | None = None, *,
                               field="cycle.points")
         cycle.check_limits(robot.lower, robot.upper)
         durations, last, m = cycle.durations, cycle.points[-1], 0
+    points = controller.joint_points if constrained else cycle.points
+    if inner is None:
+        _check_time_scales(robot, points, np.asarray(durations, float), options)
+    if isinstance(disturbance, PeriodicTorque) and disturbance.period is not None \
+            and disturbance.period < 2 * options.dt:
+        raise ConfigError(f"{disturbance.period:g} s is below two steps (2 dt = {2 * options.dt:g} s): the run "
+                          "cannot resolve such a disturbance", field="disturbance.period")
+    hint = degrees_hint(robot, points)
+    if hint is not None:
+        warnings.warn(hint, UnitsWarning, stacklevel=3)
     steps = interval_steps(np.asarray(durations, float), options.dt)
     # before any buffer exists: the step rows hold q, q̇ (2n), χ (m) and the torque (n) per step
     check_run(estimate(cycles=options.cycles, r=len(durations), state_width=controller.targets.shape[1], n=n,

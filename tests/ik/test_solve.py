@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -97,3 +98,24 @@ def test_seed_of_the_wrong_size_is_refused(ur5):
         solve_points(ur5, "tool0", [Pose(np.array(UR5_POSITIONS[0]))], seed=np.zeros(3))
     assert err.value.field == "cycle.seed"
 
+
+
+@pytest.mark.parametrize("target", [(1.5, 0.0, 0.5), (0.0, 0.0, 1.5), (3.0, 0.0, 0.0)])
+def test_the_unreachable_distance_is_never_beyond_a_random_samples_closest(ur5, target):
+    """The distance a refusal reports is the closest the solver found; a sample of the limits bounds it.
+
+    5 000 configurations drawn within the limits (less the margin), put through Pinocchio's own
+    forward kinematics apart from the code under test: the closest of them is an upper bound of
+    the true closest distance, so the reported one may not exceed it.
+    """
+    rng = np.random.default_rng(7)
+    qs = rng.uniform(ur5.lower + 0.05, ur5.upper - 0.05, (5000, ur5.nv))
+    sampled = min(np.linalg.norm(fk(ur5.model, q, "tool0").translation - target) for q in qs)
+    with pytest.raises(ConfigError, match="is unreachable") as err:
+        solve_points(ur5, "tool0", [Pose(np.array(target))])
+    reported = float(re.search(r"gets is ([0-9.e+-]+) m away", str(err.value)).group(1))
+    assert reported <= sampled * (1 + 5e-3)  # the message rounds to 3 significant digits
+    # and it is a distance the arm can reach within the limits: not below the workspace's true bound
+    chain = sum(np.linalg.norm(ur5.model.jointPlacements[j].translation) for j in range(1, ur5.model.njoints))
+    chain += np.linalg.norm(ur5.model.frames[ur5.model.getFrameId("tool0")].placement.translation)
+    assert reported >= np.linalg.norm(target) - chain  # the triangle inequality along the chain
