@@ -2,8 +2,10 @@
 
 This is the only room, together with the constraint layer, that talks to Pinocchio for
 kinematics and dynamics. :mod:`.catalog` says which robots exist, :mod:`.load` builds them,
-:mod:`.model` is the :class:`Robot` itself, :mod:`.meshes` guards the files its
-visuals may read and :mod:`.payload` makes a copy that carries a point mass.
+:mod:`.model` is the :class:`Robot` itself, :mod:`.urdf_check` refuses a URDF that is not a
+tree of bounded size or whose inertials do not parse (before Pinocchio's parser sees it),
+:mod:`.meshes` guards the files its visuals may read (and copies them once, from the checked
+descriptors, for the viewers to load) and :mod:`.payload` makes a copy that carries a point mass.
 """
 
 from .catalog import BUNDLED_ROBOTS, available_robots

@@ -14,6 +14,7 @@ neutral value.
 from __future__ import annotations
 
 import re
+import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -21,10 +22,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConfigError, RobotModelError, RobotNotFound
+from ..io import FileRefused, read_regular_file
 from .capture import native_output
 from .catalog import BUNDLED_ROBOTS, bundled_urdf, example_kind, example_robot_names
 from .joints import Mimic, joint_coordinates, mimic_group, pinocchio_configuration, urdf_mimics
 from .model import Robot
+from .urdf_check import check_urdf
+from .urdf_xml import MAX_URDF_BYTES, parse_urdf
 
 __all__ = ["load_robot"]
 
@@ -44,15 +48,31 @@ _XACRO_TAG = re.compile(r"<\s*xacro:")
 _COMMENT = re.compile(r"<!--.*?-->", re.DOTALL)
 
 
-def _is_xacro(urdf: Path) -> bool:
-    """Whether ``urdf`` is a xacro source: a ``.xacro`` file, or one with xacro elements outside comments."""
+def _is_xacro(urdf: Path, text: str) -> bool:
+    """Whether ``urdf``, whose content is ``text``, is a xacro source (a ``.xacro`` file, or xacro elements)."""
     if urdf.suffix == ".xacro":
         return True
-    try:
-        text = urdf.read_text(errors="replace")
-    except OSError:  # the parser proper reports a file it cannot read
-        return False
     return bool(_XACRO_TAG.search(_COMMENT.sub("", text)))
+
+
+def _read_urdf_bytes(urdf: Path) -> bytes:
+    """The bytes of the URDF file ``urdf``, read once (what is checked is what Pinocchio parses).
+
+    Raises:
+        RobotNotFound: field ``robot.urdf``, the file does not exist.
+        RobotModelError: field ``robot.urdf``, not a regular file (a directory, a FIFO, a device),
+            too large, or unreadable.
+    """
+    try:
+        return read_regular_file(urdf, limit=MAX_URDF_BYTES)
+    except FileNotFoundError:
+        raise RobotNotFound(f"URDF file {str(urdf)!r} does not exist", field="robot.urdf") from None
+    except FileRefused as exc:
+        raise RobotModelError(f"URDF {exc.path!r} {exc.reason}: give a URDF file", field="robot.urdf") from None
+    except OSError as exc:
+        raise RobotModelError(
+            f"cannot read URDF {str(urdf)!r}: {exc.strerror or type(exc).__name__}", field="robot.urdf"
+        ) from None
 
 
 def _expanded_name(urdf: Path) -> str:
@@ -73,23 +93,33 @@ def _build_model(urdf: Path) -> pin.Model:
     is refused before parsing: urdfdom reads its macros as unknown tags and fails on the
     links they would have made (or builds a model without them), with no word of xacro.
 
+    The file is read once; its XML is checked (:func:`~cyclic_arm.robot.urdf_check.check_urdf`:
+    a tree of bounded size, inertials and axes that parse) and the same bytes go to Pinocchio,
+    whose parser would crash on a loop or a very deep chain and read a bad inertial as none.
+
     Raises:
         RobotNotFound: field ``robot.urdf``, the file does not exist.
-        RobotModelError: field ``robot.urdf``, a xacro file, or a URDF that does not parse.
+        RobotModelError: field ``robot.urdf``, not a regular file, a xacro file, a URDF that does
+            not parse, or one :func:`~cyclic_arm.robot.urdf_check.check_urdf` refuses.
     """
-    if not urdf.is_file():
-        raise RobotNotFound(f"URDF file {str(urdf)!r} does not exist", field="robot.urdf")
-    if _is_xacro(urdf):
+    raw = _read_urdf_bytes(urdf)
+    text = raw.decode("utf-8", errors="surrogateescape")
+    if _is_xacro(urdf, text):
         raise RobotModelError(
             f"{str(urdf)!r} is a xacro file, not a URDF: expand it first, e.g. "
             f"`xacro {urdf} > {_expanded_name(urdf)}` (`pip install xacro` gives the command, without ROS), "
             "and load the URDF it writes",
             field="robot.urdf",
         )
+    try:
+        root = parse_urdf(text).getroot()
+    except ET.ParseError as exc:
+        raise RobotModelError(f"cannot parse URDF {str(urdf)!r}: {exc}", field="robot.urdf") from None
+    check_urdf(root, str(urdf))
     printed: list[str] = []
     try:
         with native_output(2, printed):
-            return pin.buildModelFromUrdf(str(urdf))
+            return pin.buildModelFromXML(raw)
     except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ text
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         reason = _native_reason("".join(printed))
@@ -218,7 +248,7 @@ def load_robot(
     mimics = _checked_mimics(full, urdf, locked, name, source_field)
     if locked:
         lock_ids = ids
-        q_lock = _lock_configuration(full, mimics)
+        q_lock = _lock_configuration(full, mimics, name)
         try:
             model = pin.buildReducedModel(full, list(lock_ids), q_lock)
         except Exception as exc:  # e.g. locking a floating root joint: "Several frames match the filter"
@@ -290,17 +320,45 @@ def _checked_mimics(
     return mimics
 
 
-def _lock_configuration(model: pin.Model, mimics: tuple[Mimic, ...]) -> np.ndarray:
+def _mimic_order(mimics: tuple[Mimic, ...], robot: str) -> list[Mimic]:
+    """``mimics`` with each one after the mimic that gives its driver its value (a chain in any file order).
+
+    Raises:
+        RobotModelError: field ``robot.urdf``, mimics that follow each other round a loop.
+    """
+    by_joint = {m.joint: m for m in mimics}
+    done: set[str] = set()
+    out: list[Mimic] = []
+    for m in mimics:
+        chain: list[Mimic] = []
+        node: Mimic | None = m
+        while node is not None and node.joint not in done:  # walk up to a driver that is no pending mimic
+            if node in chain:
+                loop = " -> ".join(repr(x.joint) for x in [*chain[chain.index(node) :], node])
+                raise RobotModelError(
+                    f"robot {robot!r}: its <mimic> tags form a loop ({loop}): no joint drives them", field="robot.urdf"
+                )
+            chain.append(node)
+            node = by_joint.get(node.driver)
+        for x in reversed(chain):
+            done.add(x.joint)
+            out.append(x)
+    return out
+
+
+def _lock_configuration(model: pin.Model, mimics: tuple[Mimic, ...], robot: str = "") -> np.ndarray:
     """Where the locked joints are held: the neutral configuration, mimic joints at a·q_driver + b.
 
     In joint coordinates (a continuous joint's neutral (1, 0) is θ = 0), back in ``model``'s own.
-    Every driver in ``mimics`` is locked too (:func:`_checked_mimics`), so at its neutral value.
+    Every driver in ``mimics`` is locked too (:func:`_checked_mimics`), so at its neutral value,
+    or at its own mimic value when it mimics another joint: a chain is solved driver first,
+    whatever the order of its tags in the file.
     """
     q = pin.neutral(model)
     if not mimics:
         return q
     theta = joint_coordinates(model, q)
-    for m in mimics:
+    for m in _mimic_order(mimics, robot):
         driver = theta[model.joints[model.getJointId(m.driver)].idx_v] if model.existJointName(m.driver) else 0.0
         theta[model.joints[model.getJointId(m.joint)].idx_v] = m.multiplier * driver + m.offset
     return pinocchio_configuration(model, theta)

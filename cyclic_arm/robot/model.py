@@ -15,6 +15,7 @@ is carried as its unwrapped angle θ ∈ ℝ on a revolute joint without limits
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,7 +24,7 @@ import pinocchio as pin
 
 from ..errors import ConfigError, RobotModelError, RobotNotFound
 from .joints import joint_coordinates, mimic_joint_names, pinocchio_configuration, unbounded_joints, unwrap_continuous
-from .meshes import check_mesh_paths
+from .meshes import MeshCopies, copy_meshes
 
 __all__ = ["Robot"]
 
@@ -63,6 +64,8 @@ class Robot:
     _q_lock: np.ndarray | None = field(default=None, repr=False)
     continuous_joints: tuple[str, ...] = field(default=(), init=False)
     _original_model: pin.Model | None = field(default=None, init=False, repr=False)
+    _mesh_dir: tempfile.TemporaryDirectory | None = field(default=None, init=False, repr=False, compare=False)
+    _mesh_copies: MeshCopies | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         mimics = mimic_joint_names(self.model)
@@ -234,6 +237,50 @@ class Robot:
         m.armature = np.array(m.armature) + np.broadcast_to(np.asarray(armature, float), (m.nv,))
         return m
 
+    def __getstate__(self) -> dict:
+        """The state to pickle or copy: the mesh copies stay with this object (a copy makes its own)."""
+        state = dict(self.__dict__)
+        state["_mesh_dir"] = state["_mesh_copies"] = None
+        return state
+
+    def locked_values(self) -> dict[str, float]:
+        """Where each locked joint of one degree of freedom is held [rad or m], by name.
+
+        Zero (the neutral value) but for a mimic joint, held at multiplier · q_driver + offset.
+        """
+        if self._full_model is None or self._q_lock is None:
+            return {}
+        full = self._full_model
+        theta = joint_coordinates(full, self._q_lock)
+        out = {}
+        for name in self.locked_joints:
+            if full.existJointName(name):
+                joint = full.joints[full.getJointId(name)]
+                if joint.nv == 1:
+                    out[name] = float(theta[joint.idx_v])
+        return out
+
+    def mesh_copies(self) -> MeshCopies:
+        """The URDF's meshes as the viewers load them: checked, and copied once into a private directory.
+
+        Raises:
+            MeshPathError: a mesh outside the directories meshes may be read from.
+            RobotModelError: the robot has no URDF, or it cannot be read.
+        """
+        if self.urdf_path is None:
+            raise RobotModelError(f"robot {self.name!r} has no URDF to read meshes from", field="robot")
+        if self._mesh_copies is None:
+            directory = tempfile.TemporaryDirectory(prefix="cyclic-arm-meshes-")  # mode 0700
+            try:
+                copies = copy_meshes(
+                    self.urdf_path, self.package_dirs, Path(directory.name), roots=self.mesh_roots or None
+                )
+            except BaseException:
+                directory.cleanup()
+                raise
+            self._mesh_dir, self._mesh_copies = directory, copies
+        return self._mesh_copies
+
     def visual_model(self) -> pin.GeometryModel:
         """Visual geometry of the (reduced) model, loaded on demand from the URDF.
 
@@ -242,8 +289,13 @@ class Robot:
         geometry when all its meshes are found and it loads, else capsules and spheres built
         from the kinematic model (:func:`~cyclic_arm.robot.visuals.kinematic_shapes`).
 
+        The meshes are read once per robot, from descriptors checked to lie inside the
+        directories meshes may be read from, into a private directory that lives as long as the
+        robot (:func:`~cyclic_arm.robot.meshes.copy_meshes`); the geometry loads those copies.
+
         Raises:
-            MeshPathError: a mesh, found or not, outside the directories meshes may be read from.
+            MeshPathError: a mesh, found or not, outside the directories meshes may be read from,
+                or one that changed while it was checked.
         """
         import warnings
 
@@ -259,11 +311,7 @@ class Robot:
                 drawn="shapes",
             )
         else:
-            # refuse a mesh outside the allowed folders before anything is read
-            check_mesh_paths(self.urdf_path, self.package_dirs, roots=self.mesh_roots or None)
-            geom, fallback = visual_geometry(
-                full, self.urdf_path, self.package_dirs, roots=self.mesh_roots or None, robot=self.name
-            )
+            geom, fallback = visual_geometry(full, self.mesh_copies(), robot=self.name)
         if self._lock_ids:
             _, geom = pin.buildReducedModel(full, geom, list(self._lock_ids), self._q_lock)
         if fallback is not None:

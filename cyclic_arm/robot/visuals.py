@@ -5,18 +5,18 @@ in this order: the URDF's visual geometry when every visual mesh is found and it
 collision geometry when every collision mesh is found and it loads; else simple shapes built
 from the kinematic model alone (:func:`kinematic_shapes`). The stand-in comes with a
 :class:`MeshFallbackWarning` saying which. Missing meshes are never handed to Pinocchio,
-which would search the ROS package paths for them (see :mod:`~cyclic_arm.robot.meshes`).
+which would search the ROS package paths for them (see :mod:`~cyclic_arm.robot.meshes`), and
+the files loaded are the private copies :func:`~cyclic_arm.robot.meshes.copy_meshes` made from
+the descriptors it checked, never the checked paths again.
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from .capture import native_output
-from .meshes import survey_meshes
+from .meshes import MeshCopies
 
 __all__ = ["DRAWN", "MeshFallbackWarning", "kinematic_shapes", "visual_geometry"]
 
@@ -149,14 +149,13 @@ def kinematic_shapes(model: pin.Model) -> pin.GeometryModel:
     return geom
 
 
-def _load(
-    model: pin.Model, urdf: Path, kind: pin.GeometryType, dirs: list[str]
-) -> tuple[pin.GeometryModel | None, str]:
-    """The URDF's geometry of ``kind``, or None and why it does not load (its meshes are all found)."""
+def _load(model: pin.Model, copies: MeshCopies, kind: pin.GeometryType) -> tuple[pin.GeometryModel | None, str]:
+    """The geometry of ``kind`` from the mesh copies, or None and why it does not load (its meshes are all found)."""
     printed: list[str] = []
     try:
         with native_output(1, printed):
-            return pin.buildGeomFromUrdf(model, str(urdf), kind, package_dirs=dirs), ""
+            # every found mesh is named by its copy's absolute path: nothing else is searched
+            return pin.buildGeomFromUrdfString(model, copies.urdf_text, kind, package_dirs=[str(copies.directory)]), ""
     except Exception as exc:  # coal's text, printed or raised, has a "message:" line naming the mesh
         text = str(exc).strip()
         for line in [*"".join(printed).splitlines(), *text.splitlines()]:
@@ -166,35 +165,22 @@ def _load(
 
 
 def visual_geometry(
-    model: pin.Model,
-    urdf: Path,
-    package_dirs: tuple[str, ...],
-    *,
-    roots: tuple[str, ...] | None = None,
-    robot: str = "",
+    model: pin.Model, copies: MeshCopies, *, robot: str = ""
 ) -> tuple[pin.GeometryModel, MeshFallbackWarning | None]:
-    """The geometry to draw ``model`` with, from ``urdf``, and the warning of a stand-in (None: its own visuals).
+    """The geometry to draw ``model`` with, from its URDF's mesh copies, and the warning of a stand-in (None: its own).
 
     The stand-in replaces the visuals when a visual mesh is missing, when they do not load,
     and when the URDF has none (an arm drawn as nothing would hide the run).
 
     Args:
-        model: the full (unreduced) model built from ``urdf``.
-        urdf: the URDF file.
-        package_dirs: directories ``package://`` URIs resolve against.
-        roots: the only directories meshes may be read from (None: ``package_dirs`` and the
-            URDF's directory), as for :func:`~cyclic_arm.robot.meshes.survey_meshes`.
+        model: the full (unreduced) model built from the URDF.
+        copies: the URDF's meshes, checked and copied (:func:`~cyclic_arm.robot.meshes.copy_meshes`).
         robot: the robot's name, for the warning.
-
-    Raises:
-        MeshPathError: a mesh (found or not) outside the allowed directories.
-        RobotModelError: the URDF does not parse.
     """
-    survey = survey_meshes(Path(urdf), tuple(package_dirs), roots=roots)
-    dirs = [str(d) for d in package_dirs]
+    survey = copies.survey
     first = survey.missing_visual[0] if survey.missing_visual else None
     if first is None:
-        geom, why = _load(model, urdf, pin.GeometryType.VISUAL, dirs)
+        geom, why = _load(model, copies, pin.GeometryType.VISUAL)
         if geom is not None and geom.ngeoms > 0:
             return geom, None
         head = f"robot {robot!r}: " + (f"its visual geometry does not load ({why})" if geom is None else "no visuals")
@@ -208,7 +194,7 @@ def visual_geometry(
     elif survey.collisions == 0:
         why = "it has no collision geometry"
     else:
-        geom, why = _load(model, urdf, pin.GeometryType.COLLISION, dirs)
+        geom, why = _load(model, copies, pin.GeometryType.COLLISION)
         if geom is not None and geom.ngeoms > 0:
             for obj in geom.geometryObjects:  # URDF collisions carry no material: give them the links' colour
                 obj.meshColor = LINK_COLOR.copy()

@@ -48,9 +48,23 @@ def _embedded(page: Path) -> bytes:
     return b"".join(base64.b64decode(s) for s in found)
 
 
-def _mesh_files(geom) -> list[Path]:
-    """The mesh files of a geometry model (primitives have names such as CYLINDER, no suffix)."""
-    return [Path(g.meshPath).resolve() for g in geom.geometryObjects if Path(g.meshPath).suffix]
+def _mesh_files(geom, robot) -> list[Path]:
+    """The files the meshes of a geometry model were copied from (primitives have names such as CYLINDER).
+
+    The viewers load private copies (read once from the checked descriptor): each copy must be
+    inside the robot's private directory and hold the bytes of the file it names.
+    """
+    copies = robot.mesh_copies()
+    out = []
+    for g in geom.geometryObjects:
+        if Path(g.meshPath).suffix:
+            copy = Path(g.meshPath)
+            assert copy.is_relative_to(copies.directory)
+            source = copies.source(copy)
+            if source.suffix.lower() != ".dae":  # a Collada copy names its textures' copies
+                assert copy.read_bytes() == source.read_bytes()
+            out.append(source)
+    return out
 
 
 def _scenario(tmp_path: Path, urdf: Path, extra: str = "") -> str:
@@ -115,7 +129,7 @@ def test_a_mesh_inside_the_urdf_directory_is_read(tmp_path):
     urdf = _urdf_with_mesh(tmp_path / "d" / "r.urdf", "meshes/tip.obj")
     robot = ca.load_robot(str(urdf))
     assert check_mesh_paths(urdf, robot.package_dirs) == [mesh.resolve()]
-    assert _mesh_files(robot.visual_model()) == [mesh.resolve()]
+    assert _mesh_files(robot.visual_model(), robot) == [mesh.resolve()]
 
 
 def test_a_dae_texture_outside_the_roots_is_refused(tmp_path, planted):
@@ -133,7 +147,7 @@ def test_a_dae_texture_outside_the_roots_is_refused(tmp_path, planted):
 @pytest.mark.parametrize(("name", "locked"), [("ur5", ()), ("panda", ("panda_finger_joint1", "panda_finger_joint2"))])
 def test_example_robot_data_meshes_stay_inside_its_package(name, locked):
     robot = ca.load_robot(name, locked_joints=locked)
-    paths = _mesh_files(robot.visual_model())
+    paths = _mesh_files(robot.visual_model(), robot)
     assert paths and all(p.is_file() for p in paths)
     package = Path(robot.urdf_path).resolve().parents[3]
     assert package.name == "example-robot-data"

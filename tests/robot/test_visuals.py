@@ -176,7 +176,7 @@ def test_collision_geometry_is_drawn_when_its_meshes_exist(tmp_path):
     geom, said = _visuals(robot)
     assert [w.drawn for w in said] == ["collision"]
     assert "collision geometry" in str(said[0]) and "package://nowhere/base_link.stl" in str(said[0])
-    meshes = sorted(Path(o.meshPath).resolve() for o in geom.geometryObjects)
+    meshes = sorted(robot.mesh_copies().source(o.meshPath) for o in geom.geometryObjects)
     assert meshes == sorted((urdf.parent / "meshes").resolve().glob("*.obj"))
 
 

@@ -26,16 +26,23 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 from typing import ClassVar
 
 import numpy as np
 
 from ...errors import ConfigError
+from ...inner import HighGainLoop
+from ...native.mujoco_kernel import auto_mujoco_kernel
+from ...results import Results
 from ...robot import Robot
 from ...robot.payload import Payload, with_payload
+from ..run import Run
+from ..servo import Watchdog
 from .base import Engine
 from .contact import PlaneContact
-from .engine_model import check_dynamics, engine_urdf
+from .engine_model import check_dynamics, engine_urdf, record_repairs
+from .mujoco_intervals import TickPathNeeded, interval_refusal, run_intervals
 from .mujoco_payload import attach_payload, payload_body
 from .ticked import TickPlant
 
@@ -238,7 +245,16 @@ class MuJoCoPlant(TickPlant):
     """MuJoCo as a plant: free arms, and arms on its soft, unilateral plane contact with a force reading.
 
     Its settings are those of :class:`~.ticked.TickPlant`; the contact's are MuJoCo's
-    (:class:`~.contact.PlaneContact`).
+    (:class:`~.contact.PlaneContact`). A free run goes an interval per call of a compiled loop
+    of ``mj_step`` (:mod:`.mujoco_intervals`, ``meta["step"] == "native"``), equal to the tick
+    path; the tick path (``"servo"``) runs what that loop cannot: jittered or missed ticks, a
+    state-dependent disturbance, a run the watchdog ends inside an interval (run again on it
+    from the start), no compiler or ``$CYCLIC_ARM_NATIVE=0``, or ``compiled=False``.
+
+    Args:
+        compiled: run free intervals in the compiled loop where it applies (False: every tick
+            through the servo, the reference).
+        **settings: those of :class:`~.ticked.TickPlant`.
     """
 
     name = "mujoco"
@@ -249,3 +265,45 @@ class MuJoCoPlant(TickPlant):
         """MuJoCo's model of ``robot``, joint damping D = ``damping`` [N m s/rad], the contact (default the plant's)."""
         return MuJoCoEngine(robot, damping=damping, dt=dt, contact=self.contact if contact is None else contact,
                             payload=self.payload)
+
+    def __init__(self, *, compiled: bool = True, **settings) -> None:
+        super().__init__(**settings)
+        if not isinstance(compiled, (bool, np.bool_)):
+            raise ConfigError(f"must be True or False, got {compiled!r}", field="plant.compiled")
+        self.compiled = bool(compiled)
+
+    def run(self, run: Run) -> Results:
+        """The run (see :class:`~.ticked.TickPlant`), with the engine URDF's inertia repairs in ``meta``."""
+        res = super().run(run)
+        record_repairs(res.meta, run.robot)
+        return res
+
+    def _free(self, run: Run) -> Results:
+        """The free run in the compiled interval loop where it applies, else (or when it stops) on the tick path."""
+        why = "compiled=False" if not self.compiled else interval_refusal(run, jitter=self.jitter,
+                                                                           missed_every=self.missed_every)
+        kernel = auto_mujoco_kernel() if why is None else None
+        if why is None and kernel is None:
+            why = "no MuJoCo kernel (native kernels disabled, or the build failed)"
+        if why is None:
+            opts = run.options
+            inner = HighGainLoop(opts.eps, run.robot.nv)
+            engine = self.engine(run.robot, damping=inner.damping, dt=opts.dt)
+            dog = Watchdog.for_robot(run.robot, divergence=opts.divergence)
+            reported = [0]
+            progress = opts.progress
+
+            def once(done: int, cycles: int) -> None:  # a run started again reports each cycle once
+                if done > reported[0]:
+                    reported[0] = done
+                    progress(done, cycles)
+
+            run = replace(run, options=replace(opts, progress=None if progress is None else once))
+            try:
+                return run_intervals(run, engine, inner, dog, kernel)
+            except TickPathNeeded as stop:
+                why = f"{stop} (the run went again on the tick path, whose watchdog handles it)"
+        res = super()._free(run)
+        if self.compiled:
+            res.meta["tick_path"] = why
+        return res

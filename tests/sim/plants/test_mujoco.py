@@ -101,7 +101,7 @@ def test_bad_plant_inputs_exit_2_with_one_line(tmp_path, capsys, monkeypatch):
 def test_a_urdf_mujoco_cannot_load_is_refused(tmp_path, capsys):
     text = (ROOT / "urdf" / "two_link_paper.urdf").read_text()
     bad = text.replace('ixx="0.0857" ixy="0" ixz="0" iyy="0.0857" iyz="0" izz="0.14285466"',
-                       'ixx="1.0" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"')  # violates A + B >= C
+                       'ixx="-0.05" ixy="0" ixz="0" iyy="0.0857" iyz="0" izz="0.14285466"')  # not positive
     assert bad != text
     (tmp_path / "arm.urdf").write_text(bad)
     scenario = (ROOT / "cyclic_arm" / "scenarios" / "two_link_paper.toml").read_text().replace(
@@ -110,5 +110,5 @@ def test_a_urdf_mujoco_cannot_load_is_refused(tmp_path, capsys):
     assert main(["run", str(tmp_path / "s.toml"), "--cycles", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: plant.engine: MuJoCo cannot load the URDF")
-    assert "A + B >= C" in err[0]
+    assert "positive eigenvalues" in err[0]
 
