@@ -33,6 +33,13 @@ n repeats with the cycle, and the integrators of the update law take it out at t
 After a fault the servo holds its last torque and adds :meth:`TickLaw.brake`, the damping the
 law's plant lacks: (1/ε) q̇ where the plant does not damp, taken at the tick's end for the
 compliant law (explicit at ε = dt it would be unstable, as above).
+
+A servo calls :meth:`TickLaw.torque_into` at every tick. The two laws here form the torque in
+buffers of their own, with numpy's LAPACK solvers called directly (``np.linalg.solve``'s
+wrapper costs more than the 2×2 solve): the same operations in the same order as
+:meth:`TickLaw.torque`, so the same bits. What still allocates per tick is the surface's
+Jacobian, its chart's S̃ and the inertia B(q): arrays the constraint and robot layers return,
+freed within the tick. A law is not thread-safe (its buffers are shared); one servo calls it.
 """
 
 from __future__ import annotations
@@ -45,6 +52,18 @@ import numpy as np
 from ..checks import is_number
 from ..errors import ConfigError
 from .hybrid import holding_integrators
+
+try:  # LAPACK's gesv as numpy's own gufuncs, with out=: np.linalg.solve without its wrapper
+    from numpy.linalg import _umath_linalg
+
+    def _solve(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """a⁻¹ b into ``out``: the kernel of ``np.linalg.solve(a, b)``; a singular ``a`` gives NaN (no error)."""
+        return (_umath_linalg.solve1 if b.ndim == 1 else _umath_linalg.solve)(a, b, signature="dd->d", out=out)
+except ImportError:  # pragma: no cover - a numpy without the module
+    def _solve(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """a⁻¹ b into ``out``."""
+        out[...] = np.linalg.solve(a, b)
+        return out
 
 __all__ = ["FORCE_LAWS", "CompliantForceLaw", "PaperForceLaw", "TickLaw", "check_force_law", "make_force_law"]
 
@@ -72,6 +91,15 @@ class TickLaw(ABC):
                chi: np.ndarray) -> np.ndarray:
         """The joint torque f [N m] of the tick (n,)."""
 
+    def torque_into(self, out: np.ndarray, q: np.ndarray, qdot: np.ndarray, u_zeta: np.ndarray,
+                    u_chi: np.ndarray, chi: np.ndarray) -> np.ndarray:
+        """:meth:`torque` written into ``out`` (n,) [N m], the form a servo calls every tick; returns ``out``.
+
+        This default copies :meth:`torque`'s array; the laws here override it to allocate less.
+        """
+        out[...] = self.torque(q, qdot, u_zeta, u_chi, chi)
+        return out
+
     def brake(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """The damping torque [N m] added to a held torque after a fault: −(1/ε) q̇ unless the plant damps."""
         return np.zeros_like(qdot) if self.plant_damps else -self.gain * qdot
@@ -94,6 +122,7 @@ class PaperForceLaw(TickLaw):
         self.surface, self.chart = surface, chart
         self.eps, self.gain = float(eps), 1.0 / float(eps)
         self.plant_damps = bool(damping_in_plant)
+        self._buffers = _Buffers(surface, chart)
 
     def start(self, q, qdot, f_hold, chi):
         """Solves (1/ε)[S̃ (u_ζ − ζ̇) + J̃'(u_χ − χ)] = f_hold: law (10) on the arm, whoever damps."""
@@ -110,6 +139,22 @@ class PaperForceLaw(TickLaw):
             f += qdot
         f *= self.gain
         return f
+
+    def torque_into(self, out, q, qdot, u_zeta, u_chi, chi):
+        """:meth:`torque` into ``out``, through the law's buffers (the same operations, in the same order)."""
+        buf = self._buffers
+        jt = self.surface.jacobian(q)
+        s = self.chart.tangent_from_jacobian(jt)
+        qdot.take(self.chart.independent, out=buf.zeta_dot, mode="clip")
+        np.subtract(u_zeta, buf.zeta_dot, out=buf.tangent)
+        np.matmul(s, buf.tangent, out=buf.sx)
+        np.subtract(u_chi, chi, out=buf.force)
+        np.matmul(jt.T, buf.force, out=buf.normal)
+        np.add(buf.sx, buf.normal, out=out)
+        if self.plant_damps:
+            out += qdot
+        out *= self.gain
+        return out
 
 
 class CompliantForceLaw(TickLaw):
@@ -134,6 +179,7 @@ class CompliantForceLaw(TickLaw):
         self.surface, self.chart = surface, chart
         self.gain, self.dt, self.k = 1.0 / float(eps), float(dt), _force_gain(force_gain, stable_only=False)
         self.inertia = inertia
+        self._buffers = _Buffers(surface, chart)
 
     def _tangent(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(J̃, S̃, I + (dt/ε) E_I B⁻¹ S̃) at q."""
@@ -155,10 +201,44 @@ class CompliantForceLaw(TickLaw):
         x = np.linalg.solve(mat, u_zeta - qdot[self.chart.independent])
         return self.gain * (s @ x) - jt.T @ (u_chi + self.k * (u_chi - chi))
 
+    def torque_into(self, out, q, qdot, u_zeta, u_chi, chi):
+        """:meth:`torque` into ``out``, through the law's buffers (the same operations, in the same order).
+
+        A singular I + (dt/ε) E_I B⁻¹ S̃ gives NaN here, where :meth:`torque` raises LinAlgError.
+        """
+        buf = self._buffers
+        jt = self.surface.jacobian(q)
+        s = self.chart.tangent_from_jacobian(jt)
+        _solve(self.inertia(q), s, buf.b_inv_s)
+        buf.b_inv_s.take(self.chart.independent, axis=0, out=buf.mat, mode="clip")
+        buf.mat *= self.dt * self.gain
+        buf.mat += buf.eye
+        qdot.take(self.chart.independent, out=buf.zeta_dot, mode="clip")
+        np.subtract(u_zeta, buf.zeta_dot, out=buf.tangent)
+        _solve(buf.mat, buf.tangent, buf.x)
+        np.matmul(s, buf.x, out=buf.sx)
+        buf.sx *= self.gain
+        np.subtract(u_chi, chi, out=buf.force)
+        buf.force *= self.k
+        np.add(u_chi, buf.force, out=buf.force)
+        np.matmul(jt.T, buf.force, out=buf.normal)
+        return np.subtract(buf.sx, buf.normal, out=out)
+
     def brake(self, q, qdot):
         """−(1/ε) q̇⁺ with q̇⁺ = (I + (dt/ε) B⁻¹)⁻¹ q̇, the velocity at the tick's end under that damping alone."""
         b = self.inertia(q)
         return -self.gain * np.linalg.solve(b + (self.dt * self.gain) * np.eye(b.shape[0]), b @ qdot)
+
+
+class _Buffers:
+    """A tick law's scratch arrays, sized from the surface (n joints, m rows) and its chart (p = n − m tangents)."""
+
+    def __init__(self, surface, chart) -> None:
+        n, m = int(surface.n), int(surface.m)
+        p = len(chart.independent)
+        self.zeta_dot, self.tangent, self.x = np.zeros(p), np.zeros(p), np.zeros(p)
+        self.b_inv_s, self.mat, self.eye = np.zeros((n, p)), np.zeros((p, p)), np.eye(p)
+        self.sx, self.normal, self.force = np.zeros(n), np.zeros(n), np.zeros(m)
 
 
 #: The tick laws by name: ``[plant] force_law``.

@@ -6,7 +6,8 @@ that sequence once: the whole-run loop (:func:`~.loop.run_cycles`, interval by i
 the servos (:class:`~.servo.Servo`, tick by tick, on a simulated engine or on hardware) call
 it at the same points, so the divergence rule, the per-cycle log, the block columns and the
 assembly of the Results exist once. :class:`Violations` is the one limit bookkeeping and
-:class:`Recorder` the one capped recording of a trajectory.
+:class:`Recorder` the one capped recording of a trajectory; a core given ``max_cycles`` caps
+its per-cycle record the same way (a servo on hardware runs for as long as its loop does).
 
 :func:`keep_results` hands a caller the Results as soon as they exist, so an interrupt in the
 work that follows a run (its analysis) does not lose them.
@@ -26,9 +27,10 @@ from ..checks import count, positive_number
 from ..errors import ConfigError
 from ..results import Results, Trajectory
 from .budget import format_bytes, limits
+from .inplace import Within
 
-__all__ = ["CycleCore", "CycleLog", "DivergenceRule", "Recorder", "Violations", "keep_results", "record_cap",
-           "run_meta"]
+__all__ = ["CycleCore", "CycleLog", "DivergenceRule", "Recorder", "Violations", "cycle_record_cap", "keep_results",
+           "record_cap", "run_meta"]
 
 #: The list :func:`keep_results` opened in this context, or None outside it.
 _KEPT: contextvars.ContextVar[list[Results] | None] = contextvars.ContextVar("cyclic_arm_kept_results", default=None)
@@ -58,6 +60,27 @@ def record_cap() -> int:
     the parts and their copy within it.
     """
     return limits()[0] // 2
+
+
+#: Bytes one cycle's arrays take beyond their doubles (four numpy headers and their list slots), roughly.
+_CYCLE_OVERHEAD = 4 * 120
+
+
+def cycle_record_cap(r: int, nz: int, n: int, p: int) -> int:
+    """Cycles whose record (states, torques, controls, true errors) fits in a quarter of the memory budget.
+
+    The record is copied once when the Results are assembled, so the record and its copy take
+    at most half the budget; the other half is the recorded trajectory's (:func:`record_cap`).
+    At the default budget of 2 GiB that is about 300 000 cycles of the panda (r = 3).
+
+    Args:
+        r: points per cycle.
+        nz: columns of the slow state.
+        n: joints.
+        p: control parameters per interval.
+    """
+    per_cycle = r * (nz + n + p + 1) * 8 + _CYCLE_OVERHEAD
+    return max(1, limits()[0] // 4 // per_cycle)
 
 
 def run_meta(controller, *, eps: float, dt: float, inner_loop: str) -> dict[str, object]:
@@ -149,19 +172,66 @@ class CycleLog:
 
 
 class Violations:
-    """The largest excess over the position [rad], velocity [rad/s] and effort [N m] limits of a run."""
+    """The largest excess over the position [rad], velocity [rad/s] and effort [N m] limits of a run.
+
+    :meth:`update` is called once per tick by the tick loops, so it does no reduction and
+    allocates nothing while the run stays within the excesses seen so far (the usual case): it
+    forms the four excess vectors in buffers of its own and compares them with the worst ones
+    in one pass. Only a stretch that beats a worst excess (or holds a NaN) takes the reductions.
+    """
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> None:
         self.lower, self.upper, self.velocity, self.effort = lower, upper, velocity, effort
         self.worst = {"position": 0.0, "velocity": 0.0, "effort": 0.0}
+        self._fast: tuple | None = None
+        try:
+            shapes = {np.shape(x) for x in (lower, upper, velocity, effort)}
+        except (TypeError, ValueError):  # limits numpy cannot read as arrays: the general path only
+            shapes = set()
+        if len(shapes) == 1 and len(next(iter(shapes))) == 1:
+            n = next(iter(shapes))[0]
+            # rows: q_hi − upper, lower − q_lo, |q̇| − velocity, |f| − effort; each bounded by its kind's worst so far
+            excess = np.zeros((4, n))
+            self._bound = np.zeros((4, n))
+            self._fast = (n, tuple(excess), Within(excess, -np.inf, self._bound),
+                          tuple(np.asarray(x, float) for x in (upper, lower, velocity, effort)))
 
     def update(self, q_lo: np.ndarray, q_hi: np.ndarray, v_abs: np.ndarray, f_abs: np.ndarray) -> None:
         """Take the extremes q_lo, q_hi [rad], |q̇| [rad/s] and |f| [N m] of a stretch of the run."""
+        fast = self._fast
+        if fast is not None and _floats(fast[0], q_lo, q_hi, v_abs, f_abs):
+            _n, rows, within, (upper, lower, velocity, effort) = fast
+            np.subtract(q_hi, upper, out=rows[0])
+            np.subtract(lower, q_lo, out=rows[1])
+            np.subtract(v_abs, velocity, out=rows[2])
+            np.subtract(f_abs, effort, out=rows[3])
+            if within():  # every excess at most its kind's worst so far, none NaN: nothing changes
+                return
+        self._reduce(q_lo, q_hi, v_abs, f_abs)
+
+    def _reduce(self, q_lo: np.ndarray, q_hi: np.ndarray, v_abs: np.ndarray, f_abs: np.ndarray) -> None:
+        """The reductions of :meth:`update` (a NaN in a stretch leaves its kind's worst as it was)."""
         worst = self.worst
         excess = np.maximum(q_hi - self.upper, self.lower - q_lo)
         worst["position"] = max(worst["position"], float(np.max(excess)), 0.0)
         worst["velocity"] = max(worst["velocity"], float(np.max(v_abs - self.velocity, initial=0.0)))
         worst["effort"] = max(worst["effort"], float(np.max(f_abs - self.effort, initial=0.0)))
+        if self._fast is not None:
+            bound = self._bound
+            bound[0:2] = worst["position"]
+            bound[2] = worst["velocity"]
+            bound[3] = worst["effort"]
+
+
+def _floats(n: int, *arrays: Any) -> bool:
+    """Whether every one of ``arrays`` is an (n,) float64 numpy array (what the buffers of :class:`Violations` take)."""
+    for a in arrays:  # ndim and len, not shape: reading a shape makes a tuple
+        if type(a) is not np.ndarray or a.dtype is not _F64 or a.ndim != 1 or len(a) != n:
+            return False
+    return True
+
+
+_F64 = np.dtype(np.float64)
 
 
 class Recorder:
@@ -218,20 +288,42 @@ class CycleCore:
         n: joints (the width of the torques).
         guard: called as ``guard(controller, h, k, z_start, w)`` before each interval; returns
             the w to send.
+        max_cycles: the most cycles the per-cycle record keeps (None: all; a run whose cycles
+            were budgeted before it started needs no cap). Past it, the cycles go on and the
+            divergence rule still sees every one, but only the first ``max_cycles`` reach the
+            Results, and their meta says so (``cycles_incomplete``), as :class:`Recorder` says it
+            for a trajectory. The record then never holds more than ``max_cycles + 1`` cycles.
 
     Attributes:
         done: cycles completed. layout: the controller's error layout.
+        note: why the record is incomplete, or None.
     """
 
     def __init__(self, controller, rule: DivergenceRule, n: int, *,
-                 guard: Callable[[Any, int, int, np.ndarray, np.ndarray], np.ndarray] | None = None) -> None:
+                 guard: Callable[[Any, int, int, np.ndarray, np.ndarray], np.ndarray] | None = None,
+                 max_cycles: int | None = None) -> None:
         self.controller, self.rule, self.guard = controller, rule, guard
         self.layout = controller.layout
         self.targets = controller.targets
         self.r = len(controller.cycle.durations)
         self.log = CycleLog(self.r, self.targets.shape[1], n, controller.basis.size)
+        self.max_cycles = None if max_cycles is None else count(max_cycles, "record_cycles")
         self._watch = _Watch(rule)
         self.done = 0
+
+    @property
+    def note(self) -> str | None:
+        """Why the per-cycle record is incomplete (cycles run past ``max_cycles``), or None."""
+        cap = self.max_cycles
+        if cap is None or self.done <= cap:
+            return None
+        return (f"the per-cycle record keeps the first {cap} of the {self.done} cycles completed (its cap, "
+                f"record_cycles); the later ones ran unrecorded, each still checked by the divergence rule")
+
+    def _slot(self, h: int) -> int:
+        """Where cycle h (0-based) is kept: its own place, or past the cap the spare place all later cycles reuse."""
+        cap = self.max_cycles
+        return h if cap is None or h < cap else cap
 
     def start(self, z0: np.ndarray) -> None:
         """Begin from the measured slow state z0 at t = 0."""
@@ -239,7 +331,7 @@ class CycleCore:
 
     def plan(self, h: int, k: int, z: np.ndarray) -> np.ndarray:
         """w of interval k of cycle h (0-based) from the slow state z measured at its start."""
-        if k == 0:
+        if k == 0 and self._slot(h) == len(self.log.states):
             self.log.new_cycle()
         w = self.controller.plan(k, z)
         return w if self.guard is None else self.guard(self.controller, h, k, z, w)
@@ -247,10 +339,10 @@ class CycleCore:
     def record(self, h: int, k: int, z: np.ndarray, torque: np.ndarray, w: np.ndarray,
                true_error: float | None = None) -> None:
         """Log the end of interval k: z, the torque there [N m], the w applied and the true position error [rad]."""
-        log = self.log
-        log.states[h][k], log.torques[h][k], log.controls[h][k] = z, torque, w
+        log, i = self.log, self._slot(h)
+        log.states[i][k], log.torques[i][k], log.controls[i][k] = z, torque, w
         if true_error is not None:
-            log.true_pos[h][k] = true_error
+            log.true_pos[i][k] = true_error
 
     def observe(self, k: int, z: np.ndarray) -> None:
         """Feed the slow state measured at the end of interval k back to the controller."""
@@ -259,7 +351,7 @@ class CycleCore:
     def end_cycle(self, h: int) -> str | None:
         """Cycle h is complete: apply the divergence rule; the stop reason, or None to go on."""
         pos = self.layout.position_columns
-        err = float(np.max(np.abs(self.log.states[h][:, pos] - self.targets[:, pos])))
+        err = float(np.max(np.abs(self.log.states[self._slot(h)][:, pos] - self.targets[:, pos])))
         self.done = h + 1
         if self._watch.after_cycle(err):
             label, best = self.layout.position_label, self._watch.best
@@ -269,9 +361,12 @@ class CycleCore:
     def results(self, *, robot: str, diverged: bool, interrupted: bool, stop_reason: str | None,
                 limit_violation: dict[str, float], wall_time_s: float, steps: int, meta: dict[str, Any],
                 trajectory: Trajectory | None = None, joint_points: np.ndarray | None = None) -> Results:
-        """The Results of the completed cycles; they are also handed to an open :func:`keep_results`."""
-        states, torques, controls, true_pos = self.log.arrays(self.done)
-        layout, done = self.layout, self.done
+        """The Results of the completed (recorded) cycles; they are also handed to an open :func:`keep_results`."""
+        done = self.done if self.max_cycles is None else min(self.done, self.max_cycles)
+        states, torques, controls, true_pos = self.log.arrays(done)
+        layout = self.layout
+        if self.note is not None:
+            meta = {**meta, "cycles_incomplete": self.note}
         dev = np.abs(states - self.targets[None]) if done else np.zeros((0, self.r, self.targets.shape[1]))
         errors = {b: dev[:, :, layout.block_columns[b]].max(axis=2) for b in layout.blocks}
         res = Results(

@@ -26,8 +26,15 @@ non-finite, outside the position limits, the tick's time goes backwards or jumps
 reading is out of range, the commanded motor torque passes its trip bound (a factor over the
 effort limit), or the errors grow (the :class:`~.core.DivergenceRule`).
 :meth:`Watchdog.for_robot` takes the limits from the robot's model. Arguments of a wrong type
-or shape are refused where they enter, each naming itself. Per-tick work is allocation-free;
-planning at an interval boundary allocates; the :class:`ServoLog` is bounded.
+or shape are refused where they enter, each naming itself.
+
+A tick within an interval allocates nothing but a few Python ints (tested with tracemalloc):
+the readings are copied into buffers of the servo's own, every bound of the watchdog is tested
+in one pass (:class:`~.inplace.Within`), and the feed-forward row is formed in place from row
+views made once per interval length, when its first interval is planned. The tick that ends
+an interval measures, plans and allocates. What the servo keeps is bounded: the
+:class:`ServoLog` (rings of the last events) and the per-cycle record (the first
+``record_cycles`` cycles, :class:`~.core.CycleCore`); the Results say when either was cut.
 """
 
 from __future__ import annotations
@@ -44,7 +51,8 @@ from ..checks import count, finite_vector, is_number, nonnegative_number, positi
 from ..errors import ConfigError, SimulationError
 from ..inner import InnerLoop
 from ..results import Results, Trajectory
-from .core import CycleCore, DivergenceRule, run_meta
+from .core import CycleCore, DivergenceRule, cycle_record_cap, run_meta
+from .inplace import RowViews, Within
 from .run import interval_steps
 
 __all__ = ["ABSURD", "EFFORT_TRIP", "LOG_EVENTS", "MAX_LOG_EVENTS", "Servo", "ServoEvent", "ServoLog", "Watchdog"]
@@ -57,6 +65,8 @@ LOG_EVENTS = 1000
 MAX_LOG_EVENTS = 1_000_000
 #: A magnitude no arm's reading [rad, rad/s, N] or torque [N m] reaches; beyond it one counts as non-finite.
 ABSURD = 1e100
+#: The largest float below :data:`ABSURD`: |x| < ABSURD is |x| ≤ _BELOW_ABSURD, an inclusive bound for :class:`Within`.
+_BELOW_ABSURD = float(np.nextafter(ABSURD, 0.0))
 
 
 @dataclass(frozen=True)
@@ -120,6 +130,13 @@ class ServoLog:
         self.boundary_s.append(seconds)
         if seconds > self.boundary_max:
             self.boundary_max = seconds
+
+    def note(self) -> str | None:
+        """Why the events kept are not all the events logged (the ring is full), or None."""
+        if self.events_seen <= len(self.events):
+            return None
+        return (f"the log keeps the last {len(self.events)} of the {self.events_seen} events (its ring, "
+                "log_events); the counters count them all")
 
     def summary(self) -> dict[str, Any]:
         """Counts for summary.json (the events themselves are not written)."""
@@ -308,7 +325,10 @@ class Servo:
     current interval's end trips it (:class:`Watchdog`).
 
     The servo is not thread-safe: one loop calls it, tick after tick; calls from two threads
-    at once would interleave the interval bookkeeping. Its log is bounded (:class:`ServoLog`).
+    at once would interleave the interval bookkeeping and share its buffers (the output of
+    :meth:`torque` is one of them, overwritten by the next tick). What it keeps is bounded: the
+    log (:class:`ServoLog`, the last ``log_events`` events) and the per-cycle record (the first
+    ``record_cycles`` cycles reach :meth:`results`, which says when later ones ran unrecorded).
 
     Args:
         controller: a :class:`~cyclic_arm.control.CyclicController` whose slow model the
@@ -324,6 +344,10 @@ class Servo:
             the shortest interval.
         guard: called as ``guard(controller, h, k, z_start, w)`` at each interval start; returns the w to send.
         log_events: how many of the last events the log keeps (1 to 1 000 000).
+        record_cycles: how many cycles the per-cycle record keeps for :meth:`results` (the first
+            ones; None: as many as fit in a quarter of the memory budget,
+            :func:`~.core.cycle_record_cap`, about 300 000 cycles of the panda). Later cycles
+            run unrecorded, each still checked by the divergence rule.
 
     Attributes:
         log: the :class:`ServoLog`. cycle, interval: the current ones (0-based).
@@ -332,7 +356,7 @@ class Servo:
 
     def __init__(self, controller, inner: InnerLoop, *, dt: float, watchdog: Watchdog | None = None,
                  damping_in_plant: bool = False, accel_window: int = 2, guard=None,
-                 log_events: int = LOG_EVENTS) -> None:
+                 log_events: int = LOG_EVENTS, record_cycles: int | None = None) -> None:
         if not isinstance(inner, InnerLoop):
             raise ConfigError(f"must be an InnerLoop, got {type(inner).__name__}", field="inner")
         if inner.position_gain is not None:
@@ -343,18 +367,22 @@ class Servo:
             raise ConfigError(f"is for {inner.n} joints, the controller's cycle for {n}", field="inner")
         self._setup(controller, inner, dt=dt, n=n, points=controller.cycle.points,
                     watchdog=watchdog, damping_in_plant=damping_in_plant, accel_window=accel_window, guard=guard,
-                    log_events=log_events)
+                    log_events=log_events, record_cycles=record_cycles)
         self.damping = np.asarray(inner.damping, float)
         # an inner loop that gives its feed-forward's terms is evaluated one tick at a time: the
         # interval's start then costs no interval-sized product (under 1 ms per tick at 1 kHz)
         self._by_tick = hasattr(inner, "feedforward_terms")
         self._b = {} if self._by_tick else {ns: np.zeros((ns + 1, self.n)) for ns in set(self.steps)}
+        self._b_rows = {ns: RowViews(b) for ns, b in self._b.items()}  # the grid's row views, made once each
         self._b_start = np.zeros(self.n)
-        self._terms: tuple[np.ndarray, ...] = ()
-        self._rows = np.zeros((2, self.n))
+        self._terms: tuple[Any, ...] = ()
+        self._rows = tuple(np.zeros((2, self.n)))  # two rows, kept as views: indexing would make new ones
+        self._row_tmp = np.zeros(self.n)
+        self._i1_rows: dict[int, RowViews] = {}  # the rows of each I₁ the inner loop gives, by its buffer
 
     def _setup(self, controller, inner, *, dt: float, n: int, points: np.ndarray, watchdog: Watchdog | None,
-               damping_in_plant: bool, accel_window: int, guard, log_events: int = LOG_EVENTS) -> None:
+               damping_in_plant: bool, accel_window: int, guard, log_events: int = LOG_EVENTS,
+               record_cycles: int | None = None) -> None:
         """The tick and interval bookkeeping every servo shares: grid, watchdog, log, cycle core, q̈ ring."""
         dog = Watchdog() if watchdog is None else watchdog
         if not isinstance(dog, Watchdog):
@@ -388,17 +416,37 @@ class Servo:
         self.log = ServoLog(log_events)
         self.fault: str | None = None
         self.cycle = self.interval = 0
-        self.core = CycleCore(controller, dog.divergence, n, guard=guard)
+        if record_cycles is None:
+            record_cycles = cycle_record_cap(len(self.durations), controller.targets.shape[1], n,
+                                             controller.basis.size)
+        self.core = CycleCore(controller, dog.divergence, n, guard=guard, max_cycles=record_cycles)
         self._grid = {ns: self.dt * np.arange(1, ns + 1) for ns in set(self.steps)}
         self._out, self._tmp, self._hold = np.zeros(n), np.zeros(n), np.zeros(n)
         self._good = np.zeros(n)  # the hold of the last tick the watchdog accepted
         self._motor, self._abs = np.zeros(n), np.zeros(n)
         self._flags = np.zeros(n, dtype=bool)
         self._shape = (n,)
+        # every tick's readings [q; q̇] go into one buffer, whose bounds hold all the reading checks:
+        # q within the position band (tolerance included) and |q|, |q̇| below ABSURD, NaN never
+        self._readings = np.zeros(2 * n)
+        self._q_read, self._v_read = self._readings[:n], self._readings[n:]
+        lo = np.full(2 * n, -_BELOW_ABSURD)
+        hi = -lo
+        if self._band is not None:
+            np.maximum(lo[:n], self._band[0], out=lo[:n])
+            np.minimum(hi[:n], self._band[1], out=hi[:n])
+        self._readings_ok = Within(self._readings, lo, hi)
+        # the motor torque within ±E (and below ABSURD) is a tick with nothing to trip or saturate;
+        # without an effort limit, the output itself below ABSURD
+        bound = np.full(n, _BELOW_ABSURD) if self.elim is None else np.minimum(self.elim, _BELOW_ABSURD)
+        self._out_ok = Within(self._out, -bound, bound)
+        self._motor_ok = Within(self._motor, -bound, bound)
+        self._missed_gap = 1.5 * self.dt
         self._vs, self._ts = np.zeros((self.window, n)), np.full(self.window, np.nan)  # ring of the last ticks
         self._v_prev, self._t_prev = np.zeros(n), -np.inf
         self._started = False
         self._t0 = self._end = 0.0
+        self._end_at, self._nodes = 0.0, 2  # set by each interval's start
         self._w = np.zeros(controller.basis.size)
         self._points = np.asarray(points, float)
 
@@ -454,6 +502,8 @@ class Servo:
         self._feedforward(k, w)
         self._w = np.asarray(w, float)
         self.interval, self._t0, self._end = k, t0, t0 + float(self.durations[k])
+        self._end_at = self._end - 0.5 * self.dt  # a tick from here on ends the interval
+        self._nodes = self.steps[k] + 1  # the grid nodes t_j, j = 0…ns, of this interval
         self.log.add(t0, "plan", f"cycle {self.cycle + 1}, interval {k + 1}")
 
     def _feedforward(self, k: int, w: np.ndarray) -> None:
@@ -462,7 +512,8 @@ class Servo:
         if self._by_tick:
             eta0, eta_dot0, i1 = self.inner.feedforward_terms(self.controller.basis, float(self.durations[k]), w,
                                                               self._grid[ns])
-            self._terms = (self._b_start.copy(), eta0, eta_dot0, i1, np.asarray(w, float), 1.0 / self.inner.eps)
+            self._terms = (self._b_start.copy(), eta0, eta_dot0, self._rows_of(i1), np.asarray(w, float),
+                           1.0 / self.inner.eps)
             self._b_start = self._row(ns, np.zeros(self.n))
             return
         b = self._b[ns]
@@ -470,15 +521,32 @@ class Servo:
         b[1:] = self.inner.feedforward(self.controller.basis, float(self.durations[k]), w, self._grid[ns])
         self._b_start = b[-1].copy()
 
+    def _rows_of(self, i1: np.ndarray) -> RowViews:
+        """The row views of I₁, made once per buffer: the inner loop gives the same I₁ for every interval of a length.
+
+        Kept for as many buffers as the cycle has interval lengths (made at the first interval
+        of each length, about 0.1 µs a row); an inner loop that gave a new buffer every interval
+        would only refill the cache, never grow it.
+        """
+        owner = i1 if i1.base is None else i1.base
+        rows = self._i1_rows.get(id(owner))
+        if rows is None or rows.owner is not owner or rows.shape != i1.shape:
+            if len(self._i1_rows) >= len(self._grid):
+                self._i1_rows.clear()
+            rows = self._i1_rows[id(owner)] = RowViews(i1, owner)
+        return rows
+
     def _row(self, j: int, out: np.ndarray) -> np.ndarray:
         """b(t_j) of the current interval into ``out``: b(0) is where the last interval ended."""
         start, eta0, eta_dot0, i1, w, gain = self._terms
         if j == 0:
-            out[:] = start
+            out[...] = start
             return out
-        np.dot(i1[j - 1], w, out=out)
+        np.dot(i1.rows[j - 1], w, out=out)
         out += eta0
-        out += eta_dot0 * (j * self.dt)
+        tmp = self._row_tmp
+        np.multiply(eta_dot0, j * self.dt, out=tmp)
+        out += tmp
         out *= gain
         return out
 
@@ -535,8 +603,15 @@ class Servo:
         """
         if not self._started:
             raise SimulationError("call start(q, qdot, f_hold) before the first tick", field="servo")
-        t = _time(t)
-        q, qdot = self._vector(q, "q"), self._vector(qdot, "qdot")
+        if type(t) is not float:
+            t = _time(t)
+        # the caller's float arrays are taken as they are (no copy); anything else goes through _vector
+        # (ndim and len, not shape: reading a shape makes a tuple)
+        n = self.n
+        if type(q) is not np.ndarray or q.dtype is not _F64 or q.ndim != 1 or len(q) != n:
+            q = self._vector(q, "q")
+        if type(qdot) is not np.ndarray or qdot.dtype is not _F64 or qdot.ndim != 1 or len(qdot) != n:
+            qdot = self._vector(qdot, "qdot")
         if qddot is not None:
             qddot = self._vector(qddot, "qddot")
         self._sense(t, force)
@@ -545,13 +620,21 @@ class Servo:
         gap = t - self._t_prev
         if gap > log.max_gap and math.isfinite(gap):
             log.max_gap = gap
-        if gap > 1.5 * self.dt:
+        if gap > self._missed_gap:
             log.missed_ticks += 1
             log.add(t, "missed tick", f"{gap / self.dt:.2f} dt since the last tick")
-        finite = math.isfinite(t) and _finite(q) and _finite(qdot)
-        if self.fault is None:
-            self._check_tick(t, q, qdot, finite)
-        if self.fault is None and t >= self._end - 0.5 * self.dt:
+        self._q_read[...] = q
+        self._v_read[...] = qdot
+        # one pass over every reading bound; only a reading it refuses (or a servo after a fault)
+        # takes the checks one by one, which name the reason
+        if self.fault is None and self._readings_ok() and math.isfinite(t) and t >= self._t_prev \
+                and t - self._end <= self._lengths[self.interval]:
+            finite = True
+        else:
+            finite = math.isfinite(t) and _finite(q) and _finite(qdot)
+            if self.fault is None:
+                self._check_tick(t, q, qdot, finite)
+        if self.fault is None and t >= self._end_at:
             tick0 = time.perf_counter()
             acc = qddot if qddot is not None else self._acceleration(t, qdot, gap)
             self._end_interval(t, q, qdot, np.asarray(acc, float))
@@ -567,9 +650,10 @@ class Servo:
             else:
                 self._limit_held()
         if finite:
-            self._v_prev[:] = qdot
-            slot = log.ticks % self.window
-            self._vs[slot], self._ts[slot] = qdot, t
+            self._v_prev[...] = qdot
+            if self.window > 2:  # the ring of the last ticks is read only by a longer window
+                slot = log.ticks % self.window
+                self._vs[slot], self._ts[slot] = qdot, t
             self._t_prev = t
         return out
 
@@ -612,6 +696,15 @@ class Servo:
 
     def _limit(self, t: float, q: np.ndarray, qdot: np.ndarray, finite: bool) -> None:
         """Trip on a motor torque beyond the trip bound, or else saturate it to ±E; the output then holds it."""
+        # the usual tick: the motor torque within ±E (below ABSURD; without E, the output below it),
+        # so nothing trips or saturates; one pass decides it
+        if self.elim is None:
+            if self._out_ok():
+                self._good[...] = self._hold
+                return
+        elif (self._motor_ok() if self._motor_torque(qdot) is self._motor else self._out_ok()):
+            self._good[...] = self._hold
+            return
         out, flags, mag = self._out, self._flags, self._abs
         if self.elim is None:  # q̇ is finite here, so the motor torque is finite when the output is
             motor, bad = out, not _finite(out)
@@ -667,31 +760,40 @@ class Servo:
 
     def _grid_position(self, t: float, rows: int) -> tuple[int, float]:
         """(j, x − j): tick time ``t`` on the interval's grid of ``rows`` nodes t_j = j·dt, at t + dt."""
-        x = min(max((t - self._t0) / self.dt + 1.0, 0.0), rows - 1.0)
-        if abs(x - round(x)) < 1e-6:  # a tick on the grid takes the grid value itself
-            x = float(round(x))
-        j = min(int(x), rows - 2)
+        # min(max(x, 0), rows − 1) and min(int(x), rows − 2), written as comparisons (the same values)
+        x = (t - self._t0) / self.dt + 1.0
+        if 0.0 > x:
+            x = 0.0
+        top = rows - 1.0
+        if top < x:
+            x = top
+        node = round(x)
+        if abs(x - node) < 1e-6:  # a tick on the grid takes the grid value itself
+            x = float(node)
+        j = int(x)
+        if rows - 2 < j:
+            j = rows - 2
         return j, x - j
 
     def _command(self, t: float, q: np.ndarray, qdot: np.ndarray, finite: bool) -> None:
         """f = b(t + dt) − D q̇ into the output buffer (b alone when the plant damps); held after a fault."""
         out, tmp = self._out, self._tmp
         if self.fault is None and self._by_tick:
-            j, frac = self._grid_position(t, self.steps[self.interval] + 1)
-            lo = self._row(j, self._rows[0])
+            j, frac = self._grid_position(t, self._nodes)
             if frac:
+                lo = self._row(j, self._rows[0])
                 np.subtract(self._row(j + 1, self._rows[1]), lo, out=tmp)
                 tmp *= frac
                 np.add(tmp, lo, out=self._hold)
             else:
-                self._hold[:] = lo
+                self._row(j, self._hold)
         elif self.fault is None:
-            b = self._b[self.steps[self.interval]]
-            j, frac = self._grid_position(t, b.shape[0])
+            b = self._b_rows[self.steps[self.interval]].rows
+            j, frac = self._grid_position(t, self._nodes)
             np.subtract(b[j + 1], b[j], out=tmp)
             tmp *= frac
             np.add(tmp, b[j], out=self._hold)
-        out[:] = self._hold
+        out[...] = self._hold
         if not self.damping_in_plant and finite:
             np.multiply(self.damping, qdot, out=tmp)
             out -= tmp
@@ -708,8 +810,9 @@ class Servo:
 
     # ------------------------------------------------------------------ results
     def _meta(self) -> dict[str, Any]:
-        """The servo's own facts for ``Results.meta``."""
-        return {"servo": self.log.summary()}
+        """The servo's own facts for ``Results.meta``; ``servo_log_incomplete`` when the log's ring dropped events."""
+        note = self.log.note()
+        return {"servo": self.log.summary(), **({"servo_log_incomplete": note} if note else {})}
 
     def results(self, *, robot: str, meta: dict[str, Any] | None = None, interrupted: bool = False,
                 wall_time_s: float = 0.0, steps: int = 0, limit_violation: dict[str, float] | None = None,

@@ -15,6 +15,12 @@ force loop together with the step.
 
 At an interval end the slow state is y = [ζ; ζ̇; ζ̈; χ] from the tick's q, q̇, the q̈ of the
 last ticks' velocities and the force reading.
+
+A tick within an interval keeps nothing: the force reading is copied into a buffer and tested
+in one pass with the other bounds, u_ζ and u_χ are interpolated in place, and the law writes
+its torque into the servo's output (:meth:`~cyclic_arm.inner.force_laws.TickLaw.torque_into`).
+The arrays the surface model and the inertia return (J̃, S̃, B(q)) are made and freed within the
+tick. Like :class:`~.servo.Servo`, the servo is not thread-safe and what it keeps is bounded.
 """
 
 from __future__ import annotations
@@ -28,7 +34,8 @@ from ..control.hybrid import HybridCycleController
 from ..errors import ConfigError
 from ..inner.force_laws import TickLaw, make_force_law
 from ..inner.hybrid import HybridHighGainLoop
-from .servo import ABSURD, LOG_EVENTS, Servo, Watchdog, _finite
+from .inplace import RowViews, Within
+from .servo import _BELOW_ABSURD, _F64, ABSURD, LOG_EVENTS, Servo, Watchdog, _finite
 
 __all__ = ["HybridServo"]
 
@@ -38,14 +45,15 @@ class HybridServo(Servo):
 
     Its arguments and readings are checked as :class:`~.servo.Servo`'s, the force reading too
     (a non-finite one, or one beyond the watchdog's ``force_limit``, trips the watchdog before
-    it can be observed); like it, it is not thread-safe: one loop calls it.
+    it can be observed); like it, it is not thread-safe (one loop calls it, and its output is a
+    buffer overwritten by the next tick), and its log and per-cycle record are bounded.
 
     Args:
         controller: the hybrid cycle controller (its ``constraint`` is the model ṽ, its chart s̃).
         inner: law (10)'s integrators, :class:`~cyclic_arm.inner.hybrid.HybridHighGainLoop`.
         dt: the nominal tick [s]; it must divide every δ_k.
-        watchdog, accel_window, guard, log_events: as for :class:`~.servo.Servo`; the watchdog's
-            ``force_limit`` bounds the force readings.
+        watchdog, accel_window, guard, log_events, record_cycles: as for :class:`~.servo.Servo`; the
+            watchdog's ``force_limit`` bounds the force readings.
         force_law: ``"compliant"`` (law (10) for a compliant contact read one tick late, the form a
             real arm needs) or ``"paper"`` (law (10) as written), by name of
             :data:`~cyclic_arm.inner.force_laws.FORCE_LAWS`, or a :class:`~cyclic_arm.inner.force_laws.TickLaw`.
@@ -58,7 +66,8 @@ class HybridServo(Servo):
     def __init__(self, controller: HybridCycleController, inner: HybridHighGainLoop, *, dt: float,
                  watchdog: Watchdog | None = None, force_law: str | TickLaw = "compliant", force_gain: float = 0.0,
                  inertia: Callable[[np.ndarray], np.ndarray] | None = None, damping_in_plant: bool | None = None,
-                 accel_window: int = 2, guard=None, log_events: int = LOG_EVENTS) -> None:
+                 accel_window: int = 2, guard=None, log_events: int = LOG_EVENTS,
+                 record_cycles: int | None = None) -> None:
         if not isinstance(controller, HybridCycleController):
             raise ConfigError(f"must be a HybridCycleController, got {type(controller).__name__}",
                               field="controller")
@@ -70,15 +79,23 @@ class HybridServo(Servo):
             damping_in_plant=damping_in_plant, inertia=inertia, force_gain=force_gain)
         self._setup(controller, inner, dt=dt, n=controller.n, points=controller.joint_points, watchdog=watchdog,
                     damping_in_plant=law.plant_damps, accel_window=accel_window, guard=guard,
-                    log_events=log_events)
+                    log_events=log_events, record_cycles=record_cycles)
         self.m, self.p = controller.m, p
         self.law = law
         self.damping = np.full(self.n, law.gain) if law.plant_damps else np.zeros(self.n)  # the plant's −D q̇
         self._uz = {ns: np.zeros((ns + 1, p)) for ns in set(self.steps)}  # u_ζ at j·dt, j = 0…ns
         self._uc = {ns: np.zeros((ns + 1, self.m)) for ns in set(self.steps)}  # u_χ at j·dt
+        # their rows as views made once, and the tick's interpolated values
+        self._uz_rows = {ns: RowViews(a).rows for ns, a in self._uz.items()}
+        self._uc_rows = {ns: RowViews(a).rows for ns, a in self._uc.items()}
+        self._uz_now, self._uc_now = np.zeros(p), np.zeros(self.m)
         self._chi = np.zeros(self.m)
         self._uz_start, self._uc_start = np.zeros(p), np.zeros(self.m)
         self._force_limit = self.watchdog.force_limit
+        # a reading within the force limit (below ABSURD without one), NaN never: nothing to trip on
+        bound = _BELOW_ABSURD if self._force_limit is None else min(self._force_limit, _BELOW_ABSURD)
+        self._chi_ok = Within(self._chi, -bound, bound)
+        self._finite_out = Within(self._out, -np.finfo(float).max, np.finfo(float).max)
 
     def _reading(self, force: Any) -> np.ndarray:
         """A force reading as m floats [N]; a wrong type or shape is a ConfigError naming ``force``."""
@@ -96,8 +113,12 @@ class HybridServo(Servo):
 
     def _sense(self, t: float, force: Any) -> None:
         """Take the tick's force reading; a non-finite one, or one beyond the force limit, trips the watchdog."""
-        self._chi[:] = chi = self._reading(force)
-        if self.fault is not None:
+        if type(force) is np.ndarray and force.dtype is _F64 and force.ndim == 1 and len(force) == self.m:
+            chi = force  # the caller's float array as it is: the copy below is the only one
+        else:
+            chi = self._reading(force)
+        self._chi[...] = chi
+        if self.fault is not None or self._chi_ok():
             return
         if not np.all(np.isfinite(chi)):
             # the law's torque and the measured y would both be non-finite: trip before either is formed
@@ -150,14 +171,14 @@ class HybridServo(Servo):
         out = self._out
         if self.fault is None and finite:
             ns = self.steps[self.interval]
-            j, frac = self._grid_position(t, ns + 1)
-            uz = self._uz[ns][j] + frac * (self._uz[ns][j + 1] - self._uz[ns][j])
-            uc = self._uc[ns][j] + frac * (self._uc[ns][j + 1] - self._uc[ns][j])
+            j, frac = self._grid_position(t, self._nodes)
+            uz, uc = self._uz_now, self._uc_now
+            _between(self._uz_rows[ns], j, frac, uz)
+            _between(self._uc_rows[ns], j, frac, uc)
             with np.errstate(divide="ignore", invalid="ignore"):  # a singular chart is reported below
-                f = self.law.torque(q, qdot, uz, uc, self._chi)
-            if np.all(np.isfinite(f)):
-                out[:] = f
-                self._hold[:] = out
+                self.law.torque_into(out, q, qdot, uz, uc, self._chi)
+            if self._finite_out():
+                self._hold[...] = out
                 return
             # J̃_D singular at q, or a non-finite force reading
             self._trip(t, f"non-finite torque at t = {t:.4g} s (the surface's chart is singular, or χ is not finite)")
@@ -168,5 +189,13 @@ class HybridServo(Servo):
     # ------------------------------------------------------------------ results
     def _meta(self) -> dict[str, Any]:
         law = self.law
-        return {"servo": self.log.summary(), "independent_joints": self.controller.independent.tolist(),
+        return {**super()._meta(), "independent_joints": self.controller.independent.tolist(),
                 "force_law": law.name, **({"force_gain": law.k} if hasattr(law, "k") else {})}
+
+
+def _between(rows: list[np.ndarray], j: int, frac: float, out: np.ndarray) -> None:
+    """rows[j] + frac (rows[j + 1] − rows[j]) into ``out``, in that order (the bits of the expression)."""
+    lo = rows[j]
+    np.subtract(rows[j + 1], lo, out=out)
+    np.multiply(frac, out, out=out)
+    np.add(lo, out, out=out)
