@@ -15,6 +15,7 @@ is carried as its unwrapped angle θ ∈ ℝ on a revolute joint without limits
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,12 @@ from .joints import joint_coordinates, mimic_joint_names, pinocchio_configuratio
 from .meshes import MeshCopies, copy_meshes
 
 __all__ = ["Robot"]
+
+
+@functools.lru_cache(maxsize=64)
+def _strict_lower(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the strictly lower triangle of an n×n matrix."""
+    return np.tril_indices(n, -1)
 
 
 @dataclass
@@ -195,8 +202,10 @@ class Robot:
     # ----------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Inertia matrix B(q) [kg m²], symmetric, from CRBA (upper triangle mirrored)."""
-        m = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
-        return np.triu(m) + np.triu(m, 1).T
+        m = np.array(pin.crba(self.model, self.data, np.asarray(q, dtype=float)))
+        lower = _strict_lower(m.shape[0])
+        m[lower] = m.T[lower]  # CRBA fills the upper triangle; one copy, a servo calls this every tick
+        return m
 
     def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """c(q̇, q) of (1): Coriolis, centripetal and gravity torques [N m]."""
