@@ -6,6 +6,8 @@ Eigen's headers. A kernel is compiled with the system C++ compiler against exact
 that its ``pinocchio::Model`` is the one the Python bindings hold, and the module goes into a
 cache directory named after a hash of the source, the command and the Pinocchio version: a
 change in any of them builds a new module, and an unchanged one is loaded without compiling.
+A kernel may be several translation units (``name.cpp`` and ``name.*.cpp``, with its headers
+``name.*.hpp``): they are compiled in parallel, one per CPU, and linked (:func:`units`).
 
 Builds write to a temporary file and rename it into place under a file lock, so concurrent
 processes (e.g. the workers of a sweep) build once and never load a half-written module.
@@ -61,7 +63,7 @@ import pinocchio as pin
 
 from ..errors import NativeBuildError
 
-__all__ = ["Toolchain", "build", "cache_root", "load_module", "remove_stale_builds", "toolchain"]
+__all__ = ["Toolchain", "build", "cache_root", "cached", "load_module", "remove_stale_builds", "toolchain", "units"]
 
 _log = logging.getLogger(__name__)
 
@@ -78,6 +80,8 @@ _OWN_DEFINES = ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "EIGEN_MAX_STATIC_ALI
 EIGEN_VERSION = (3, 4)
 #: Longest compile allowed [s] (the lock is held meanwhile).
 COMPILE_TIMEOUT = 1800.0
+#: What a first build of ``steps.cpp`` costs, in the build's first line (benchmarks/compile_time.py).
+ESTIMATE = "under a minute"
 #: Seconds between the "still compiling" lines on stderr during a build [s].
 PROGRESS_EVERY = 10.0
 #: The file beside a module that records its SHA-256.
@@ -115,19 +119,36 @@ class Toolchain:
 
     def command(self, source: Path, output: Path) -> list[str]:
         """The compile-and-link command building ``source`` into the extension module ``output``."""
+        return [*self.compile_command(source, output, link=True), *self._link_flags()]
+
+    def compile_command(self, unit: Path, output: Path, *, link: bool = False) -> list[str]:
+        """The command compiling the translation unit ``unit`` into the object file ``output``.
+
+        The folder of ``unit`` is on the include path (a kernel's own headers sit beside it).
+        With ``link``, the command makes the shared module instead (:meth:`command`).
+        """
         return [
             *self.compiler,
             "-std=c++17",
             "-O2",
             "-DNDEBUG",
             "-fPIC",
-            "-shared",
+            "-shared" if link else "-c",
             "-Wno-deprecated-declarations",
             *(f"-D{d}" for d in self.defines),
             *(f"-I{d}" for d in self.include_dirs),
-            str(source),
+            *([] if link else [f"-I{unit.parent}"]),
+            str(unit),
             "-o",
             str(output),
+        ]
+
+    def link_command(self, objects: list[Path], output: Path) -> list[str]:
+        """The command linking ``objects`` into the extension module ``output``."""
+        return [*self.compiler, "-shared", *map(str, objects), "-o", str(output), *self._link_flags()]
+
+    def _link_flags(self) -> list[str]:
+        return [
             f"-L{self.library_dir}",
             f"-Wl,-rpath,{self.library_dir}",
             *(f"-l{lib}" for lib in self.libraries),
@@ -338,7 +359,14 @@ def _private_chain(root: Path, folder: Path) -> str | None:
     return None
 
 
-def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = None) -> Path:
+def build(
+    source: Path,
+    *,
+    root: Path | None = None,
+    tools: Toolchain | None = None,
+    cancel: threading.Event | None = None,
+    progress: bool = True,
+) -> Path:
     """The extension module built from ``source`` (``name.cpp`` defining module ``_name``), compiling it if needed.
 
     A cached module is returned only when its directory chain is private to the user and its
@@ -350,6 +378,8 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
         source: the kernel's C++ file.
         root: the cache directory (default :func:`cache_root`).
         tools: the toolchain (default :func:`toolchain`).
+        cancel: an event that stops the compilers when set (a background build, at exit).
+        progress: print the "still compiling" lines (not for a background build).
 
     Returns:
         the path of the module, ``root/native/<name>-<hash>/_<name><EXT_SUFFIX>`` (or the same
@@ -363,14 +393,8 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
     tools = tools or toolchain()
     remove_stale_builds()
     name = source.stem
-    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
-    probe = tools.command(source, Path(f"_{name}{suffix}"))
-    key = hashlib.sha256(
-        "\0".join([source.read_text(), *probe, tools.pinocchio_version, tools.fingerprint, sys.version]).encode()
-    )
     base = root or cache_root()
-    folder = base / "native" / f"{name}-{key.hexdigest()[:16]}"
-    module = folder / f"_{name}{suffix}"
+    folder, module = _location(source, base, tools)
     fresh: Path | None = None
     try:
         why = _private_chain(base, folder)
@@ -388,7 +412,7 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
             )
             folder, module = fresh, fresh / module.name
         try:
-            _compile(tools, source, folder, module)
+            _compile(tools, source, folder, module, cancel=cancel, progress=progress)
         except BaseException:
             if fresh is not None:  # nothing in it is of use to anyone
                 shutil.rmtree(fresh, ignore_errors=True)
@@ -400,6 +424,56 @@ def build(source: Path, *, root: Path | None = None, tools: Toolchain | None = N
             f"cannot build into {folder}: {err} (set CYCLIC_ARM_CACHE to a writable directory)", field="native"
         ) from err
     return module
+
+
+def units(source: Path) -> tuple[Path, ...]:
+    """The translation units of the kernel ``source``: ``name.cpp``, then every ``name.*.cpp`` beside it.
+
+    They are compiled in parallel and linked into one module; the kernel's own headers
+    (``name.*.hpp`` beside it) are part of its cache key.
+    """
+    return (source, *sorted(source.parent.glob(f"{source.stem}.*.cpp")))
+
+
+def _location(source: Path, base: Path, tools: Toolchain) -> tuple[Path, Path]:
+    """(folder, module) of the kernel ``source`` in the cache ``base``.
+
+    The folder is named after a hash of the sources, the commands, Pinocchio's version, the
+    toolchain's fingerprint and Python's version.
+    """
+    name = source.stem
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    output = Path(f"_{name}{suffix}")
+    parts = units(source)
+    if len(parts) == 1:  # the key of a one-file kernel is the one it always had
+        texts, probe = [source.read_text()], tools.command(source, output)
+    else:
+        headers = sorted(source.parent.glob(f"{name}.*.hpp"))
+        texts = [p.read_text() for p in (*parts, *headers)]
+        probe = [
+            *(a for u in parts for a in tools.compile_command(u, Path(f"{u.name}.o"))),
+            *tools.link_command([Path(f"{u.name}.o") for u in parts], output),
+        ]
+    key = hashlib.sha256("\0".join([*texts, *probe, tools.pinocchio_version, tools.fingerprint, sys.version]).encode())
+    folder = base / "native" / f"{name}-{key.hexdigest()[:16]}"
+    return folder, folder / output.name
+
+
+def cached(source: Path, *, root: Path | None = None, tools: Toolchain | None = None) -> Path | None:
+    """The module :func:`build` would return for ``source`` without compiling, or None when it would compile.
+
+    No directory is created and nothing is written; :func:`build` makes the full checks again.
+
+    Raises:
+        NativeBuildError: no toolchain.
+    """
+    _, module = _location(source, root or cache_root(), tools or toolchain())
+    try:
+        if os.path.lexists(module) and _untrusted_module(module) is None:
+            return module
+    except OSError:
+        pass
+    return None
 
 
 def remove_stale_builds() -> list[Path]:
@@ -502,8 +576,112 @@ def compile_progress(name: str, *, every: float | None = None, out: TextIO | Non
         thread.join()
 
 
-def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None:
-    """Compile ``source`` into ``module`` under ``folder``'s lock, unless another process did meanwhile."""
+def _run_compilers(
+    tools: Toolchain, parts: tuple[Path, ...], output: Path, *, cancel: threading.Event | None = None
+) -> tuple[int, str]:
+    """Compile ``parts`` into the module ``output``: (exit status, the compiler's stderr).
+
+    One unit is one compile-and-link command. Several are compiled in parallel (as many at a
+    time as there are CPUs) into objects in a temporary folder beside ``output``, then linked.
+    Every compiler is stopped when the build ends early: a timeout, an exception (Ctrl-C), or
+    ``cancel`` set (the process is exiting, see :func:`cancel_builds`); it dies with this process
+    too (Linux). The objects' folder is removed in every case.
+
+    Raises:
+        NativeBuildError: the build took over :data:`COMPILE_TIMEOUT` or was cancelled.
+    """
+    deadline = time.monotonic() + COMPILE_TIMEOUT
+    if len(parts) == 1:
+        jobs = [tools.command(parts[0], output)]
+        return _run_jobs(jobs, deadline, parts[0].name, cancel)
+    objdir = Path(tempfile.mkdtemp(dir=output.parent, prefix=output.name.split("-")[0] + "-objs-"))
+    try:
+        objects = [objdir / f"{u.name}.o" for u in parts]
+        code, err = _run_jobs(
+            [tools.compile_command(u, o) for u, o in zip(parts, objects, strict=True)], deadline, parts[0].name, cancel
+        )
+        if code != 0:
+            return code, err
+        return _run_jobs([tools.link_command(objects, output)], deadline, parts[0].name, cancel)
+    finally:
+        shutil.rmtree(objdir, ignore_errors=True)
+
+
+def _death_signal() -> object | None:
+    """A ``preexec_fn`` that makes the child get SIGTERM when the thread that started it exits (Linux), else None.
+
+    ``prctl`` is looked up here, in the parent: the child, between fork and exec, only calls it.
+    """
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        import ctypes
+        import signal
+
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    sig = int(signal.SIGTERM)
+    return lambda: prctl(1, sig, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+
+
+def _run_jobs(jobs: list[list[str]], deadline: float, name: str, cancel: threading.Event | None) -> tuple[int, str]:
+    """Run the commands ``jobs``, at most ``os.cpu_count()`` at a time: (first non-zero status or 0, stderr)."""
+    if len(jobs) == 1 and cancel is None:  # a lone command, as it always ran (tests count subprocess.run)
+        try:
+            done = subprocess.run(
+                jobs[0], capture_output=True, text=True, check=False, timeout=max(deadline - time.monotonic(), 0.001)
+            )
+        except subprocess.TimeoutExpired as err:
+            raise NativeBuildError(f"compiling {name} took over {COMPILE_TIMEOUT:g} s", field="native") from err
+        return done.returncode, done.stderr
+    width = max(1, min(len(jobs), os.cpu_count() or 1))
+    waiting, running, errors, code = list(jobs), [], [], 0
+    preexec = _death_signal()
+    try:
+        while waiting or running:
+            while waiting and len(running) < width and code == 0:
+                running.append(
+                    subprocess.Popen(
+                        waiting.pop(0), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=preexec
+                    )
+                )
+            if code != 0:
+                waiting.clear()
+            for proc in list(running):
+                try:
+                    _, err = proc.communicate(timeout=0.2)
+                except subprocess.TimeoutExpired:
+                    continue
+                running.remove(proc)
+                errors.append(err or "")
+                if proc.returncode != 0 and code == 0:
+                    code = proc.returncode
+            if cancel is not None and cancel.is_set():
+                raise NativeBuildError(f"compiling {name} was stopped: the process is exiting", field="native")
+            if time.monotonic() > deadline:
+                raise NativeBuildError(f"compiling {name} took over {COMPILE_TIMEOUT:g} s", field="native")
+    finally:
+        for proc in running:
+            proc.kill()
+            proc.wait()
+    return code, "\n".join(errors)
+
+
+def _compile(
+    tools: Toolchain,
+    source: Path,
+    folder: Path,
+    module: Path,
+    *,
+    cancel: threading.Event | None = None,
+    progress: bool = True,
+) -> None:
+    """Compile ``source`` into ``module`` under ``folder``'s lock, unless another process did meanwhile.
+
+    ``cancel``: an event that stops the compilers when set (a background build at exit);
+    ``progress``: print the "still compiling" lines.
+    """
     name, suffix = source.stem, "".join(module.suffixes)
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / ".lock", "w") as lock:
@@ -512,35 +690,26 @@ def _compile(tools: Toolchain, source: Path, folder: Path, module: Path) -> None
             return
         # under the lock, a temporary here is one that a killed build left
         for leftover in [*folder.glob(f".{name}-*"), *folder.glob(".manifest-*.tmp")]:
-            leftover.unlink(missing_ok=True)
-        # steps.cpp took 162 s on a 2-core machine running other jobs (about 110 s idle)
+            if leftover.is_dir() and not leftover.is_symlink():
+                shutil.rmtree(leftover, ignore_errors=True)
+            else:
+                leftover.unlink(missing_ok=True)
+        # benchmarks/compile_time.py: steps.cpp compiles in under a minute on an idle 2-core machine
         _log.warning(
-            "compiling the native kernel %s against Pinocchio %s (once; 2 to 3 minutes) into %s",
+            "compiling the native kernel %s against Pinocchio %s (once; %s) into %s",
             source.name,
             tools.pinocchio_version,
+            ESTIMATE,
             folder,
         )
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}-", suffix=suffix)
         os.close(fd)
         try:
-            try:
-                with compile_progress(source.name):
-                    done = subprocess.run(
-                        tools.command(source, Path(tmp)),
-                        capture_output=True,
-                        text=True,
-                        check=False,
-                        timeout=COMPILE_TIMEOUT,
-                    )
-            except subprocess.TimeoutExpired as err:
-                raise NativeBuildError(
-                    f"compiling {source.name} took over {COMPILE_TIMEOUT:g} s", field="native"
-                ) from err
-            if done.returncode != 0:
-                tail = "\n".join(done.stderr.strip().splitlines()[-15:])
-                raise NativeBuildError(
-                    f"compiling {source.name} failed (exit {done.returncode}):\n{tail}", field="native"
-                )
+            with compile_progress(source.name) if progress else contextlib.nullcontext():
+                code, stderr = _run_compilers(tools, units(source), Path(tmp), cancel=cancel)
+            if code != 0:
+                tail = "\n".join(stderr.strip().splitlines()[-15:])
+                raise NativeBuildError(f"compiling {source.name} failed (exit {code}):\n{tail}", field="native")
             os.chmod(tmp, 0o755)  # readable and executable; writable by the owner only
             digest = _sha256(Path(tmp))
             os.replace(tmp, module)

@@ -15,15 +15,18 @@
 // after step j.
 //
 // Both equal their Python loops (the references, kept in the package) to rounding: tested.
+//
+// The Pinocchio algorithms run the library's instantiations (declared in steps.library.hpp, with
+// the argument types those take), and the KKT solve is compiled apart (steps.kkt.cpp): the
+// kernel's two translation units compile in parallel, and neither instantiates what
+// libpinocchio_default already holds.
 
 #include <Python.h>
 
 #include <boost/python.hpp>
-#include <pinocchio/algorithm/aba.hpp>
-#include <pinocchio/algorithm/compute-all-terms.hpp>
-#include <pinocchio/algorithm/contact-dynamics.hpp>
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/multibody.hpp>
+
+#include "steps.kkt.hpp"
+#include "steps.library.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -33,6 +36,7 @@
 
 namespace bp = boost::python;
 using Vec = Eigen::VectorXd;
+using ConstRef = Eigen::Ref<const Vec>;
 
 namespace {
 
@@ -137,7 +141,7 @@ class FreeStep : PinocchioLoop {
     std::copy(s, s + width, rows.data());
     for (Py_ssize_t j = 0; j < ns; ++j) {
       tau_ = Eigen::Map<const Vec>(b.data() + j * n_, n_) - damping_ * v;
-      pinocchio::aba(model_, data_, q, v, tau_);
+      pinocchio::aba(model_, data_, ConstRef(q), ConstRef(v), ConstRef(tau_), pinocchio::Convention::LOCAL);
       v += dt_ * data_.ddq;
       q += dt_ * v;
       std::copy(s, s + width, rows.data() + (j + 1) * width);
@@ -199,7 +203,8 @@ class SharedStep : PinocchioLoop {
       for (Py_ssize_t j = 0; j < ns; ++j) {
         tau_ = Eigen::Map<const Vec>(kuz.data() + j * n_, n_);
         // v(q) and J at the step start; the chart's J_D keeps its sign, away from 0
-        pinocchio::computeFrameJacobian(model_, data_, q, fid_, pinocchio::LOCAL_WORLD_ALIGNED, jac6_);
+        qv_ = q;  // the library's instantiation takes a VectorXd, not a Map
+        pinocchio::computeFrameJacobian(model_, data_, qv_, fid_, pinocchio::LOCAL_WORLD_ALIGNED, jac6_);
         row.noalias() = jac6_.topRows<3>().transpose() * a0_;
         double val = a0_.dot(p) - b0_;
         viol_max = std::max(viol_max, std::abs(val));
@@ -211,11 +216,8 @@ class SharedStep : PinocchioLoop {
         v -= row * (row.dot(v) / jj);  // qdot onto J qdot = 0
         if (record) vp_rec = v;
         // B, c and the kinematics at qddot = 0, which give gamma = drift + alpha^2 v(q)
-        pinocchio::computeAllTerms(model_, data_, q, v);
-        const double gam =
-            a0_.dot(pinocchio::getFrameClassicalAcceleration(model_, data_, fid_, pinocchio::LOCAL_WORLD_ALIGNED)
-                        .linear()) +
-            alpha2 * val;
+        pinocchio::impl::computeAllTerms(model_, data_, ConstRef(q), ConstRef(v));
+        const double gam = a0_.dot(pinocchio::getFrameClassicalAcceleration(model_, data_, fid_, pinocchio::LOCAL_WORLD_ALIGNED).linear()) + alpha2 * val;
         gamma_[0] = gam;
         // law (10): the D row rebuilt from J (what tau_D held cancels)
         tau_ -= k_ * v;
@@ -227,13 +229,14 @@ class SharedStep : PinocchioLoop {
           if (record) d_rec = d;
         }
         jac_ = row.transpose();
-        pinocchio::forwardDynamics(model_, data_, tau_, jac_, gamma_);  // the KKT solve on the terms above
+        cyclic_arm_native::kkt_dynamics(model_, data_, tau_, jac_, gamma_);  // the KKT solve on the terms above
         chi = data_.lambda_c[0] * chi_scale;
         v += dt_ * data_.ddq;
         q += dt_ * v;
         if (record) acc_rec = data_.ddq;
         // post-stabilisation: one minimum-norm Newton step back onto v(q) = 0
-        pinocchio::computeFrameJacobian(model_, data_, q, fid_, pinocchio::LOCAL_WORLD_ALIGNED, jac6_);
+        qv_ = q;  // the library's instantiation takes a VectorXd, not a Map
+        pinocchio::computeFrameJacobian(model_, data_, qv_, fid_, pinocchio::LOCAL_WORLD_ALIGNED, jac6_);
         row_end_.noalias() = jac6_.topRows<3>().transpose() * a0_;
         val = a0_.dot(p) - b0_;
         defect_max = std::max(defect_max, std::abs(val));
@@ -254,9 +257,9 @@ class SharedStep : PinocchioLoop {
   Eigen::Vector3d a0_;
   double b0_, k_, dt_, alpha_, limit_, tol_;
   // computeFrameJacobian writes only the columns of the frame's support: the rest stay 0
-  Eigen::Matrix<double, 6, Eigen::Dynamic> jac6_ = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, n_);
+  pinocchio::Data::Matrix6x jac6_ = pinocchio::Data::Matrix6x::Zero(6, n_);
   Eigen::Matrix<double, 1, Eigen::Dynamic> jac_ = Eigen::Matrix<double, 1, Eigen::Dynamic>::Zero(1, n_);
-  Vec tau_ = Vec::Zero(n_), row_end_ = Vec::Zero(n_), gamma_ = Vec::Zero(1);
+  Vec qv_ = Vec::Zero(n_), tau_ = Vec::Zero(n_), row_end_ = Vec::Zero(n_), gamma_ = Vec::Zero(1);
 };
 
 }  // namespace

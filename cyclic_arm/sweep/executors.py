@@ -16,6 +16,8 @@ import operator
 import os
 import re
 import signal
+import sys
+import threading
 import warnings
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
@@ -25,14 +27,17 @@ from typing import Any
 from ..errors import ConfigError
 
 __all__ = [
+    "CONNECT_TIMEOUT",
     "SCHEDULER_ADDRESS",
     "SINGLE_THREAD_ENV",
     "SweepPool",
     "check_scheduler",
+    "die_with_parent",
     "executor_slots",
     "init_worker",
     "is_loopback",
     "limit_blas_threads",
+    "one_blas_thread",
     "open_executor",
     "process_pool",
     "tls_security",
@@ -50,6 +55,9 @@ SCHEDULER_ADDRESS = re.compile(
 #: worker per core it oversubscribes the machine. Dask's nanny sets the same variables
 #: (``distributed.nanny.pre-spawn-environ``).
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+#: How long connecting to a Dask scheduler may take, handshake included [s].
+CONNECT_TIMEOUT = 10.0
 
 _blas_limited = False
 
@@ -75,6 +83,64 @@ def limit_blas_threads() -> bool:
     return True
 
 
+#: The thread-count functions OpenBLAS builds export, (get, set) pairs: plain, 64-bit, numpy's and scipy's.
+_OPENBLAS_CALLS = tuple(
+    (f"{prefix}_get_num_threads{suffix}", f"{prefix}_set_num_threads{suffix}")
+    for prefix in ("openblas", "scipy_openblas")
+    for suffix in ("", "64_")
+)
+
+
+def _openblas_pools() -> list[tuple[Callable[[], int], Callable[[int], None]]]:
+    """(get, set) of the thread count of every OpenBLAS this process has loaded (Linux: /proc/self/maps)."""
+    try:
+        import ctypes
+
+        with open("/proc/self/maps") as fh:
+            paths = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ".so" in ln})
+    except (OSError, ImportError):
+        return []
+    pools = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for get, set_ in _OPENBLAS_CALLS:
+            if hasattr(lib, get) and hasattr(lib, set_):
+                pools.append((getattr(lib, get), getattr(lib, set_)))
+                break
+    return pools
+
+
+@contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """Run the block with one BLAS thread in this process, then restore the previous counts.
+
+    A serial sweep runs many small simulations in this process, where threaded OpenBLAS only
+    spins (a tiny run took 295 ms instead of 12 ms while other jobs loaded the machine). Uses
+    ``threadpoolctl`` when it is installed, else OpenBLAS's own ``*_set_num_threads`` on the
+    libraries already loaded; with neither, the block runs unchanged.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        threadpool_limits = None
+    if threadpool_limits is not None:
+        with threadpool_limits(limits=1):
+            yield
+        return
+    pools = _openblas_pools()
+    saved = [(set_, int(get())) for get, set_ in pools]
+    for set_, _ in saved:
+        set_(1)
+    try:
+        yield
+    finally:
+        for set_, count in saved:
+            set_(count)
+
+
 def init_worker() -> None:
     """Initialiser of each local worker process: ignore SIGINT and bound the BLAS threads.
 
@@ -84,7 +150,34 @@ def init_worker() -> None:
     terminates the workers (:meth:`SweepPool.terminate_workers`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent()
     limit_blas_threads()
+
+
+def die_with_parent() -> bool:
+    """Have Linux send this process SIGTERM when its parent dies (``prctl(PR_SET_PDEATHSIG)``).
+
+    A worker whose parent was SIGKILLed would otherwise live on, reparented to init, holding
+    the pool's pipes (and so keeping multiprocessing's resource tracker alive too). If the
+    parent is already gone when this runs, the worker ends at once.
+
+    Returns:
+        True where it applied (Linux), else False.
+    """
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(1, int(signal.SIGTERM), 0, 0, 0) != 0:  # PR_SET_PDEATHSIG = 1
+            return False
+    except (OSError, AttributeError):
+        return False
+    parent = multiprocessing.parent_process()
+    if parent is not None and os.getppid() != parent.pid:  # it died before prctl took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+    return True
 
 
 class SweepPool(ProcessPoolExecutor):
@@ -257,13 +350,46 @@ def _dask_executor(
             warnings.warn(warning, stacklevel=4)
         else:
             warn(warning)
-    try:
-        client = Client(scheduler, timeout="10s", security=security)
-    except (OSError, TimeoutError, ValueError, TypeError, RuntimeError, ImportError) as exc:
+    client = _connect(Client, scheduler, security)
+    return client, client.get_executor(pure=False)
+
+
+def _connect(client_type: Any, scheduler: str, security: Any) -> Any:
+    """A ``distributed.Client`` of ``scheduler``, connected within :data:`CONNECT_TIMEOUT` seconds.
+
+    Dask's own timeout does not cover a peer that accepts the TCP connection and then never
+    speaks (its handshake waits for ever), so the connection is made in a daemon thread and
+    waited for at most the timeout (plus a grace for Dask's own error to arrive first); a
+    connection still pending then is abandoned to that thread.
+
+    Raises:
+        ConfigError: the scheduler refused, failed or did not answer in time (field ``--scheduler``).
+    """
+    outcome: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            outcome["client"] = client_type(scheduler, timeout=f"{CONNECT_TIMEOUT:g}s", security=security)
+        except BaseException as exc:  # handed to the waiting thread
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=connect, name="dask-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT + 5.0)
+    if thread.is_alive():
+        raise ConfigError(
+            f"cannot connect to the Dask scheduler {scheduler!r}: it accepted the connection but did not answer "
+            f"the handshake within {CONNECT_TIMEOUT:g} s (is a Dask scheduler listening there?)",
+            field="--scheduler",
+        )
+    exc = outcome.get("error")
+    if isinstance(exc, (OSError, TimeoutError, ValueError, TypeError, RuntimeError, ImportError)):
         # ssl.SSLError is an OSError; a refused certificate often surfaces as a timeout
         msg = f"cannot connect to the Dask scheduler {scheduler!r}: {str(exc).splitlines()[0] if str(exc) else exc!r}"
         raise ConfigError(msg, field="--scheduler") from exc
-    return client, client.get_executor(pure=False)
+    if exc is not None:
+        raise exc
+    return outcome["client"]
 
 
 @contextmanager

@@ -46,7 +46,8 @@ def test_a_slow_compiler_gets_progress_lines_on_stderr(tmp_path, monkeypatch, ca
     with caplog.at_level(logging.WARNING, logger=build_mod.__name__):
         module = build_mod.build(src, root=root, tools=tools)
     (msg,) = [r.getMessage() for r in caplog.records if "compiling the native kernel" in r.getMessage()]
-    assert "2 to 3 minutes" in msg  # the time a first steps.cpp build takes, not "about a minute"
+    # what benchmarks/compile_time.py measured for a first steps.cpp build on an idle 2-core machine
+    assert "(once; under a minute)" in msg
     assert module.read_bytes() == b"not a real module"
     lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("still compiling slow.cpp: ")]
     assert 3 <= len(lines) <= 5, lines  # 1.2 s at one line per 0.25 s

@@ -121,26 +121,25 @@ def test_one_step_object_runs_in_one_thread_at_a_time(two_link, wall):
 
 
 def test_the_loop_releases_the_gil(two_link, wall):
+    # Held, the GIL would stop this thread's Python for the whole call, so it could never see the
+    # kernel's rows half written; released, it sees them fill while the call is still running.
     s = stepper(two_link, wall)
     ns = 300_000
     kuz, kuc = np.zeros((ns, 2)), np.full((ns, 1), 5.0e3)
-    gaps, done = [], threading.Event()
-    took = []
+    rows = np.full((ns, s.x.size), np.nan)
+    x = s.x.copy()
+    done = threading.Event()
 
     def work():
-        t0 = time.perf_counter()
-        s.run(Grid(0.0, 0, kuz, kuc))
-        took.append(time.perf_counter() - t0)
+        s._kernel.run(kuz, kuc, None, False, x, rows)
         done.set()
 
     thread = threading.Thread(target=work)
-    last = time.perf_counter()
     thread.start()
+    seen_mid_call = 0
     while not done.is_set():
-        now = time.perf_counter()
-        gaps.append(now - last)
-        last = now
+        started, finished = not np.isnan(rows[0, 0]), not np.isnan(rows[-1, 0])
+        seen_mid_call += started and not finished and not done.is_set()
     thread.join()
-    # held, the GIL would stop this loop for the whole call; released, it never waits long
-    assert took[0] > 0.05, took
-    assert max(gaps) < 0.5 * took[0], (max(gaps), took)
+    assert not np.isnan(rows).any()  # the call did finish every row
+    assert seen_mid_call > 0
