@@ -8,13 +8,14 @@ save into nothing.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import hashlib
 import json
 import os
+import secrets
 import signal
 import stat
-import tempfile
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -33,6 +34,8 @@ __all__ = [
     "atomic_write_npz",
     "block_interrupts",
     "held_interrupts",
+    "json_bytes",
+    "lock_holder",
     "locked_directory",
     "npz_bytes",
     "read_regular_file",
@@ -82,7 +85,14 @@ def read_regular_file(path: str | Path, *, limit: int) -> bytes:
         FileRefused: not a regular file, or larger than ``limit``.
         OSError: it cannot be opened or read (FileNotFoundError when missing).
     """
-    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | os.O_CLOEXEC)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | os.O_CLOEXEC)
+    except OSError as err:  # a socket cannot be opened at all: say what it is
+        if err.errno != errno.ENXIO:
+            raise
+        mode = os.stat(path).st_mode
+        kind = next((name for test, name in _KINDS if test(mode)), "not a regular file")
+        raise FileRefused(path, f"is {kind}, not a regular file") from err
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
@@ -105,7 +115,11 @@ def read_regular_file(path: str | Path, *, limit: int) -> bytes:
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` so that readers see the old file or the whole new one."""
+    """Write ``data`` to ``path`` so that readers see the old file or the whole new one.
+
+    On a full disk (or any failed write) the old file is left as it was, no temporary file
+    remains, and the OSError names ``path``.
+    """
     with staged_file(path) as staged:
         staged.file.write(data)
         return staged.commit()
@@ -128,7 +142,10 @@ class StagedFile:
     committed: bool = False
 
     def sync(self) -> None:
-        """Flush and fsync what was written, so the rename that follows publishes complete data."""
+        """Flush and fsync what was written, so the rename that follows publishes complete data.
+
+        After it, every byte is on the disk: a full disk shows here, never in :meth:`commit`'s rename.
+        """
         self.file.flush()
         os.fsync(self.file.fileno())
 
@@ -150,35 +167,72 @@ class StagedFile:
         return self.path
 
 
+#: Flags of a staged file: created here and now (never an existing file, nor through a link).
+_CREATE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+
+
+def _create_temporary(path: Path) -> tuple[int, Path]:
+    """A new temporary file ``.<name>.<random>.tmp`` beside ``path``, opened for writing.
+
+    Created with mode 0o666, which the kernel narrows by the process's umask: the file gets the
+    mode any new file gets, and the umask is never read (reading it means setting it, which
+    changes it for every thread for a moment).
+    """
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, _CREATE, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(errno.EEXIST, "no unused temporary name found", str(path))
+
+
 @contextlib.contextmanager
 def staged_file(path: str | Path) -> Iterator[StagedFile]:
     """A :class:`StagedFile` for ``path``, for writers that stream (an ``.npz`` written by numpy).
 
     The temporary file is removed when the block ends without :meth:`StagedFile.commit`,
-    whether by an exception or an interrupt.
+    whether by an exception (a full disk included: the bytes still buffered are dropped, not
+    written again), or an interrupt. An OSError that names no file is given ``path``'s name, so
+    the message says which file could not be written.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
+    fd, tmp = _create_temporary(path)
     staged = None
     try:
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual mode
-        staged = StagedFile(path, Path(tmp), os.fdopen(fd, "wb"))
+        staged = StagedFile(path, tmp, os.fdopen(fd, "wb"))
         yield staged
+    except OSError as err:
+        if err.filename is None:
+            err.filename = str(path)
+        raise
     finally:
         if staged is None:
             os.close(fd)
         elif not staged.committed:
-            staged.file.close()
+            _discard(staged.file)
         if staged is None or not staged.committed:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
+
+
+def _discard(file: IO[bytes]) -> None:
+    """Close a file whose contents are abandoned: a flush that fails again (a full disk) is not an error."""
+    with contextlib.suppress(OSError):
+        file.close()
+    if not file.closed:  # the flush failed before the descriptor was released
+        with contextlib.suppress(OSError, ValueError):
+            os.close(file.fileno())
+
+
+def json_bytes(obj: Any) -> bytes:
+    """Strict JSON (NaN and inf refused), indented, as the bytes :func:`atomic_write_json` writes."""
+    return (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode()
 
 
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
     """Write strict JSON (NaN and inf refused) atomically."""
-    return atomic_write_bytes(path, (json.dumps(obj, indent=2, allow_nan=False) + "\n").encode())
+    return atomic_write_bytes(path, json_bytes(obj))
 
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
@@ -199,9 +253,18 @@ def atomic_write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
 
 @dataclass
 class HeldInterrupts:
-    """The signals :func:`held_interrupts` has held so far (their numbers, in order of arrival)."""
+    """The signals :func:`held_interrupts` has held so far (their numbers, in order of arrival).
+
+    Attributes:
+        signals: the held signals.
+        abort_after: the count of held signals that interrupts the block after all; a caller may
+            lower it for a stretch where nothing is being written (1 while waiting for a lock).
+        aborted: the block was interrupted by the ``abort_after``-th signal.
+    """
 
     signals: list[int] = field(default_factory=list)
+    abort_after: int = 3
+    aborted: bool = False
 
     def deliver(self) -> None:
         """Deliver the first held signal now, to the handler it would have reached (no-op when none)."""
@@ -231,14 +294,15 @@ def held_interrupts(
         on_hold: called as ``on_hold(signum, count)`` when a signal is held (count from 1).
         abort_after: the number of signals after which the block is interrupted after all.
     """
-    held = HeldInterrupts()
+    held = HeldInterrupts(abort_after=abort_after)
     if threading.current_thread() is not threading.main_thread():
         yield held
         return
 
     def hold(signum: int, frame: object) -> None:
         held.signals.append(signum)
-        if len(held.signals) >= abort_after:
+        if len(held.signals) >= held.abort_after:
+            held.aborted = True
             raise KeyboardInterrupt
         if on_hold is not None:
             on_hold(signum, len(held.signals))
@@ -284,7 +348,12 @@ def unblock_interrupts() -> None:
 
 
 @contextlib.contextmanager
-def locked_directory(path: str | Path, *, wait: bool = True) -> Iterator[Path]:
+def locked_directory(
+    path: str | Path,
+    *,
+    wait: bool = True,
+    while_waiting: Callable[[str], contextlib.AbstractContextManager] | None = None,
+) -> Iterator[Path]:
     """Hold an exclusive lock on the directory ``path`` (created if needed) for the block.
 
     The lock is taken on the directory itself (``flock`` on its descriptor), so no lock file
@@ -294,18 +363,58 @@ def locked_directory(path: str | Path, *, wait: bool = True) -> Iterator[Path]:
         path: the directory.
         wait: wait for another holder to finish (a save takes seconds); False refuses at once
             (a sweep may hold it for hours).
+        while_waiting: when the lock is held by another, called as ``while_waiting(holder)``
+            (``holder`` says who, from :func:`lock_holder`); the wait happens inside the context
+            manager it returns, which may say so and let an interrupt end the wait.
 
     Raises:
         BlockingIOError: ``wait`` is False and another process holds the lock.
     """
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            if not wait:
+                raise
+            with while_waiting(lock_holder(fd)) if while_waiting is not None else contextlib.nullcontext():
+                fcntl.flock(fd, fcntl.LOCK_EX)
         yield path
     finally:
         os.close(fd)  # closing releases the lock
+
+
+def lock_holder(fd: int) -> str:
+    """Who holds the ``flock`` on the file open at ``fd``: "process PID (its command line)".
+
+    Read from ``/proc/locks`` (the holder's line names the file's device and inode) and
+    ``/proc/PID/cmdline``; "another process" where those are not readable (not Linux, or
+    another PID namespace).
+    """
+    st = os.fstat(fd)
+    inode = f"{os.major(st.st_dev):02x}:{os.minor(st.st_dev):02x}:{st.st_ino}"
+    try:
+        with open("/proc/locks", encoding="ascii", errors="replace") as fh:
+            lines = fh.read(1 << 20).splitlines()
+    except OSError:
+        return "another process"
+    for line in lines:
+        parts = line.split()
+        if "->" in parts or len(parts) < 6 or parts[1] != "FLOCK" or parts[5] != inode:
+            continue  # a waiter (like this process), another kind of lock, or another file
+        pid = parts[4]
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                argv = [a.decode(errors="replace") for a in fh.read(4096).split(b"\0") if a]
+        except OSError:
+            return f"process {pid}"
+        # one line: arguments may hold newlines or control characters
+        command = " ".join("".join(c if c.isprintable() else " " for c in " ".join(argv)).split())
+        command = command if len(command) <= 100 else command[:97] + "..."
+        return f"process {pid} ({command})" if command else f"process {pid}"
+    return "another process"
 
 
 def remove_stale_temporaries(directory: str | Path, names: tuple[str, ...]) -> list[Path]:

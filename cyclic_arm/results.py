@@ -13,6 +13,8 @@ import io
 import math
 import os
 import re
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from html import escape
 from pathlib import Path
@@ -24,7 +26,7 @@ from .budgets import format_bytes, limits
 from .errors import ConfigError
 from .io import (
     FileRefused,
-    atomic_write_json,
+    json_bytes,
     locked_directory,
     read_regular_file,
     remove_stale_temporaries,
@@ -223,24 +225,48 @@ class Results:
             }
         )
 
-    def save(self, out_dir: str | Path) -> Path:
+    def save(
+        self,
+        out_dir: str | Path,
+        *,
+        run_id: str | None = None,
+        while_waiting: Callable[[str], AbstractContextManager] | None = None,
+    ) -> Path:
         """Write ``result.npz`` and ``summary.json`` into ``out_dir`` atomically, as one unit.
 
         Under an exclusive lock on the directory: temporary files a killed writer left are
-        removed; the npz is streamed into a temporary file and hashed; the old summary is
-        removed, the npz renamed into place, and the new summary (run id, the npz's SHA-256)
-        written last. Killed or interrupted at any moment, the directory holds the previous
-        pair, the new pair, or an npz without a summary, which :meth:`load` refuses; never two
-        files from different runs. A temporary file left by a kill is removed by the next save.
+        removed; the npz is streamed into a temporary file and hashed, and the new summary (run
+        id, the npz's SHA-256) written into another, both synced, while the previous pair is left
+        alone; then the old summary is removed, the npz renamed into place and the summary renamed
+        last. Killed or interrupted at any moment, the directory holds the previous pair, the new
+        pair, or an npz without a summary, which :meth:`load` refuses; never two files from
+        different runs. A full disk stops the save while the previous pair is still whole (renames
+        take no space), and leaves no temporary file. A temporary file left by a kill is removed by
+        the next save.
+
+        Args:
+            out_dir: the directory (created if needed).
+            run_id: the run id both files carry (32 lowercase hexadecimal digits), so a caller can
+                tell afterwards whether a pair found there is this one; default a new random id.
+            while_waiting: passed to :func:`~cyclic_arm.io.locked_directory`: the context the save
+                waits in while another process (a sweep) holds the directory.
 
         Raises:
-            ConfigError: ``out_dir`` is not a path, or is an existing file (not a directory).
+            ConfigError: ``out_dir`` is not a path, or is an existing file (not a directory), or
+                ``run_id`` is not 32 hexadecimal digits.
+            OSError: the files cannot be written (a full disk); its ``filename`` names the file.
         """
         if not isinstance(out_dir, (str, Path)) or not str(out_dir):
             raise ConfigError(f"must be a directory path, got {out_dir!r}", field="out_dir")
         out = Path(out_dir)
         if out.exists() and not out.is_dir():
             raise ConfigError(f"{str(out)!r} is an existing file, not a directory", field="out_dir")
+        if run_id is None:
+            import uuid
+
+            run_id = uuid.uuid4().hex
+        elif not (isinstance(run_id, str) and _HEX["run_id"].fullmatch(run_id)):
+            raise ConfigError(f"must be 32 lowercase hexadecimal digits, got {_brief(run_id)}", field="run_id")
         arrays = {
             "states": self.states,
             "targets": self.targets,
@@ -258,21 +284,21 @@ class Results:
         if self.trajectory is not None:
             for key in ("t", "q", "v", "tau"):
                 arrays[f"traj_{key}"] = getattr(self.trajectory, key)
-        import uuid
-
-        run_id = uuid.uuid4().hex
         arrays["run_id"] = np.array(run_id)
         summary = {**self.summary(), "run_id": run_id}
-        with locked_directory(out):
+        with locked_directory(out, while_waiting=while_waiting):
             remove_stale_temporaries(out, (NPZ, SUMMARY))
             with staged_file(out / NPZ) as npz:
                 np.savez_compressed(npz.file, **arrays)  # streamed: no copy of the compressed file in memory
                 summary["npz_sha256"] = npz.sha256()
-                # the old summary goes first and the new one comes last: a summary present always
-                # describes the npz beside it, whatever moment the writer is killed at
-                (out / SUMMARY).unlink(missing_ok=True)
-                npz.commit()
-            atomic_write_json(out / SUMMARY, summary)
+                with staged_file(out / SUMMARY) as summ:
+                    summ.file.write(json_bytes(summary))
+                    summ.sync()  # every byte of the new pair is on the disk: what follows takes no space
+                    # the old summary goes first and the new one comes last: a summary present always
+                    # describes the npz beside it, whatever moment the writer is killed at
+                    (out / SUMMARY).unlink(missing_ok=True)
+                    npz.commit()
+                    summ.commit()
         return out
 
     @classmethod

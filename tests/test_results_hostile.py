@@ -410,7 +410,7 @@ def test_a_directory_or_a_socket_is_refused(saved):
     sock = socket.socket(socket.AF_UNIX)
     try:
         sock.bind(str(out / SUMMARY))
-        _refused(out, f"cannot read {SUMMARY}")
+        _refused(out, f"{SUMMARY} is a socket, not a regular file")
     finally:
         sock.close()
 

@@ -108,18 +108,20 @@ def test_the_summary_names_its_npz_by_hash_and_run_id(tmp_path):
 
 
 def test_an_overwrite_never_leaves_the_old_summary_beside_the_new_npz(tmp_path, monkeypatch):
-    import cyclic_arm.results as results_mod
+    from cyclic_arm.io import StagedFile
 
     _results(3, 1).save(tmp_path)
-    real = results_mod.atomic_write_json
+    real = StagedFile.commit
 
-    def killed(path, obj):  # the writer dies after the npz, before the summary
-        raise KeyboardInterrupt
+    def killed(self):  # the writer dies after the npz is renamed, before the summary is
+        if self.path.name == "summary.json":
+            raise KeyboardInterrupt
+        return real(self)
 
-    monkeypatch.setattr(results_mod, "atomic_write_json", killed)
+    monkeypatch.setattr(StagedFile, "commit", killed)
     with pytest.raises(KeyboardInterrupt):
         _results(20, 2).save(tmp_path)
-    monkeypatch.setattr(results_mod, "atomic_write_json", real)
+    monkeypatch.setattr(StagedFile, "commit", real)
     assert not (tmp_path / "summary.json").exists()  # no summary rather than one of another run
     with pytest.raises(CyclicArmError, match=r"summary\.json"):
         Results.load(tmp_path)

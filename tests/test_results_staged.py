@@ -63,3 +63,35 @@ def test_held_interrupts_hold_then_abort_on_the_third(tmp_path):
     assert len(held.signals) == 3
     with pytest.raises(KeyboardInterrupt):  # delivering the held one is the interrupt it would have been
         held.deliver()
+
+
+def test_a_staged_file_never_touches_the_process_umask(tmp_path, monkeypatch):
+    """Reading the umask means setting it (os.umask), which other threads would see for a moment."""
+    import os
+
+    calls = []
+    real = os.umask
+    monkeypatch.setattr(os, "umask", lambda mask: calls.append(mask) or real(mask))
+    with staged_file(tmp_path / "f.bin") as staged:
+        staged.file.write(b"x")
+        staged.commit()
+    atomic_write_npz(tmp_path / "x.npz", {"a": np.zeros(2)})
+    assert calls == []
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002, 0o027, 0o000])
+def test_a_staged_file_gets_the_mode_a_new_file_gets(tmp_path, umask):
+    import os
+    import stat
+
+    previous = os.umask(umask)
+    try:
+        with staged_file(tmp_path / "f.bin") as staged:
+            staged.commit()
+        with open(tmp_path / "plain", "wb"):
+            pass
+    finally:
+        os.umask(previous)
+    mode = stat.S_IMODE(os.stat(tmp_path / "f.bin").st_mode)
+    assert mode == 0o666 & ~umask == stat.S_IMODE(os.stat(tmp_path / "plain").st_mode)
+

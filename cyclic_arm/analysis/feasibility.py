@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..budgets import check_plan_samples
 from ..control.cyclic import CyclicController
 from ..disturbance import Disturbance
 from ..robot import Robot
@@ -121,7 +122,12 @@ def check_plan(
         robot: the arm; its URDF gives the position, velocity and effort limits.
         samples: samples per interval of the slow solution.
         disturbance: a known part of d(t) [N m] the actuators must also deliver.
+
+    Raises:
+        ConfigError: intervals × samples over the plan budget
+            (:func:`~cyclic_arm.budgets.check_plan_samples`), before any sample is taken.
     """
+    check_plan_samples(controller.cycle.r, samples)
     plan = slow_plan(controller, robot, samples=samples, disturbance=disturbance)
     return PlanReport(
         robot=robot.name,

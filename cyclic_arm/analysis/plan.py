@@ -24,7 +24,7 @@ from ..disturbance import Disturbance, PeriodicTorque
 from ..errors import ConfigError
 from ..robot import Robot
 from ..slow.basis import gauss_nodes
-from ..slow.response import slow_states
+from ..slow.response import input_along, slow_states
 
 __all__ = ["SlowPlan", "slow_plan"]
 
@@ -101,9 +101,9 @@ def slow_plan(
         delta = float(delta)
         tg = np.linspace(0.0, delta, int(samples) + 1)
         ys.append(slow_states(slow.A, slow.V, basis, delta, targets[k - 1], nu0[k], tg))
-        us.append(basis.evaluate(tg, delta) @ nu0[k])
+        us.append(input_along(basis, delta, tg, nu0[k]))
         nodes, wts = gauss_nodes(0.0, delta, basis.panels * 4)
-        energy.append(float(wts @ np.sum((basis.evaluate(nodes, delta) @ nu0[k]) ** 2, axis=1)))
+        energy.append(float(wts @ np.sum(input_along(basis, delta, nodes, nu0[k]) ** 2, axis=1)))
         ts.append(t_start + tg)
         ks.append(np.full(tg.size, k))
         t_start += delta

@@ -11,6 +11,7 @@ import argparse
 import math
 import signal
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 from functools import partial
 
@@ -87,8 +88,25 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _one_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """Show the package's own warnings as one ``warning:`` line on stderr; others as Python does."""
+    if category.__module__.startswith("cyclic_arm."):
+        sys.stderr.write("warning: " + " ".join(str(message).split()) + "\n")
+    else:
+        _python_showwarning(message, category, filename, lineno, file, line)
+
+
+_python_showwarning = warnings.showwarning
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
+    with warnings.catch_warnings():
+        warnings.showwarning = _one_line
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     state = {"signal": None}
 
@@ -115,7 +133,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CyclicArmError as exc:
         return bad_input(str(exc))
     except OSError as exc:  # e.g. the disk filled up while writing results
-        return bad_input(f"cannot write {exc.filename!r}: {exc.strerror or exc}")
+        where = f"{exc.filename!r}" if exc.filename is not None else f"the output of {args.command!r}"
+        return bad_input(f"cannot write {where}: {exc.strerror or exc}")
+    except MemoryError as exc:  # a size no budget foresaw: one line, as for every refusal
+        detail = f" ({exc})" if str(exc) else ""
+        return bad_input(f"{args.command}: ran out of memory{detail}; choose smaller sizes (cycles, points, "
+                         "samples, runs), or set CYCLIC_ARM_MAX_MEMORY [bytes] lower so the budget refuses them "
+                         "before the work starts")
     except KeyboardInterrupt:
         return EXIT_SIGTERM if state["signal"] == signal.SIGTERM else EXIT_SIGINT
     finally:

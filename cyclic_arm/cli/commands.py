@@ -6,8 +6,12 @@ Each takes the parsed arguments and returns an exit code (:mod:`.codes`).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
+import uuid
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -70,11 +74,20 @@ def format_table(res: Results) -> str:
     return "\n".join(rows)
 
 
-def report(res: Results, out: Path | None) -> int:
+def report(res: Results, out: Path | None, *, run_id: str | None = None,
+           while_waiting: Callable[[str], AbstractContextManager] | None = None) -> int:
     """Print the table and the summary of a run, write it into ``out``; return the exit code.
 
     A save that runs out of memory with a recorded trajectory is done again without it, and
     the trajectory's absence is said on stderr, as is a trajectory the run truncated or dropped.
+    A save that cannot be written (a full disk) is one ``error:`` line naming the file and what
+    ``out`` still holds, exit 2.
+
+    Args:
+        res: the run.
+        out: the directory to save into, or None.
+        run_id: the run id of the saved pair (see :meth:`Results.save`); default a new one.
+        while_waiting: the context the save waits in while another process holds ``out``.
     """
     print(format_table(res))
     fin = res.final()
@@ -84,14 +97,20 @@ def report(res: Results, out: Path | None) -> int:
     if "max_constraint_violation" in res.meta:
         print(f"max constraint violation |v(q)|: {res.meta['max_constraint_violation']:.3g} m")
     if out is not None:
+        run_id = run_id if run_id is not None else uuid.uuid4().hex
         try:
-            res.save(out)
-        except MemoryError:
-            if res.trajectory is None:
-                raise
-            res.trajectory = None  # the cycles are small; the trajectory is what did not fit
-            res.meta["trajectory_incomplete"] = "not written: saving it ran out of memory"
-            res.save(out)
+            try:
+                res.save(out, run_id=run_id, while_waiting=while_waiting)
+            except MemoryError:
+                if res.trajectory is None:
+                    raise
+                res.trajectory = None  # the cycles are small; the trajectory is what did not fit
+                res.meta["trajectory_incomplete"] = "not written: saving it ran out of memory"
+                res.save(out, run_id=run_id, while_waiting=while_waiting)
+        except OSError as exc:
+            name = exc.filename if exc.filename is not None else str(out)
+            return bad_input(f"--out: cannot write {name!r}: {exc.strerror or exc}; this run was not saved, "
+                             f"{_left_in(out, run_id)}")
         print(f"wrote {out / 'result.npz'} and {out / 'summary.json'}")
     if "trajectory_incomplete" in res.meta:
         print(f"warning: recorded trajectory {res.meta['trajectory_incomplete']}", file=sys.stderr)
@@ -103,6 +122,30 @@ def report(res: Results, out: Path | None) -> int:
         print(f"diverged: {res.stop_reason}", file=sys.stderr)
         return EXIT_DIVERGED
     return EXIT_OK
+
+
+def _saved_run_id(out: Path) -> str | None:
+    """The run id of the summary in ``out`` (None when there is none, or it is not one of ours)."""
+    import json
+
+    from ..io import read_regular_file
+
+    try:
+        summ = json.loads(read_regular_file(out / "summary.json", limit=1 << 30))
+    except (OSError, ValueError, RecursionError):
+        return None
+    run_id = summ.get("run_id") if isinstance(summ, dict) else None
+    return run_id if isinstance(run_id, str) else None
+
+
+def _left_in(out: Path, run_id: str) -> str:
+    """What a save of the run ``run_id`` that did not complete left in ``out``, judged by the run id found there."""
+    saved = _saved_run_id(out)
+    if saved is None:
+        return f"{out} holds no loadable result"
+    if saved == run_id:
+        return f"{out} holds this run"
+    return f"{out} still holds the previous result"
 
 
 #: Interrupts held during a save before the next one aborts it.
@@ -126,28 +169,17 @@ def _interrupted_after_run(res: Results, sc: Scenario) -> Results:
     return res
 
 
-def _after_aborted_save(res: Results, out: Path) -> str:
-    """The line that says what an aborted save of ``res`` left in ``out``, judged from its summary alone.
+def _after_aborted_save(out: Path, run_id: str) -> str:
+    """The line that says what an aborted save of the run ``run_id`` left in ``out``, judged from its summary alone.
 
     The summary is written last and removed before the npz is replaced, so a summary present
-    describes the npz beside it: this run's when its facts are this run's, else the previous one's.
+    describes the npz beside it: this run's when it carries this run's id, else the previous one's.
     """
-    import json
-
     pair = f"{out / 'result.npz'} and {out / 'summary.json'}"
-    try:
-        summ = json.loads((out / "summary.json").read_text())
-    except (OSError, ValueError):
-        return f"interrupted during the save: {pair} of this run were not written; {out} holds no loadable result"
-    mine = (
-        isinstance(summ, dict)
-        and summ.get("wall_time_s") == res.wall_time_s
-        and summ.get("steps") == res.steps
-        and summ.get("cycles") == res.cycles
-    )
-    if mine:
+    saved = _saved_run_id(out)
+    if saved == run_id:
         return f"interrupted at the end of the save: {pair} of this run were written"
-    return f"interrupted during the save: {pair} of this run were not written; {out} still holds the previous result"
+    return f"interrupted during the save: {pair} of this run were not written; {_left_in(out, run_id)}"
 
 
 def _report_shielded(res: Results, out: Path) -> int:
@@ -155,7 +187,9 @@ def _report_shielded(res: Results, out: Path) -> int:
 
     A held signal is said in one line when it arrives, and delivered after the report, so
     the exit code is that of the signal (130, 143). The third one aborts the save: the atomic
-    writers remove their temporary files and one line says what was not written.
+    writers remove their temporary files and one line says what was not written. While the
+    save waits for another process (a sweep) to release ``out``, one line says so and for whom,
+    and the first signal ends the wait: nothing has been written then.
     """
     from ..io import held_interrupts
 
@@ -168,13 +202,32 @@ def _report_shielded(res: Results, out: Path) -> int:
         sys.stderr.flush()
 
     held = None
+    waiting: dict[str, str | None] = {"holder": None}  # who the save is waiting for, while it waits
+    run_id = uuid.uuid4().hex
+
+    @contextlib.contextmanager
+    def while_waiting(holder: str) -> Iterator[None]:
+        sys.stderr.write(f"waiting for {holder} to release {out} before saving this run "
+                         "(Ctrl-C stops without saving it)\n")
+        sys.stderr.flush()
+        assert held is not None
+        waiting["holder"] = holder
+        held.abort_after = len(held.signals) + 1  # nothing is being written yet: the next signal stops the wait
+        yield
+        waiting["holder"] = None  # the lock is ours: from here the save is shielded as usual
+        held.abort_after = _ABORT_SAVE_AFTER
+
     try:
         with held_interrupts(on_hold=on_hold, abort_after=_ABORT_SAVE_AFTER) as held:
-            code = report(res, out)
+            code = report(res, out, run_id=run_id, while_waiting=while_waiting)
     except KeyboardInterrupt:
-        if held is None or len(held.signals) < _ABORT_SAVE_AFTER:  # not the abort: raised before the shield was up
+        if held is None or not held.aborted:  # not the abort: raised before the shield was up
             raise
-        sys.stderr.write(_after_aborted_save(res, out) + "\n")
+        if waiting["holder"] is not None:
+            sys.stderr.write(f"interrupted while waiting for {waiting['holder']} to release {out}: this run was not "
+                             f"saved; {_left_in(out, run_id)}\n")
+        else:
+            sys.stderr.write(_after_aborted_save(out, run_id) + "\n")
         held.deliver()
         return EXIT_SIGINT
     if held.signals:
@@ -227,6 +280,9 @@ def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | 
                 print("interrupted before the simulation started: no cycle to write", file=sys.stderr)
                 raise
             res = _interrupted_after_run(kept[-1], sc)
+    auto = res.meta.get("eps_auto")
+    if auto is not None:  # why this ε: the criterion of cyclic_arm.control.eps_auto
+        print(auto["reason"], file=sys.stderr)
     try:
         code = report(res, None) if not out else _report_shielded(res, Path(out))
     finally:

@@ -7,10 +7,11 @@ adds their parsers to the CLI's subparsers. Exit codes as in :mod:`.codes`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, TypeVar
@@ -96,21 +97,54 @@ def _task_table(sc, robot) -> str:
     return "\n".join(lines)
 
 
+@contextlib.contextmanager
+def _as_flags() -> Iterator[None]:
+    """A ConfigError of an API argument (``max_radius``) renamed to the command's flag (``--max-radius``)."""
+    try:
+        yield
+    except ConfigError as exc:
+        if exc.field in ("samples", "levels", "cycles", "max_radius"):
+            raise ConfigError(exc.message, field="--" + exc.field.replace("_", "-")) from None
+        raise
+
+
+def check_budget(sc, samples: int) -> None:
+    """Refuse a ``check`` whose slow plan is over the plan budget, before the robot is even loaded."""
+    from ..budgets import check_plan_samples
+
+    with _as_flags():
+        check_plan_samples(sc.cycle.r, samples)
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     """``cyclic-arm check SCENARIO``: the slow plan against the limits, before any simulation."""
-    from ..analysis.feasibility import check_plan, format_report
-    from ..analysis.singularity import NEAR_SINGULAR, manipulability
-    from ..scenario import build, load_scenario
+    from ..scenario import load_scenario
+    from .stages import Stages
 
     sc = load_scenario(args.scenario)
+    with Stages(f"check {sc.name}") as stages:
+        return _check(sc, args, stages)
+
+
+def _check(sc, args: argparse.Namespace, stages) -> int:
+    """The body of :func:`cmd_check`, naming each stage to ``stages``."""
+    from ..analysis.feasibility import check_plan, format_report
+    from ..analysis.singularity import NEAR_SINGULAR, manipulability
+    from ..scenario import build
+
+    check_budget(sc, args.samples)
+    auto = ' and predicting the largest eps for eps = "auto"' if sc.controller.eps == "auto" else ""
+    stages.stage(f"loading the robot, building the controller{auto}")
     # the slow plan is the joint points' own, on a surface too (its chart is checked below)
     built = build(replace(sc, constraint=None, forces=None))
     robot, ctrl = built.robot, built.controller
     if sc.task is not None:
         print(_task_table(sc, robot))
+    stages.stage(f"planning the slow solution ({args.samples} samples per interval, {robot.nv} joints)")
     rep = check_plan(ctrl, robot, samples=args.samples, disturbance=built.disturbance)
     print(format_report(rep))
     frame = sc.task.frame if sc.task is not None else (sc.constraint.frame if sc.constraint else robot.frame_names[-1])
+    stages.stage(f"manipulability of {frame!r} along the plan")
     man = manipulability(rep.plan, robot, frame)
     i = man.worst
     if man.rank == 0:
@@ -131,31 +165,52 @@ def cmd_check(args: argparse.Namespace) -> int:
               "large joint motions", file=sys.stderr)
     eps_ok = True
     if sc.constraint is not None:
+        stages.stage("the chart of the constraint at the points")
         _chart_warning(sc)
     else:
-        eps_ok = _eps_check(sc, robot, ctrl, built.options.eps)
+        stages.stage("predicting the largest eps on the first-order plant")
+        eps_ok = _eps_check(sc, robot, ctrl, built.options.eps, getattr(built, "eps_auto", None))
     if args.out:
         path = atomic_write_bytes(Path(args.out) / "plan.csv", _plan_csv(rep))
         print(f"wrote {path}")
     return EXIT_OK if rep.feasible and eps_ok else EXIT_INFEASIBLE
 
 
-def _eps_check(sc, robot, ctrl, eps: float) -> bool:
+def _eps_check(sc, robot, ctrl, eps: float, auto: dict | None = None) -> bool:
     """Print ρ of the cycle on the first-order plant at the scenario's ε and the predicted largest ε.
 
+    ``auto`` is the build's record of how ``eps = "auto"`` chose ε (with its ``predicted_limit``).
     Returns False when ε is beyond the prediction (ρ(ε) ≥ 1, or ε above the first crossing).
     """
     from ..control.epsilon_limit import epsilon_limit, format_limit
 
     if sc.controller.eps == "auto":
-        print(f'eps = "auto": {eps:.4g} (a fraction of the predicted largest eps)')
-    rep = epsilon_limit(ctrl, robot, eps, dt=sc.simulation.dt)
+        print(auto["reason"] if auto and auto.get("reason") else f'eps = "auto": {eps:.4g}')
+    # the eps-corrected law's "auto" limit rebuilds its maps at each ε: not the scan printed here
+    if auto is not None and "predicted_limit" in auto and sc.controller.law != "eps-corrected":
+        rep = _auto_limit(ctrl, robot, eps, float(auto["predicted_limit"]), sc.simulation.dt)
+    else:
+        rep = epsilon_limit(ctrl, robot, eps, dt=sc.simulation.dt)
     print(format_limit(rep))
     beyond = not rep.within or (rep.bounded and eps > rep.limit)
     if beyond:
         print(f"INFEASIBLE: eps = {eps:.4g} is beyond the predicted largest eps {rep.limit:.4g} for law "
               f"{rep.law!r}: the cycle is predicted to diverge")
     return not beyond
+
+
+def _auto_limit(ctrl, robot, eps: float, limit: float, dt: float):
+    """The :class:`~cyclic_arm.control.epsilon_limit.EpsilonLimit` of an ε that ``eps = "auto"`` chose.
+
+    Building the scenario has scanned for the largest ε already (``limit``, from its record): only ρ
+    at ε is left to compute, not the scan again, which is most of the work on a large arm.
+    """
+    from ..control.epsilon_limit import SEARCH_RANGE, EpsilonLimit, corrected_radius, first_order_plant
+
+    plant = first_order_plant(ctrl, robot, dt=dt)
+    lo, hi = SEARCH_RANGE
+    return EpsilonLimit(law=ctrl.law_name, eps=float(eps), radius=corrected_radius(ctrl.law, plant, eps),
+                        radius0=ctrl.slow_radius(), limit=limit, search=(lo, hi), bounded=limit < hi)
 
 
 def _chart_warning(sc) -> None:
@@ -187,14 +242,21 @@ def cmd_bases(args: argparse.Namespace) -> int:
     from ..scenario import load_scenario
     from ..studies.bases import compare_bases, format_bases
     from ..sweep.executors import open_executor
+    from .stages import Stages
 
     sc = load_scenario(args.scenario)
     names = [b.strip() for b in args.bases.split(",") if b.strip()]
-    note = _bases_eps(sc, names)
-    print(note, end="")  # before the simulations: the choice of ε is known, the rates take a while
-    with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler,
-                       warn=_warn) as ex:
-        rows = compare_bases(sc, names, executor=ex)
+    if not names:  # an empty table would pass for a comparison
+        raise ConfigError(f"must name at least one basis (comma-separated, e.g. poly3,min-energy), got {args.bases!r}",
+                          field="--bases")
+    with Stages(f"bases {sc.name}") as stages:
+        if sc.controller.eps == "auto":
+            stages.stage(f'predicting the largest eps of each of the {len(names)} bases for eps = "auto"')
+        note = _bases_eps(sc, names)
+        print(note, end="")  # before the simulations: the choice of ε is known, the rates take a while
+        with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler,
+                           warn=_warn) as ex:
+            rows = compare_bases(sc, names, executor=ex, progress=stages.stage)
     table = format_bases(rows)
     print(table, end="")
     text = note + "\n" + table
@@ -217,25 +279,38 @@ def _bases_eps(sc, names: list[str]) -> str:
     lines = ['eps = "auto", resolved for each basis:', ""]
     for b in names:
         _, auto = resolve_eps(replace(sc, controller=replace(sc.controller, basis=b)), robot)
-        lines.append(f"- {b}: eps = {auto['eps']:.4g} ({auto['fraction']:g} × the predicted largest eps "
-                     f"{auto['predicted_limit']:.4g})")
+        lines.append(f"- {b}: eps = {auto['eps']:.4g} ({auto['why']})")
     return "\n".join(lines) + "\n"
 
 
 def cmd_region(args: argparse.Namespace) -> int:
     """``cyclic-arm region SCENARIO``: Lyapunov function and sampled region of convergence."""
+    from ..scenario import load_scenario
+    from ..studies.region import check_region
+    from .stages import Stages
+
+    sc = load_scenario(args.scenario)
+    with _as_flags():
+        check_region(sc, levels=args.levels, samples=args.samples, max_radius=args.max_radius, cycles=args.cycles)
+    with Stages(f"region {sc.name}") as stages:
+        return _region(sc, args, stages)
+
+
+def _region(sc, args: argparse.Namespace, stages) -> int:
+    """The body of :func:`cmd_region`, naming each stage to ``stages``."""
     from ..analysis.lyapunov import lyapunov
-    from ..scenario import build, load_scenario
+    from ..scenario import build
     from ..scenario.build import load_scenario_robot, resolve_eps
     from ..studies.region import estimate_region
     from ..sweep.executors import open_executor
 
-    sc = load_scenario(args.scenario)
+    if sc.controller.eps == "auto":
+        stages.stage('predicting the largest eps for eps = "auto"')
     # "auto" resolved once, here: build and every sample then take the number
     sc, auto = resolve_eps(sc, load_scenario_robot(sc.robot))
     if auto is not None:
-        print(f'eps = "auto": {auto["eps"]:.4g} ({auto["fraction"]:g} × the predicted largest eps '
-              f'{auto["predicted_limit"]:.4g})')
+        print(auto["reason"])
+    stages.stage("building the controller and the Lyapunov function of the slow loop")
     ctrl = build(sc).controller
     lyap = lyapunov(ctrl)
     eig = np.linalg.eigvalsh(lyap.X)
@@ -246,7 +321,8 @@ def cmd_region(args: argparse.Namespace) -> int:
     with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler,
                        warn=_warn) as ex:
         est = estimate_region(sc, ctrl, levels=args.levels, samples=args.samples, max_radius=args.max_radius,
-                              cycles=args.cycles, seed=args.seed, executor=ex)
+                              cycles=args.cycles, seed=args.seed, executor=ex,
+                              progress=lambda done, total: stages.stage(f"simulating {done}/{total} initial errors"))
     est = replace(est, eps_auto=auto)  # it got the number: say where the number came from
     text = est.format()
     print(text)

@@ -8,6 +8,7 @@ its w_{h,k} into torques.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -71,6 +72,14 @@ class CyclicController:
         self.design = Design(self.targets, tuple(self.L), tuple(self.P), self.lifted)
         if law not in LAWS:
             raise ConfigError(f"unknown law {law!r}; valid: {', '.join(sorted(LAWS))}", field="controller.law")
+        if law_options is not None and not (
+            isinstance(law_options, Mapping) and all(isinstance(k, str) for k in law_options)
+        ):
+            raise ConfigError(
+                f"must be a mapping of option names to values (e.g. {{'use_start_state': False}}), got "
+                f"{type(law_options).__name__} {law_options!r:.60}",
+                field="law_options",
+            )
         opts = dict(law_options or {})
         if law == "paper":
             opts.setdefault("gain", gain)

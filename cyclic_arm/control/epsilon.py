@@ -37,7 +37,7 @@ from ..robot import Robot
 from ..slow.basis import Basis, gauss_nodes, iterated_integrals
 from .cyclic import CyclicController
 
-__all__ = ["corrected_maps", "first_order_end_state"]
+__all__ = ["corrected_maps", "corrected_maps_at", "first_order_end_state", "first_order_end_states"]
 
 _TRIPLE = ("position", "velocity", "acceleration")
 
@@ -59,13 +59,28 @@ class _Interval:
         self.I_end = [iterated_integrals(basis, self.delta, ends, j) for j in range(3)]
         self.lam_end = basis(self.delta, self.delta)
 
+        self._w: bytes | None = None
+        self._products: tuple[list[np.ndarray], list[np.ndarray]] = ([], [])
+
+    def products(self, w: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """([I_j w at the nodes], [I_j w at the ends]) for j = 0, 1, 2, kept for the last ``w``.
+
+        The Jacobian in the start state varies x with w fixed: 2N end states share one w.
+        """
+        key = np.asarray(w, float).tobytes()
+        if key != self._w:
+            self._products = ([i @ w for i in self.I], [i @ w for i in self.I_end])
+            self._w = key
+        return self._products
+
     @staticmethod
-    def state(t: np.ndarray, ints: list[np.ndarray], xs: np.ndarray, w: np.ndarray, n: int):
+    def state(t: np.ndarray, iw: list[np.ndarray], xs: np.ndarray, n: int):
+        """q, q̇, q̈ at times ``t`` from the start state ``xs`` and the products ``iw`` = [I_j w]."""
         qs, vs, acs = xs[:n], xs[n : 2 * n], xs[2 * n :]
         t = t[:, None]
-        q = qs + t * vs + 0.5 * t**2 * acs + ints[2] @ w
-        v = vs + t * acs + ints[1] @ w
-        a = acs + ints[0] @ w
+        q = qs + t * vs + 0.5 * t**2 * acs + iw[2]
+        v = vs + t * acs + iw[1]
+        a = acs + iw[0]
         return q, v, a
 
 
@@ -82,14 +97,21 @@ def first_order_end_state(
         eps: ε of the high-gain loop.
         accel_lag: lag τ_a of the acceleration measurement [s].
     """
+    return first_order_end_states(robot, iv, xs, w, (eps,), accel_lag)[0]
+
+
+def first_order_end_states(robot: Robot, iv: _Interval, xs: np.ndarray, w: np.ndarray, eps: tuple[float, ...],
+                           accel_lag: float = 0.0) -> list[np.ndarray]:
+    """:func:`first_order_end_state` at each ε of ``eps``, from one pass of RNEA (its terms do not depend on ε)."""
     n = robot.nv
-    q, v, a = _Interval.state(iv.nodes, iv.I, xs, w, n)
+    iw, iw_end = iv.products(w)
+    q, v, a = _Interval.state(iv.nodes, iw, xs, n)
     h_int = sum(wt * robot.inverse_dynamics(qi, vi, ai) for wt, qi, vi, ai in zip(iv.weights, q, v, a, strict=True))
-    qe, ve, ae = _Interval.state(iv.delta - iv.tau * np.arange(3.0), iv.I_end, xs, w, n)
+    qe, ve, ae = _Interval.state(iv.delta - iv.tau * np.arange(3.0), iw_end, xs, n)
     h = [robot.inverse_dynamics(qe[j], ve[j], ae[j]) for j in range(3)]
     h_dot = (3.0 * h[0] - 4.0 * h[1] + h[2]) / (2.0 * iv.tau)
     u_end = iv.lam_end @ w
-    return np.concatenate([qe[0] - eps * h_int, ve[0] - eps * h[0], ae[0] - eps * h_dot - accel_lag * u_end])
+    return [np.concatenate([qe[0] - e * h_int, ve[0] - e * h[0], ae[0] - e * h_dot - accel_lag * u_end]) for e in eps]
 
 
 def corrected_maps(
@@ -105,6 +127,8 @@ def corrected_maps(
     step: float = 1e-6,
 ) -> dict[str, list[np.ndarray]]:
     r"""Corrected maps L̃_k, P̃_k for the ``eps-corrected`` law, as its options ``{"L", "P"}``.
+
+    :func:`corrected_maps_at` gives them at several ε from one pass of RNEA.
 
     Args:
         robot: the robot model (the plant's, or an approximation of it).
@@ -126,9 +150,27 @@ def corrected_maps(
         ConfigError: a non-positive ε, a scale outside [0, 2], a negative lag, an unknown form, or a
             robot/cycle mismatch.
     """
+    return corrected_maps_at(robot, cycle, (eps,), basis=basis, scale=scale, form=form, accel_lag=accel_lag,
+                             panels=panels, step=step)[0]
+
+
+def corrected_maps_at(
+    robot: Robot,
+    cycle: Cycle,
+    eps: tuple[float, ...],
+    *,
+    basis: str | Basis = "poly3",
+    scale: float = 1.0,
+    form: str = "linear",
+    accel_lag: float = 0.0,
+    panels: int = 4,
+    step: float = 1e-6,
+) -> list[dict[str, list[np.ndarray]]]:
+    """:func:`corrected_maps` at each ε of ``eps``: the same numbers, with the RNEA terms computed once."""
     if form not in ("linear", "pade"):
         raise ConfigError(f"unknown form {form!r}; valid: linear, pade", field="controller.options.form")
-    positive_number(eps, "controller.eps")
+    for e in eps:
+        positive_number(e, "controller.eps")
     if not (np.isfinite(scale) and 0 <= scale <= MAX_SCALE):
         raise ConfigError(
             f"must be in [0, {MAX_SCALE:g}] (a fraction of the first-order term: 0 is no correction, "
@@ -143,7 +185,7 @@ def corrected_maps(
         raise ConfigError("the ε-correction is derived for Section 2's triple integrator", field="controller")
     d = ref.design
     w0 = d.nominal_controls()
-    big_l, big_p = [], []
+    out = [{"L": [], "P": []} for _ in eps]
     cache: dict[float, _Interval] = {}
     for k in range(d.r):
         delta = float(cycle.durations[k])
@@ -152,22 +194,25 @@ def corrected_maps(
         iv = cache[delta]
         xs = d.targets[k - 1]
 
-        def end(x: np.ndarray, w: np.ndarray, iv: _Interval = iv) -> np.ndarray:
-            return first_order_end_state(robot, iv, x, w, eps, accel_lag)
+        def end(x: np.ndarray, w: np.ndarray, iv: _Interval = iv) -> list[np.ndarray]:
+            return first_order_end_states(robot, iv, x, w, tuple(eps), accel_lag)
 
-        jx = np.zeros((d.N, d.N))
-        jw = np.zeros((d.N, d.N))
+        jx = [np.zeros((d.N, d.N)) for _ in eps]
+        jw = [np.zeros((d.N, d.N)) for _ in eps]
         for i in range(d.N):
             e = np.zeros(d.N)
             e[i] = step
-            jx[:, i] = (end(xs + e, w0[k]) - end(xs - e, w0[k])) / (2 * step)
-            jw[:, i] = (end(xs, w0[k] + e) - end(xs, w0[k] - e)) / (2 * step)
-        dl, dp = scale * (jx - d.L[k]), scale * (jw - d.P[k])  # ε L⁽¹⁾, ε P⁽¹⁾
-        if form == "linear":
-            big_l.append(d.L[k] + dl)
-            big_p.append(d.P[k] + dp)
-        else:
-            eye = np.eye(d.N)
-            big_l.append(np.linalg.solve(eye - dl @ np.linalg.inv(d.L[k]), d.L[k]))
-            big_p.append(d.P[k] @ np.linalg.inv(eye - np.linalg.solve(d.P[k], dp)))
-    return {"L": big_l, "P": big_p}
+            for j, (plus, minus) in enumerate(zip(end(xs + e, w0[k]), end(xs - e, w0[k]), strict=True)):
+                jx[j][:, i] = (plus - minus) / (2 * step)
+            for j, (plus, minus) in enumerate(zip(end(xs, w0[k] + e), end(xs, w0[k] - e), strict=True)):
+                jw[j][:, i] = (plus - minus) / (2 * step)
+        for j in range(len(eps)):
+            dl, dp = scale * (jx[j] - d.L[k]), scale * (jw[j] - d.P[k])  # ε L⁽¹⁾, ε P⁽¹⁾
+            if form == "linear":
+                out[j]["L"].append(d.L[k] + dl)
+                out[j]["P"].append(d.P[k] + dp)
+            else:
+                eye = np.eye(d.N)
+                out[j]["L"].append(np.linalg.solve(eye - dl @ np.linalg.inv(d.L[k]), d.L[k]))
+                out[j]["P"].append(d.P[k] @ np.linalg.inv(eye - np.linalg.solve(d.P[k], dp)))
+    return out

@@ -44,7 +44,7 @@ from ..laws import UpdateLaw
 from ..laws.base import affine_matrix
 from ..robot import Robot
 from .cyclic import CyclicController
-from .epsilon import corrected_maps
+from .epsilon import corrected_maps_at
 
 __all__ = ["SEARCH_RANGE", "EpsilonLimit", "FirstOrderPlant", "corrected_cycle_matrix", "corrected_radius",
            "epsilon_limit", "first_order_plant", "format_limit", "predicted_limit"]
@@ -89,8 +89,7 @@ def first_order_plant(ctrl: CyclicController, robot: Robot, *, dt: float = 1e-3)
     """
     lag = positive_number(dt, "simulation.dt", unit="s") / 2.0
     # the end state is affine in ε: two evaluations give the lag-only part and the slope
-    m1 = corrected_maps(robot, ctrl.cycle, 1.0, basis=ctrl.basis, accel_lag=lag)
-    m2 = corrected_maps(robot, ctrl.cycle, 2.0, basis=ctrl.basis, accel_lag=lag)
+    m1, m2 = corrected_maps_at(robot, ctrl.cycle, (1.0, 2.0), basis=ctrl.basis, accel_lag=lag)
     l1 = [b - a for a, b in zip(m1["L"], m2["L"], strict=True)]
     p1 = [b - a for a, b in zip(m1["P"], m2["P"], strict=True)]
     la = [a - s for a, s in zip(m1["L"], l1, strict=True)]

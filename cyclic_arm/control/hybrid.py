@@ -25,6 +25,7 @@ from ..constraint.chart import PARTITION_COND_LIMIT, Chart, choose_partition
 from ..constraint.decomposition import check_G
 from ..cycle import Cycle
 from ..errors import ConfigError, ConstraintError
+from ..inner.tangential import check_feedforward_gain
 from ..slow import Basis, hybrid_basis, hybrid_model
 from .cyclic import CyclicController
 from .layout import ErrorLayout
@@ -47,9 +48,17 @@ class HybridCycleController:
         law_options: extra law keyword arguments.
         independent: joints used as ζ; default: the partition best conditioned at
             every projected point.
+        tangential_feedforward: k ∈ [0, 1], the share of the tangential reaction measured by a
+            force/torque sensor (one tick late) that law (10) feeds forward,
+            f = law (10) − k r̂^t (:mod:`cyclic_arm.inner.tangential`); 0 (the default) is law (10)
+            as written. On a surface with Coulomb friction the update law converges with
+            k = 0.5 where it does not with k = 0 (docs/servo.md, "Coulomb friction on a
+            surface"). Our plant honours it. The ticked plants read no tangential force: a
+            scenario is refused there, but ``simulate`` on them runs law (10) without it.
 
     Attributes:
         joint_points: the projected q_k^d (r×n) [rad].
+        tangential_feedforward: the feed-forward gain k of the measured tangential reaction [1].
         forces: χ_k^d (r×m) [N].
         chart: the chart s̃ (its ``independent`` joints are ζ).
         cyclic: the composed :class:`CyclicController` on the stacked model.
@@ -67,8 +76,10 @@ class HybridCycleController:
         law: str = "paper",
         law_options: dict[str, Any] | None = None,
         independent: Sequence[int] | None = None,
+        tangential_feedforward: float = 0.0,
     ) -> None:
         n, m = constraint.n, constraint.m
+        self.tangential_feedforward = check_feedforward_gain(tangential_feedforward)
         raw = Cycle(np.asarray(points, float), np.asarray(durations, float))
         if raw.n != n:
             raise ConfigError(f"each point must have {n} joint values, got {raw.n}", field="cycle.points")

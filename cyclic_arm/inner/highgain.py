@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..checks import positive_number
+from ..checks import count, positive_number
 from ..slow.basis import Basis, iterated_integrals
 from .base import InnerLoop
 
@@ -26,7 +26,7 @@ class HighGainLoop(InnerLoop):
 
     def __init__(self, eps: float, n: int) -> None:
         self.eps = positive_number(eps, "controller.eps")
-        self.n = int(n)
+        self.n = count(n, "n", note="joints")
         self.damping = np.full(self.n, 1.0 / self.eps)
         self.eta = np.zeros(self.n)
         self.eta_dot = np.zeros(self.n)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
 from ..errors import ConfigError, RobotModelError
+from .obj import uniform_texture_coordinates
 from .urdf_xml import parse_urdf, read_urdf, read_urdf_text
 
 __all__ = [
@@ -356,7 +357,8 @@ def copy_meshes(
     The URDF is read once; its meshes pass the guard of :func:`survey_meshes` (same arguments
     and refusals); each found mesh (and each texture a Collada mesh names) is opened once
     without following links, its descriptor checked to be a regular file inside the roots, and
-    its bytes written under ``directory``. The returned URDF text names the copies, so that
+    its bytes written under ``directory`` (an OBJ mesh with its texture coordinates made uniform,
+    :func:`~cyclic_arm.robot.obj.uniform_texture_coordinates`). The returned URDF text names the copies, so that
     whatever loads it reads the bytes that were checked.
 
     Args:
@@ -385,6 +387,8 @@ def copy_meshes(
             data = _read_checked(path, allowed, name, urdf, "mesh")
             if path.suffix.lower() == ".dae":
                 data, _ = _copy_dae(data, path, directory, allowed, name, urdf)
+            elif path.suffix.lower() == ".obj":
+                data = uniform_texture_coordinates(data)  # the viewer cannot merge groups that disagree
             done[path] = _write_copy(directory, path, data)
         elem.set("filename", str(done[path]))
     return MeshCopies(survey=survey, urdf_text=ET.tostring(tree.getroot(), encoding="unicode"), directory=directory)

@@ -26,8 +26,8 @@ from ..constraint import (
     make_constraint,
 )
 from ..control.cyclic import CyclicController
+from ..control.eps_auto import auto_eps
 from ..control.epsilon import corrected_maps
-from ..control.epsilon_limit import predicted_limit
 from ..control.hybrid import HybridCycleController
 from ..disturbance import PeriodicTorque
 from ..errors import ConfigError
@@ -41,46 +41,45 @@ from ..sim.plants import PinocchioPlant, PlaneContact, TickPlant
 from .fields import number, string
 from .spec import RobotSpec, Scenario
 
-__all__ = ["AUTO_EPS_FRACTION", "Built", "build", "load_scenario_robot", "make_surface", "resolve_eps",
+__all__ = ["Built", "build", "load_scenario_robot", "make_surface", "resolve_eps",
            "run_scenario"]
 
-#: ``[controller] eps = "auto"`` takes this fraction of the predicted largest ε: the prediction
-#: is first order and linear, and near the limit the cycle converges too slowly to be useful
-#: (ρ → 1), so half of it keeps both a margin and a rate.
-AUTO_EPS_FRACTION = 0.5
-
 def resolve_eps(sc: Scenario, robot: Robot) -> tuple[Scenario, dict[str, Any] | None]:
-    """``sc`` with ``eps = "auto"`` replaced by :data:`AUTO_EPS_FRACTION` × the predicted limit.
+    """``sc`` with ``eps = "auto"`` replaced by the ε of :func:`~cyclic_arm.control.eps_auto.auto_eps`.
 
-    Returns the scenario (unchanged when ε is a number) and, for "auto", the record
-    ``{"fraction", "predicted_limit", "eps"}`` with ε and the limit in s/(kg m²)
-    (:func:`run_scenario` puts the same in the results' meta as ``eps_auto``, hence in
+    That is the largest ε predicted to need at most 25 % more cycles than the fastest ε, for
+    any law (the criterion is stated in :mod:`cyclic_arm.control.eps_auto`). Returns the
+    scenario (unchanged when ε is a number) and, for "auto", the record of
+    :meth:`~cyclic_arm.control.eps_auto.AutoEps.record` with its ``reason`` line
+    (:func:`run_scenario` puts it in the results' meta as ``eps_auto``, hence in
     summary.json). The studies and sweeps call it on their own, before any :func:`build`,
     to resolve "auto" once per controller instead of once per simulation.
 
     Raises:
-        ConfigError: "auto" with the ``eps-corrected`` law (its maps depend on ε), with a
-            ``[constraint]`` table, with points that do not fit the robot, or when no ε is
-            predicted to converge.
+        ConfigError: "auto" with a ``[constraint]`` table, with points that do not fit the
+            robot, or when no ε is predicted to converge.
     """
     if sc.controller.eps != "auto":
         return sc, None
     fld = "controller.eps"
-    if sc.controller.law == "eps-corrected":
-        raise ConfigError('"auto" is not available for law "eps-corrected" (its maps depend on ε)', field=fld)
     if sc.constraint is not None:
         raise ConfigError('"auto" is derived for the free arm only, not with a [constraint] table', field=fld)
     # called without build (studies, sweeps), points of the wrong size would reach the predictor's
     # matrices and fail there with no field; build has checked them already, and the check is cheap
     sc.cycle.check_limits(robot.lower, robot.upper)
+    opts = dict(sc.controller.options)
+    corrected = None
+    if sc.controller.law == "eps-corrected":
+        corrected = {"accel_lag": sc.simulation.dt / 2, **_corrected_options(opts)}
+        # a stand-in for the law's maps, which the predictor rebuilds at every ε it tries
+        opts.update(corrected_maps(robot, sc.cycle, 1e-3, basis=sc.controller.basis, **corrected))
     ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
-                            law_options=dict(sc.controller.options))
-    limit = float(predicted_limit(ctrl, robot, sc.simulation.dt))
-    if not limit > 0:
-        raise ConfigError("no ε is predicted to converge for this cycle and law; give eps as a number", field=fld)
-    eps = AUTO_EPS_FRACTION * limit
-    out = replace(sc, controller=replace(sc.controller, eps=eps))
-    return out, {"fraction": AUTO_EPS_FRACTION, "predicted_limit": limit, "eps": eps}
+                            law_options=opts)
+    ticks = PLANTS[sc.plant].can("ticks")  # the loop applied once per tick: ε ≥ dt (control/eps_auto.py)
+    chosen = auto_eps(ctrl, robot, sc.simulation.dt, corrected_options=corrected,
+                      floor=sc.simulation.dt if ticks else 0.0)
+    out = replace(sc, controller=replace(sc.controller, eps=chosen.eps))
+    return out, chosen.record()
 
 
 def load_scenario_robot(spec: RobotSpec) -> Robot:
@@ -99,6 +98,7 @@ class Built:
         plant: the plant of ``[plant]``, with its settings.
         disturbance: the ``[disturbance]`` torque, or None. inner: the inner loop of ``[sensors]``, or None.
         scenario: the scenario, with ε resolved.
+        eps_auto: for ``eps = "auto"``, the record of how ε was chosen (:func:`resolve_eps`), else None.
     """
 
     robot: Robot
@@ -108,6 +108,7 @@ class Built:
     disturbance: PeriodicTorque | None
     inner: InnerLoop | None
     scenario: Scenario
+    eps_auto: dict[str, Any] | None = None
 
 
 def _options(sc: Scenario, n: int) -> RunOptions:
@@ -127,7 +128,7 @@ def build(sc: Scenario) -> Built:
         raise ConfigError(f"each point must have {n} joint values (robot {robot.name!r} has {n} joints), "
                           f"got {sc.cycle.n}", field="cycle.points")
     sc.cycle.check_limits(robot.lower, robot.upper)
-    sc, _ = resolve_eps(sc, robot)
+    sc, auto = resolve_eps(sc, robot)
     options = _options(sc, n)
     dist = PeriodicTorque.build(n, **sc.disturbance) if sc.disturbance is not None else None
     if sc.constraint is not None:
@@ -136,7 +137,7 @@ def build(sc: Scenario) -> Built:
     else:
         ctrl, inner = _free(sc, robot)
         true = tangential = None
-    return Built(robot, ctrl, options, make_scenario_plant(sc, true, tangential), dist, inner, sc)
+    return Built(robot, ctrl, options, make_scenario_plant(sc, true, tangential), dist, inner, sc, auto)
 
 
 def _free(sc: Scenario, robot: Robot) -> tuple[CyclicController, InnerLoop | None]:
@@ -144,10 +145,7 @@ def _free(sc: Scenario, robot: Robot) -> tuple[CyclicController, InnerLoop | Non
     opts = dict(sc.controller.options)
     if sc.controller.law == "eps-corrected" and not {"L", "P"} <= set(opts):
         # a model-based law: its corrected maps come from the robot, which only the scenario knows
-        extra: dict[str, Any] = {k: number(opts.pop(k), f"controller.options.{k}") for k in ("scale", "accel_lag")
-                                 if k in opts}
-        if "form" in opts:
-            extra["form"] = string(opts.pop("form"), "controller.options.form")
+        extra = _corrected_options(opts)
         opts.update(corrected_maps(robot, sc.cycle, sc.controller.eps, basis=sc.controller.basis, **extra))
     ctrl = CyclicController(sc.cycle, gain=sc.controller.gain, basis=sc.controller.basis, law=sc.controller.law,
                             law_options=opts)
@@ -159,6 +157,15 @@ def _free(sc: Scenario, robot: Robot) -> tuple[CyclicController, InnerLoop | Non
         fit = {k: v for k, v in sc.sensors.items() if k in ("window", "degree")}
         inner = EncoderMeasurement(HighGainLoop(sc.controller.eps, robot.nv), encoder, dt=sc.simulation.dt, **fit)
     return ctrl, inner
+
+
+def _corrected_options(opts: dict[str, Any]) -> dict[str, Any]:
+    """The ``eps-corrected`` maps' options (``scale``, ``accel_lag``, ``form``), checked and taken out of ``opts``."""
+    extra: dict[str, Any] = {k: number(opts.pop(k), f"controller.options.{k}") for k in ("scale", "accel_lag")
+                             if k in opts}
+    if "form" in opts:
+        extra["form"] = string(opts.pop("form"), "controller.options.form")
+    return extra
 
 
 def make_surface(robot: Robot, kind: str, frame: str, geo: dict[str, Any]) -> FrameConstraint:
@@ -181,7 +188,8 @@ def _hybrid(sc: Scenario, robot: Robot) -> tuple[HybridCycleController, FrameCon
                           field="constraint.model.kind")
     ctrl = HybridCycleController(model, sc.cycle.points, forces, sc.cycle.durations, gain=sc.controller.gain,
                                  basis=sc.controller.basis, law=sc.controller.law,
-                                 law_options=sc.controller.options, independent=spec.independent)
+                                 law_options=sc.controller.options, independent=spec.independent,
+                                 tangential_feedforward=sc.controller.tangential_feedforward)
     parts = [ViscousFriction(true, spec.friction)] if spec.friction > 0 else []
     parts += [CoulombFriction(true, spec.coulomb)] if spec.coulomb > 0 else []
     tangential = None if not parts else parts[0] if len(parts) == 1 else SumOfReactions(parts)
@@ -251,9 +259,8 @@ def run_scenario(sc: Scenario, *, cycles: int | None = None, progress: Callable[
     with step_field():
         res = simulate(b.robot, b.controller, options, plant=b.plant, disturbance=b.disturbance, inner=b.inner)
     res.meta["scenario"] = sc.name
-    if sc.controller.eps == "auto":  # the ε the run used, and the prediction it is a fraction of
-        eps = options.eps
-        res.meta["eps_auto"] = {"fraction": AUTO_EPS_FRACTION, "predicted_limit": eps / AUTO_EPS_FRACTION, "eps": eps}
+    if b.eps_auto is not None:  # the ε the run used, and why it was chosen
+        res.meta["eps_auto"] = b.eps_auto
     res.meta["slow_radius"] = b.controller.slow_radius()
     if sc.constraint is not None:
         res.meta["friction"] = sc.constraint.friction

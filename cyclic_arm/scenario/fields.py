@@ -11,8 +11,8 @@ from typing import Any
 from ..checks import number, string
 from ..errors import ConfigError
 
-__all__ = ["GEOMETRY", "MAX_DEPTH", "MAX_FILE_BYTES", "MODEL_KEYS", "TABLES", "check_document", "number", "string",
-           "strings", "table", "vector"]
+__all__ = ["GEOMETRY", "MAX_DEPTH", "MAX_FILE_BYTES", "MODEL_KEYS", "TABLES", "check_document", "number", "per_joint",
+           "string", "strings", "table", "vector"]
 
 #: Largest scenario or sweep file [bytes]: a real one is a few KiB; a larger one would cost the
 #: parser time and memory (about 15 bytes of Python objects per byte of TOML) before any check.
@@ -25,13 +25,13 @@ MAX_DEPTH = 4
 TABLES = {
     "robot": {"name", "urdf", "package_dirs", "locked_joints", "gravity"},
     "cycle": {"points", "durations", "forces", "frame", "positions", "orientations", "seed"},
-    "controller": {"eps", "gain", "basis", "law", "options"},
+    "controller": {"eps", "gain", "basis", "law", "options", "tangential_feedforward"},
     "disturbance": {"amplitude", "offset", "phase", "period"},
     "simulation": {"cycles", "dt", "q0", "initial_offset", "initial_force", "start_in_equilibrium", "record",
                    "record_every", "divergence_bound", "divergence_growth", "step", "max_memory", "max_steps"},
     "sensors": {"resolution", "noise_std", "dropout", "seed", "window", "degree"},
     "plant": {"engine", "solref", "solimp", "friction", "contact_radius", "cone", "impratio", "solreffriction",
-              "force_law", "force_gain", "payload"},
+              "force_law", "force_gain", "payload", "approximation", "contact_stiffness", "contact_dissipation"},
     "constraint": {"kind", "frame", "normal", "center", "radius", "direction", "offset", "friction", "coulomb", "model",
                    "independent"},
     "viz": {"frames"},
@@ -81,6 +81,15 @@ def vector(val: Any, fld: str) -> tuple[float, ...]:
     if not isinstance(val, list):
         raise ConfigError(f"must be a list of numbers, got {type(val).__name__}", field=fld)
     return tuple(number(x, f"{fld}[{i}]") for i, x in enumerate(val))
+
+
+def per_joint(val: Any, fld: str) -> float | tuple[float, ...]:
+    """One finite number for every joint, or a list of them, one per joint (as the API's ``PeriodicTorque.build``)."""
+    if isinstance(val, list):
+        return vector(val, fld)
+    if isinstance(val, (int, float)) and not isinstance(val, bool):
+        return number(val, fld)
+    raise ConfigError(f"must be a number or a list of numbers, got {type(val).__name__}", field=fld)
 
 
 def strings(val: Any, fld: str) -> tuple[str, ...]:

@@ -21,11 +21,24 @@ import numpy as np
 
 from ..cycle import Cycle
 from ..errors import ConfigError
+from ..inner.tangential import check_feedforward_gain
 from ..robot.payload import Payload
 from ..sim.options import RunOptions
 from ..sim.plants import PLANTS
 from ..sim.steps import step_names
-from .fields import GEOMETRY, MAX_FILE_BYTES, MODEL_KEYS, TABLES, check_document, number, string, strings, table, vector
+from .fields import (
+    GEOMETRY,
+    MAX_FILE_BYTES,
+    MODEL_KEYS,
+    TABLES,
+    check_document,
+    number,
+    per_joint,
+    string,
+    strings,
+    table,
+    vector,
+)
 from .spec import ConstraintSpec, ControllerSpec, RobotSpec, Scenario
 from .task import parse_task, resolve_task
 
@@ -118,13 +131,14 @@ def parse_scenario(
         basis=string(ctl.get("basis", "poly3"), "controller.basis"),
         law=string(ctl.get("law", "paper"), "controller.law"),
         options=dict(opts),
+        tangential_feedforward=check_feedforward_gain(ctl.get("tangential_feedforward", 0.0)),
     )
 
     dis = table(doc, "disturbance", False)
     disturbance = None
     if "disturbance" in doc:
         disturbance = {
-            k: (vector(v, f"disturbance.{k}") if k != "period" else number(v, "disturbance.period", positive=True))
+            k: (per_joint(v, f"disturbance.{k}") if k != "period" else number(v, "disturbance.period", positive=True))
             for k, v in dis.items()
         }
 
@@ -176,6 +190,9 @@ def parse_scenario(
     contact = {k: (tuple(v) if isinstance(v, list) else v) for k, v in plant_tab.items()
                if k not in ("engine", "payload")} or None
     payload = parse_payload(plant_tab["payload"]) if "payload" in plant_tab else None
+    if controller.tangential_feedforward and constraint is None:
+        raise ConfigError("feeds forward the tangential reaction of a surface: it needs a [constraint] table",
+                          field="controller.tangential_feedforward")
     sc = Scenario(name, robot, cycle, controller, simulation, disturbance, base, sensors, constraint, forces, task,
                   contact=contact, payload=payload)
     if "viz" in doc:  # the viewers' [viz] table; its frames are checked against the robot (loaded only then)
@@ -251,6 +268,11 @@ def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario
     extra = sorted(set(sc.contact or {}) - cls.keys)
     if extra:
         takers = [name for name, other in PLANTS.items() if set(extra) <= other.keys]
+        if cls.can("plane-contact"):  # an engine with a contact of its own: the key is another engine's
+            where = f'set [plant] engine = "{takers[0]}"' if takers else "no plant takes them all"
+            verb = "is not a setting" if len(extra) == 1 else "are not settings"
+            raise ConfigError(f"[plant] {', '.join(extra)} {verb} of the {engine} plant's contact ({where})",
+                              field="plant")
         raise ConfigError(f"[plant] {', '.join(extra)} set(s) a MuJoCo contact or its servo's law; the {engine} "
                           f"plant's surface is rigid (set [plant] engine = \"{(takers or ['mujoco'])[0]}\")",
                           field="plant")
@@ -265,6 +287,10 @@ def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario
 
             contact_of(sc)  # its values are checked here, before any run
             force_law_of(sc)
+        if sc.controller.tangential_feedforward and not cls.can("tangential"):
+            raise ConfigError(f"controller.tangential_feedforward needs the tangential force read at the tool, "
+                              f"which the {engine} plant does not report; it runs on the pinocchio plant",
+                              field=field)
         for key, what in (("friction", "viscous"), ("coulomb", "Coulomb")):
             if getattr(sc.constraint, key) and not cls.can("tangential"):
                 raise ConfigError(f"constraint.{key} is our plant's {what} friction; on {engine} set "
@@ -305,22 +331,29 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def read_text_file(path: Path, kind: str) -> str:
-    """Text of a scenario or sweep file; ConfigError (field ``kind``) if it cannot be read."""
+    """Text of a scenario or sweep file; ConfigError (field ``kind``) if it cannot be read.
+
+    Read through :func:`~cyclic_arm.io.read_regular_file`: one descriptor, a regular file only (a
+    FIFO or a device such as ``/dev/zero`` is refused for what it is, never read), at most
+    ``MAX_FILE_BYTES`` (the parser needs about 15 times the file in memory).
+    """
+    from ..io import FileRefused, read_regular_file
+
     if path.is_dir():
         raise ConfigError(f"{str(path)!r} is a directory; give a {kind} .toml file", field=kind)
-    if not path.is_file():
-        raise ConfigError(f"{kind} file {str(path)!r} does not exist", field=kind)
     try:
-        size = path.stat().st_size
+        data = read_regular_file(path, limit=MAX_FILE_BYTES)
+    except FileNotFoundError:
+        raise ConfigError(f"{kind} file {str(path)!r} does not exist", field=kind) from None
+    except FileRefused as exc:
+        raise ConfigError(f"{kind} file {exc}", field=kind) from exc
     except OSError as exc:
-        raise ConfigError(f"cannot read {str(path)!r}: {exc}", field=kind) from exc
-    if size > MAX_FILE_BYTES:  # checked before reading: the parser would need ~15x the file in memory
-        raise ConfigError(f"{kind} file {str(path)!r} is {size} bytes, over the limit of {MAX_FILE_BYTES} bytes",
-                          field=kind)
+        raise ConfigError(f"cannot read {str(path)!r}: {exc.strerror or exc}", field=kind) from exc
     try:
-        return path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read {str(path)!r}: {exc}", field=kind) from exc
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"cannot read {str(path)!r}: not UTF-8 text ({exc.reason} at byte {exc.start})",
+                          field=kind) from exc
 
 
 def _geometry(tab: dict[str, Any], kind: str, prefix: str, base: dict[str, Any] | None = None) -> dict[str, Any]:

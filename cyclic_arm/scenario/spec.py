@@ -70,13 +70,18 @@ class RobotSpec:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """``[controller]``: ε, gain E_k = gain·I, basis, law name and law options."""
+    """``[controller]``: ε, gain E_k = gain·I, basis, law name and law options.
+
+    ``tangential_feedforward`` is k ∈ [0, 1] of law (10)'s feed-forward of the measured
+    tangential reaction (a hybrid cycle on a surface with friction; docs/servo.md).
+    """
 
     eps: float = 1e-3
     gain: float = 0.5
     basis: str = "poly3"
     law: str = "paper"
     options: dict[str, Any] = field(default_factory=dict)
+    tangential_feedforward: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..ik import Pose, plane_point, rpy_matrix, solve_points
+from ..ik.reach import check_reach
 from .fields import string, vector
 from .spec import ConstraintSpec, RobotSpec, TaskSpaceCycle
 
@@ -105,6 +106,7 @@ def resolve_task(request: TaskRequest, robot_spec: RobotSpec,
         ConfigError: a frame that differs from the constraint's, a position off the surface, a
             seed of the wrong size, or a point unreachable inside the joint limits.
     """
+    from ..budgets import check_lifted
     from .build import load_scenario_robot, make_surface
 
     if constraint is not None and request.frame not in (None, constraint.frame):
@@ -115,6 +117,8 @@ def resolve_task(request: TaskRequest, robot_spec: RobotSpec,
         raise ConfigError("missing key (the frame the positions are for, e.g. \"tool0\")", field="cycle.frame")
     targets = _targets(request, constraint)
     robot = load_scenario_robot(robot_spec)
+    check_reach(robot, frame, targets)  # a point no configuration reaches is refused before any IK iteration
+    check_lifted(len(targets), robot.nv, field="cycle.positions")  # before the inverse kinematics of every point
     rotations = [None] * len(targets) if request.orientations is None else [rpy_matrix(o) for o in request.orientations]
     surface = None if constraint is None else make_surface(robot, constraint.kind, frame, constraint.geometry)
     sol = solve_points(robot, frame, [Pose(p, rot) for p, rot in zip(targets, rotations, strict=True)],

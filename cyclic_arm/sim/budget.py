@@ -3,9 +3,11 @@
 A run stores r·N doubles of per-cycle data per cycle (states, torques, controls), keeps
 per interval a step buffer of (ns + 1)·width doubles (ns = δ/dt steps, width the state
 and torque columns of a step), and, when recording, (t, q, q̇, f) every ``record_every``
-steps. It integrates cycles·Σ ns steps. A setting that would exceed the budget (a tiny
-dt, a huge number of cycles or points) is refused up front with the estimate and the
-limit, instead of running out of memory or running for days.
+steps (and q̈, χ, r^t, d on a surface), twice: the recorded parts and the trajectory assembled
+from them are in memory together at the end of the run. It integrates cycles·Σ ns steps.
+A setting that would exceed the budget (a tiny dt, a huge number of cycles or points) is
+refused up front with the estimate and the limit, instead of running out of memory or
+running for days.
 
 The budget is :data:`DEFAULT_MAX_MEMORY` bytes and :data:`DEFAULT_MAX_STEPS` steps,
 overridable by the environment variables ``CYCLIC_ARM_MAX_MEMORY`` [bytes] and
@@ -55,7 +57,13 @@ def estimate(*, cycles: float, r: int, state_width: int, n: int, p: int, steps: 
     max_ns = max(steps) if len(steps) else 0
     buffers = (max_ns + 1) * (width + 5 * n + 1) * _DOUBLE  # step rows, time grid, feed-forward, torque, temporaries
     total_steps = float(cycles) * float(sum(steps))
-    traj = total_steps / max(1, record_every) * (1 + 3 * n) * _DOUBLE if record else 0.0
+    # a sample holds t, q, q̇ and f; on a surface (m = width − 3n constraint rows) also q̈, χ, r^t and d
+    m = max(width - 3 * n, 0)
+    per_sample = (1 + 3 * n) if m == 0 else (1 + 6 * n + m)
+    # the recorded parts and the copy that assembles them into one trajectory exist together
+    traj = 2 * total_steps / max(1, record_every) * per_sample * _DOUBLE if record else 0.0
+    # the recording is cut at a quarter of the budget (sim/core.py record_cap): parts and copy, half of it
+    traj = min(traj, 2 * (limits()[0] // 4))
     return Budget(memory=float(cycles) * per_cycle + buffers + traj, steps=total_steps, buffers=buffers,
                   cycle_steps=float(sum(steps)))
 

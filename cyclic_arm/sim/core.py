@@ -54,12 +54,13 @@ def keep_results() -> Iterator[list[Results]]:
 
 
 def record_cap() -> int:
-    """Bytes the recorded trajectory samples of one run may take: half the memory budget.
+    """Bytes the recorded trajectory samples of one run may take: a quarter of the memory budget.
 
-    Assembling the trajectory from its parts copies it once, so a cap of half the budget keeps
-    the parts and their copy within it.
+    Assembling the trajectory from its parts copies it once, so the parts and their copy take
+    at most half the budget, which is what the run's estimate counts for them
+    (:func:`~cyclic_arm.sim.budget.estimate`): a long recording is cut, never refused.
     """
-    return limits()[0] // 2
+    return limits()[0] // 4
 
 
 #: Bytes one cycle's arrays take beyond their doubles (four numpy headers and their list slots), roughly.
@@ -255,8 +256,8 @@ class Recorder:
             return
         self.recording = False
         self.note = (f"truncated at t = {t:.6g} s: {format_bytes(self.size)} of samples were kept, the cap of "
-                     f"half the memory budget is {format_bytes(self.cap)} (set CYCLIC_ARM_MAX_MEMORY [bytes] to "
-                     "raise it, or raise record_every)")
+                     f"a quarter of the memory budget is {format_bytes(self.cap)} (set CYCLIC_ARM_MAX_MEMORY "
+                     "[bytes] to raise it, or raise record_every)")
 
     def trajectory(self, assemble: Callable[[list[tuple[np.ndarray, ...]]], Trajectory]) -> tuple[Trajectory | None,
                                                                                                  bool]:

@@ -25,6 +25,7 @@ from ..constraint.base import Constraint
 from ..constraint.reaction import TangentialReaction
 from ..errors import LeftChartError, SimulationError
 from ..inner.hybrid import HybridHighGainLoop
+from ..inner.tangential import FedForwardReaction
 from ..results import HybridTrajectory
 from ..robot import Robot
 from .loop import ClosedLoop, IntervalReport, RunStopped
@@ -50,7 +51,9 @@ class ConstrainedArm(ClosedLoop):
         robot: the plant's arm (the controller's, or one carrying a payload).
         true: the true surface v.
         q0: initial configuration on v = 0 [rad].
-        tangential: r^t, or None.
+        tangential: r^t, or None. With the controller's ``tangential_feedforward`` k > 0 the step
+            sees r^t − k r̂^t (:class:`~cyclic_arm.inner.tangential.FedForwardReaction`); the
+            recorded motor torque includes −k r̂^t and the recorded r^t is the surface's.
         alpha: Baumgarte α [1/s]; projection_tol: |v(q)| [m] that triggers a projection.
         chart_limit: σ_max(J̃)/σ_min(J̃_D) beyond which the run stops.
     """
@@ -71,11 +74,15 @@ class ConstrainedArm(ClosedLoop):
         dep0 = int(chart.dependent[0])
         side = float(np.sign(model_c.jacobian(controller.joint_points[-1])[0, dep0])) if m == 1 else 1.0
         self.inner = HybridHighGainLoop(eps, chart.independent, n, m)
+        # law (10)'s feed-forward of the measured tangential reaction acts on the step as part of r^t
+        gain_ff = float(getattr(controller, "tangential_feedforward", 0.0))
+        self.feedforward = FedForwardReaction(tangential, gain_ff, n) if tangential is not None and gain_ff > 0 \
+            else None
         state_dist = disturbance if disturbance is not None and not disturbance.time_only else None
         self.step = make_step(opts.step, HybridProblem(robot, true, model_c, chart.independent, eps=eps, dt=dt,
                                                      alpha=alpha, chart_limit=chart_limit, side=side,
                                                      projection_tol=projection_tol, disturbance=state_dist,
-                                                     tangential=tangential))
+                                                     tangential=self.feedforward or tangential))
         self.step_name = self.step.name
         self.time_grids = {ns: dt * np.arange(1, ns + 1) for ns in set(self.steps)}
         self.f = np.zeros(n)
@@ -112,6 +119,8 @@ class ConstrainedArm(ClosedLoop):
         kuz = np.zeros((ns, n))  # (1/ε) u_ζ on I, 0 on D; the step may use it as scratch
         kuz[:, self.chart.independent] = gain * uz
         q_start, v_start = xq.copy(), np.abs(xv)
+        if self.feedforward is not None:
+            self.feedforward.begin(ns)
         try:
             rows = st.run(Grid(t0, step0, kuz, gain * uc, dgrid, record))
         except LeftChartError as exc:
@@ -127,12 +136,18 @@ class ConstrainedArm(ClosedLoop):
             raise RunStopped(f"singular constrained dynamics in cycle {h + 1}: {exc}") from exc
         Q, V, CHI = view(rows, "q"), view(rows, "v"), view(rows, "chi")
         F = inner.torques(view(rows, "jt"), uz, uc, V, CHI)
+        ff = None
+        if self.feedforward is not None:  # the motor torque includes the feed-forward; r^t is the surface's
+            ff = self.feedforward.applied
+            F += ff
         samples = None
         sel = np.arange(self.record_every - 1, ns, self.record_every) if record else None
         if sel is not None and sel.size:
             qs = np.vstack([q_start, Q[:-1]])[sel]  # q at the step start
             d_rec = view(rows, "d")[sel] if self.disturbance is not None else np.zeros((sel.size, n))
             rt_rec = view(rows, "rt")[sel] if self.tangential is not None else np.zeros((sel.size, n))
+            if ff is not None:
+                rt_rec = rt_rec - ff[sel]
             samples = (t0 + tg[sel], qs, view(rows, "vp")[sel], F[sel], view(rows, "a")[sel], CHI[sel], rt_rec,
                        d_rec)
         f_abs = np.maximum(np.abs(self.f), np.abs(F).max(axis=0))

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..checks import count
 from ..errors import BasisError, ConfigError
+from .expm import expm_grid, expm_grid_times
 
 __all__ = [
     "BASES",
@@ -185,28 +186,6 @@ class CallableBasis(Basis):
         return vals
 
 
-def expm_grid(A: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """e^{A s} for each s in ``s`` [s]: array (len(s), N, N).
-
-    A nilpotent A (a chain of integrators) uses the terminating series Σ_j A^j s^j / j!,
-    exact and vectorised; any other A falls back to :func:`scipy.linalg.expm` per point.
-    """
-    A = np.asarray(A, float)
-    s = np.atleast_1d(np.asarray(s, float))
-    nz = A.shape[0]
-    powers = [np.eye(nz)]
-    for _ in range(nz):
-        powers.append(powers[-1] @ A)
-    if not np.any(powers[nz]):
-        out = np.zeros((s.size, nz, nz))
-        for j in range(nz):
-            out += (s[:, None, None] ** j / factorial(j)) * powers[j][None]
-        return out
-    from scipy.linalg import expm
-
-    return np.array([expm(A * x) for x in s])
-
-
 def _triple_integrator_matrices(n: int) -> tuple[np.ndarray, np.ndarray]:
     """A, V of Section 2's triple integrator for n joints (the default slow model)."""
     eye, zero = np.eye(n), np.zeros((n, n))
@@ -243,8 +222,8 @@ class MinEnergyBasis(Basis):
 
     def evaluate(self, t: np.ndarray, delta: float) -> np.ndarray:
         """Vᵀ e^{Aᵀ(δ−t)} at times ``t`` [s]: array (len(t), m, N)."""
-        e = expm_grid(self.A, float(delta) - np.asarray(t, float))  # (T, N, N)
-        return np.swapaxes(e @ self.V, 1, 2)  # Vᵀ e^{Aᵀ s} = (e^{A s} V)ᵀ
+        e = expm_grid_times(self.A, float(delta) - np.asarray(t, float), self.V)  # (T, N, m)
+        return np.swapaxes(e, 1, 2)  # Vᵀ e^{Aᵀ s} = (e^{A s} V)ᵀ
 
 
 class LegendreBasis(Basis):
@@ -289,7 +268,7 @@ class LegendreBasis(Basis):
     def steering_map(self, delta: float) -> np.ndarray:
         """P_Φ = ∫₀^δ e^{A(δ−t)} V Φ(t) dt: array (N, m(D+1))."""
         nodes, weights = gauss_nodes(0.0, float(delta), self.panels)
-        e = expm_grid(self.A, float(delta) - nodes) @ self.V  # (Q, N, m)
+        e = expm_grid_times(self.A, float(delta) - nodes, self.V)  # (Q, N, m)
         return np.einsum("q,qnm,qmk->nk", weights, e, self.raw(nodes, delta))
 
     def mixing(self, delta: float) -> np.ndarray:

@@ -13,6 +13,7 @@ reproduces the ``min-energy`` input exactly: their rows agree to rounding.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 
@@ -45,16 +46,28 @@ def simulate_rate(scenario: Scenario) -> tuple[float, int | None, bool]:
     return convergence_rate(res), res.cycles_to(1e-6), bool(res.diverged)
 
 
-def compare_bases(scenario: Scenario, bases: list[str], *, executor: Executor | None = None) -> list[BasisRow]:
-    """Compare ``bases`` on ``scenario`` (the simulations may run on ``executor``)."""
+def compare_bases(scenario: Scenario, bases: list[str], *, executor: Executor | None = None,
+                  progress: Callable[[str], None] | None = None) -> list[BasisRow]:
+    """Compare ``bases`` on ``scenario`` (the simulations may run on ``executor``).
+
+    ``progress`` is called with the name of each stage as it starts (a plan per basis, then each
+    simulation as the previous one completes), for a caller that shows what is under way.
+    """
+    say = progress if progress is not None else (lambda _text: None)
     scs = [replace(scenario, controller=replace(scenario.controller, basis=b)) for b in bases]
     plans = []
-    for sc in scs:
+    for i, sc in enumerate(scs):
+        say(f"slow plan of basis {bases[i]!r} ({i + 1}/{len(scs)})")
         built = build(sc)
         ctrl = built.controller
         plan = slow_plan(ctrl, built.robot, disturbance=built.disturbance)
         plans.append((max(ctrl.P_cond), plan))
-    sims = list(executor.map(simulate_rate, scs)) if executor is not None else [simulate_rate(s) for s in scs]
+    say(f"simulating the {len(scs)} bases (0/{len(scs)} done)")
+    runs = executor.map(simulate_rate, scs) if executor is not None else map(simulate_rate, scs)
+    sims = []
+    for i, sim in enumerate(runs):  # in order: each result comes as soon as it and those before it are done
+        sims.append(sim)
+        say(f"simulating the {len(scs)} bases ({i + 1}/{len(scs)} done)")
     return [
         BasisRow(b, cond, plan.total_energy, float(np.max(plan.peak("tau"))), float(np.max(plan.peak("v"))), *sim)
         for b, (cond, plan), sim in zip(bases, plans, sims, strict=True)

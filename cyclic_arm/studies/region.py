@@ -12,6 +12,7 @@ With ``eps = "auto"`` the ε is resolved once for the study, as a run resolves i
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from typing import Any
@@ -19,13 +20,20 @@ from typing import Any
 import numpy as np
 
 from ..analysis.lyapunov import lyapunov
+from ..budgets import check_simulations
 from ..checks import count, positive_number
 from ..control.cyclic import CyclicController
+from ..control.eps_auto import AUTO_SLACK
 from ..errors import ConfigError
 from ..scenario import run_scenario
 from ..scenario.build import load_scenario_robot, resolve_eps
 
-__all__ = ["LevelSample", "RegionEstimate", "estimate_region", "run_offset"]
+__all__ = ["MAX_RADIUS", "LevelSample", "RegionEstimate", "check_region", "estimate_region", "run_offset"]
+
+#: Largest extent of the sampled level sets [rad, or m on a prismatic joint]: an initial error of
+#: 100 rad is 16 turns of a joint, beyond any basin worth estimating, and V(e) ∝ |e|² overflows
+#: long before 1e300.
+MAX_RADIUS = 100.0
 
 
 @dataclass(frozen=True)
@@ -57,8 +65,7 @@ class RegionEstimate:
         eps: ε of the simulations [s/(kg m²)]; cycles: cycles simulated per sample.
         shrink: a sample converged when it did not diverge and its last cycle's position
             error is ≤ shrink × its peak error over the run.
-        eps_auto: when the scenario said ``eps = "auto"``, how ε was chosen: the record
-            ``{"fraction", "predicted_limit", "eps"}`` of
+        eps_auto: when the scenario said ``eps = "auto"``, how ε was chosen: the record of
             :func:`~cyclic_arm.scenario.build.resolve_eps`; None when ε was given.
     """
 
@@ -70,11 +77,12 @@ class RegionEstimate:
     eps_auto: dict[str, Any] | None = None
 
     def eps_text(self) -> str:
-        """ε of the simulations, and for "auto" the fraction of the predicted largest ε it is."""
+        """ε of the simulations, and for "auto" the criterion and the predicted largest ε."""
         a = self.eps_auto
         if a is None:
             return f"ε = {self.eps:g}"
-        return f'ε = {self.eps:.4g} ("auto": {a["fraction"]:g} × the predicted largest ε {a["predicted_limit"]:.4g})'
+        return (f'ε = {self.eps:.4g} ("auto": within {100 * AUTO_SLACK:.0f} % of the fastest predicted rate; '
+                f'ρ < 1 up to {a["predicted_limit"]:.4g})')
 
     def format(self) -> str:
         """Table of the levels and the estimate."""
@@ -103,6 +111,29 @@ def run_offset(scenario, offset: tuple[float, ...], cycles: int) -> tuple[bool, 
     return bool(res.diverged), float(e[-1]), float(np.max(e))
 
 
+def check_region(scenario, *, levels: int, samples: int, max_radius: float, cycles: int,
+                 max_steps: float | None = None) -> None:
+    """Refuse a region study over its budget, before any work.
+
+    Its levels × samples simulations of ``cycles`` cycles take the step budget of one run
+    (:func:`~cyclic_arm.budgets.check_simulations`).
+
+    Raises:
+        ConfigError: a bad count, ``max_radius`` beyond :data:`MAX_RADIUS`, or too many steps in all
+            (naming ``samples`` or ``levels``, whichever is larger).
+    """
+    for name, val in (("levels", levels), ("samples", samples), ("cycles", cycles)):
+        count(val, name)
+    positive_number(max_radius, "max_radius", unit="rad")
+    if max_radius > MAX_RADIUS:
+        raise ConfigError(f"must be at most {MAX_RADIUS:g} rad (an initial error of {MAX_RADIUS:g} rad is 16 turns of "
+                          f"a joint), got {max_radius:g}", field="max_radius")
+    dt = float(scenario.simulation.dt)
+    per_cycle = sum(max(1, round(float(d) / dt)) for d in scenario.cycle.durations)
+    check_simulations(float(levels) * float(samples), float(cycles) * per_cycle,
+                      field="samples" if samples >= levels else "levels", max_steps=max_steps)
+
+
 def estimate_region(
     scenario,
     controller: CyclicController,
@@ -114,6 +145,7 @@ def estimate_region(
     shrink: float = 0.1,
     seed: int = 0,
     executor: Executor | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> RegionEstimate:
     """Sample initial errors on growing level sets of V and simulate each.
 
@@ -133,13 +165,13 @@ def estimate_region(
             not |e|, is the reference).
         seed: seed of the directions.
         executor: runs the simulations (None: serially here).
+        progress: called with (done, total) simulations, first (0, total), as they complete.
 
     Raises:
-        ConfigError: a bad argument, or an ``eps = "auto"`` that cannot be resolved.
+        ConfigError: a bad argument, a study over the budget (:func:`check_region`), or an
+            ``eps = "auto"`` that cannot be resolved.
     """
-    for name, val in (("levels", levels), ("samples", samples), ("cycles", cycles)):
-        count(val, name)
-    positive_number(max_radius, "max_radius", unit="rad")
+    check_region(scenario, levels=levels, samples=samples, max_radius=max_radius, cycles=cycles)
     if not (0 < shrink < 1):
         raise ConfigError(f"must be in (0, 1), got {shrink!r}", field="shrink")
     auto = None
@@ -160,7 +192,14 @@ def estimate_region(
         offsets.append(d * scale[:, None])
     flat = [tuple(e) for block in offsets for e in block]
     args = ([scenario] * len(flat), flat, [int(cycles)] * len(flat))
-    outcomes = list(executor.map(run_offset, *args)) if executor is not None else list(map(run_offset, *args))
+    runs = executor.map(run_offset, *args) if executor is not None else map(run_offset, *args)
+    outcomes = []
+    if progress is not None:
+        progress(0, len(flat))
+    for res in runs:
+        outcomes.append(res)
+        if progress is not None:
+            progress(len(outcomes), len(flat))
     out, best, ok_so_far, i = [], 0.0, True, 0
     for c, block in zip(cs, offsets, strict=True):
         conv, worst = 0, 0.0

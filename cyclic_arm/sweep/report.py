@@ -6,7 +6,10 @@ from typing import Any
 
 from ..plots.sweep import RATE_CLIP, amplitude_label, plot_sweep
 
-__all__ = ["RATE_CLIP", "format_markdown", "plot_sweep"]
+__all__ = ["RATE_CLIP", "REPORT_FILES", "format_markdown", "plot_sweep"]
+
+#: The report files a sweep writes beside ``sweep.csv``; a new sweep removes them when it starts.
+REPORT_FILES = ("sweep.md", "sweep.png")
 
 
 def format_markdown(rows: list[dict[str, Any]], *, note: str | None = None) -> str:

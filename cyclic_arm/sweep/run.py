@@ -22,9 +22,11 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import io
 import operator
 import os
+import stat
 from array import array
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, Executor, Future, wait
@@ -40,7 +42,8 @@ from ..errors import ConfigError, CyclicArmError, SimulationError
 from ..io import atomic_write_bytes, block_interrupts, locked_directory, staged_file, unblock_interrupts
 from ..scenario import Scenario, run_scenario
 from ..scenario.build import load_scenario_robot, resolve_eps
-from .executors import executor_slots, limit_blas_threads
+from .executors import executor_slots, limit_blas_threads, one_blas_thread
+from .report import REPORT_FILES
 from .spec import SweepPoint, SweepSpec
 
 __all__ = [
@@ -114,17 +117,24 @@ class SweepInterrupted(KeyboardInterrupt):
         completed: the number of completed runs (the rows of ``sweep.csv``).
         dropped: the indices of the runs under way, abandoned and not written.
         total: the sweep's number of combinations.
+        lost: the indices of the runs lost with a worker before the interrupt (not written either).
     """
 
-    def __init__(self, rows: list[dict[str, Any]], completed: int, dropped: list[int], total: int) -> None:
+    def __init__(
+        self, rows: list[dict[str, Any]], completed: int, dropped: list[int], total: int, lost: list[int] | None = None
+    ) -> None:
         super().__init__(completed, total)
         self.rows, self.completed, self.dropped, self.total = rows, completed, dropped, total
+        self.lost = sorted(lost or [])
 
     def __str__(self) -> str:
-        return (
+        text = (
             f"interrupted: {self.completed} of {self.total} runs completed; {len(self.dropped)} under way "
             "dropped, not written"
         )
+        if self.lost:
+            text += f"; {len(self.lost)} lost with a worker before the interrupt (indices {_indices(self.lost)})"
+        return text
 
 
 class SweepIncomplete(SimulationError):
@@ -227,11 +237,18 @@ def validate(spec: SweepSpec) -> AutoEps:
                 if robot is not None and (g, b) not in auto:
                     ctl = replace(sc.controller, eps="auto", gain=g, basis=b)
                     _, auto[(g, b)] = resolve_eps(replace(sc, controller=ctl), robot)
-                CyclicController(sc.cycle, gain=g, basis=b, law=sc.controller.law, law_options=sc.controller.options)
+                if not _maps_from_the_robot(sc):
+                    CyclicController(sc.cycle, gain=g, basis=b, law=sc.controller.law,
+                                     law_options=sc.controller.options)
             except CyclicArmError as exc:
                 fld = _sweep_field(exc.field, eps_field)
                 raise type(exc)(f"{exc.message} (gain {g:g}, basis {b!r})", field=fld) from exc
     return auto
+
+
+def _maps_from_the_robot(sc) -> bool:
+    """Whether the law is ``eps-corrected`` without its maps: each run's build computes them at its ε."""
+    return sc.controller.law == "eps-corrected" and not {"L", "P"} <= set(sc.controller.options)
 
 
 def _sweep_field(fld: str | None, eps_field: str) -> str | None:
@@ -240,7 +257,7 @@ def _sweep_field(fld: str | None, eps_field: str) -> str | None:
         return "sweep.basis"
     if fld == "controller.eps":
         return eps_field
-    if fld is not None and fld.startswith(("robot", "cycle.")):  # the arm or its points: not the sweep's
+    if fld is not None and fld.startswith(("robot", "cycle.", "controller.options.")):  # not a [sweep] key
         return fld
     return "sweep.gain"  # the gain, or a law option checked together with it
 
@@ -295,17 +312,40 @@ class _LiveCSV:
                 field="--out",
             ) from exc
         try:
+            # a previous sweep's report would stand beside this sweep's rows if this one ends
+            # without its own (interrupted, killed, or too large for a report): it goes first
+            for name in REPORT_FILES:
+                _remove_file(path.parent / name)
             atomic_write_bytes(path, _line(COLUMNS))  # a previous sweep's file is replaced at once, never mixed in
             self.fd: int | None = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC)
+            self.size = os.fstat(self.fd).st_size  # [bytes] the complete lines written so far
         except BaseException:
             self._lock.close()
             raise
 
     def append(self, row: dict[str, Any]) -> None:
-        """Append ``row`` with one ``write``: a line is in the file whole or not at all."""
-        view = memoryview(_line(_cell(row[c]) for c in COLUMNS))
-        while view:  # a regular file takes a short line at once; loop anyway on a short write
-            view = view[os.write(self.fd, view) :]
+        """Append ``row`` with one ``write``: a line is in the file whole or not at all.
+
+        A write that stops short (a full disk takes part of a line, then refuses the rest) is
+        undone: the file is cut back to its last complete line (shrinking takes no space), and
+        the OSError (ENOSPC) names the file.
+
+        Raises:
+            OSError: the line could not be written whole; the file holds the lines before it.
+        """
+        line = _line(_cell(row[c]) for c in COLUMNS)
+        try:
+            written = os.write(self.fd, line)
+            if written != len(line):
+                raise OSError(
+                    errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (wrote {written} of the row's {len(line)} bytes)"
+                )
+        except OSError as exc:
+            os.ftruncate(self.fd, self.size)
+            if exc.filename is None:
+                exc.filename = str(self.path)
+            raise
+        self.size += written
 
     def publish(self) -> int:
         """Close the file and put its rows in index order (atomically, fsync'd); return the row count."""
@@ -316,6 +356,15 @@ class _LiveCSV:
             return _sort_csv(self.path)
         finally:
             self._lock.close()
+
+
+def _remove_file(path: Path) -> None:
+    """Remove ``path`` unless it is a directory (a link is removed, never followed)."""
+    try:
+        if not stat.S_ISDIR(os.lstat(path).st_mode):
+            path.unlink()
+    except FileNotFoundError:
+        pass
 
 
 def _sort_csv(path: Path) -> int:
@@ -452,15 +501,16 @@ def run_sweep(
         if progress is not None:
             progress(0, total)  # the sweep has started: its checks passed, its sweep.csv is fresh
         if executor is None:
-            for p in resolved_points(spec, auto):
-                current[:] = [p.index]
-                row = run_point(spec.scenario, p)
-                block_interrupts()  # the finished row is written and counted, or listed as dropped
-                try:
-                    current.clear()
-                    done(row)
-                finally:
-                    unblock_interrupts()
+            with one_blas_thread():  # many small runs here: threaded BLAS would only spin
+                for p in resolved_points(spec, auto):
+                    current[:] = [p.index]
+                    row = run_point(spec.scenario, p)
+                    block_interrupts()  # the finished row is written and counted, or listed as dropped
+                    try:
+                        current.clear()
+                        done(row)
+                    finally:
+                        unblock_interrupts()
         else:
             _run_parallel(spec.scenario, resolved_points(spec, auto), executor, bound, running, done, lost, causes)
     except KeyboardInterrupt as exc:
@@ -471,7 +521,7 @@ def run_sweep(
             del running[fut]
         dropped = sorted([*current, *running.values()])
         completed = live.publish() if live is not None else state["done"]
-        raise SweepInterrupted(sorted(rows, key=lambda r: r["index"]), completed, dropped, total) from exc
+        raise SweepInterrupted(sorted(rows, key=lambda r: r["index"]), completed, dropped, total, lost) from exc
     except BaseException:
         for fut in running:
             fut.cancel()

@@ -11,11 +11,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..checks import positive_number
+from ..checks import is_number, positive_number
 from ..errors import ConfigError
 from ..results import Results
 
-__all__ = ["CycleClip", "cycle_clips", "default_cycles", "parse_show_cycles"]
+__all__ = ["MAX_FPS", "MAX_FRAMES", "CycleClip", "cycle_clips", "default_cycles", "parse_show_cycles"]
+
+#: Highest frame rate of a clip [1/s]: beyond it no screen shows the frames, the page only grows.
+MAX_FPS = 1000.0
+#: Most frames of all the clips together: each frame is a set of scene commands in the page.
+MAX_FRAMES = 10_000
 
 
 @dataclass(frozen=True)
@@ -89,6 +94,9 @@ def cycle_clips(
     if tr is None or tr.t.size == 0:
         raise ConfigError("the run has no recorded trajectory; simulate with record=True", field="results.trajectory")
     positive_number(fps, "fps", unit="frames/s")
+    if fps > MAX_FPS:
+        raise ConfigError(f"must be at most {MAX_FPS:g} frames/s (a page of more frames only grows), got {fps!r}",
+                          field="fps")
     if res.durations is None:
         raise ConfigError("the results carry no interval durations", field="results.durations")
     durations = np.asarray(res.durations, float)
@@ -99,11 +107,23 @@ def cycle_clips(
         if force.ndim not in (1, 2) or force.shape[0] != tr.t.shape[0]:
             raise ConfigError(f"force must have shape {tr.t.shape} (or (T, m)) like trajectory.t, got {force.shape}",
                               field="force")
+    if cycles is not None and (isinstance(cycles, (str, bytes)) or not isinstance(cycles, Sequence)):
+        raise ConfigError(f"must be a sequence of cycle numbers, got {type(cycles).__name__} {cycles!r}",
+                          field="cycles")
     cycles = default_cycles(res.cycles) if cycles is None else tuple(cycles)
+    if not cycles:
+        raise ConfigError("must name at least one cycle", field="cycles")
     for h in cycles:
+        if not is_number(h) or int(h) != h:
+            raise ConfigError(f"cycle numbers are integers, got {type(h).__name__} {h!r}", field="cycles")
         if not 1 <= h <= res.cycles:
             raise ConfigError(f"cycle {h} is not among the {res.cycles} completed cycles", field="--show-cycles")
+    cycles = tuple(int(h) for h in cycles)
     period = float(durations.sum())
+    frames = len(cycles) * (int(np.floor(min(period * fps, 1e18))) + 1)  # before any frame is allocated
+    if frames > MAX_FRAMES:
+        raise ConfigError(f"{len(cycles)} cycle(s) of {period:g} s at {fps:g} frames/s make {frames} frames, over the "
+                          f"limit of {MAX_FRAMES}; lower fps or show fewer cycles", field="fps")
     clips = []
     for h in cycles:
         t0 = (h - 1) * period

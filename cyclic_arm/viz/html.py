@@ -16,6 +16,8 @@ import meshcat
 import meshcat.animation as manim
 import numpy as np
 
+from ..checks import count
+from ..errors import ConfigError
 from ..io import atomic_write_bytes
 from ..results import Results
 from ..robot import Robot
@@ -24,7 +26,8 @@ from .overlay import ConstraintOverlay
 from .recorder import SceneRecorder
 from .scene import ROOT, CycleScene, marker_points
 
-__all__ = ["AnimatedScene", "InlineScene", "animated_scene", "export_html", "show"]
+__all__ = ["MAX_HEIGHT", "MAX_REPETITIONS", "AnimatedScene", "InlineScene", "animated_scene", "check_scene_arguments",
+           "export_html", "show"]
 
 
 @dataclass
@@ -83,6 +86,7 @@ def animated_scene(
             :func:`~cyclic_arm.viz.scene.default_trace_frames`.
         repetitions: how many times the animation loops when the page plays it.
     """
+    check_scene_arguments(robot, res, repetitions=repetitions, ghosts=ghosts)
     force = None if overlay is None else overlay.force
     clips: list[CycleClip] = cycle_clips(res, cycles, fps=fps, force=force)
     recorder = SceneRecorder()
@@ -104,6 +108,33 @@ def animated_scene(
             i += 1
     vis.set_animation(anim, play=True, repetitions=int(repetitions))
     return AnimatedScene(recorder, vis, scene, i, fps)
+
+
+#: Most loops of a page's animation, and the tallest inline frame [px]: beyond them a value is a typo.
+MAX_REPETITIONS, MAX_HEIGHT = 10**6, 10**5
+
+
+def check_scene_arguments(robot: Robot, res: Results, *, repetitions: int = 1, ghosts: bool = False) -> None:
+    """Refuse, before anything is drawn, an arm of other joints than the results' and a meaningless option.
+
+    Raises:
+        ConfigError: ``robot`` is not a Robot or has another number of joints than ``res``,
+            ``res`` is not Results, ``repetitions`` is not an integer in
+            1..:data:`MAX_REPETITIONS`, or ``ghosts`` is not a bool.
+    """
+    if not isinstance(robot, Robot):
+        raise ConfigError(f"must be a Robot (cyclic_arm.load_robot), got {type(robot).__name__}", field="robot")
+    if not isinstance(res, Results):
+        raise ConfigError(f"must be Results (cyclic_arm.simulate, Results.load), got {type(res).__name__}",
+                          field="results")
+    if robot.nv != res.nv:  # a variant of the same arm (another name, no meshes) is drawn as well
+        raise ConfigError(f"the results are of {res.robot!r} ({res.nv} joints), not of {robot.name!r} ({robot.nv} "
+                          "joints): give the robot that was simulated", field="robot")
+    count(repetitions, "repetitions", note="loops of the animation")
+    if repetitions > MAX_REPETITIONS:
+        raise ConfigError(f"must be at most {MAX_REPETITIONS}, got {repetitions!r}", field="repetitions")
+    if not isinstance(ghosts, (bool, np.bool_)):
+        raise ConfigError(f"must be True or False, got {type(ghosts).__name__} {ghosts!r}", field="ghosts")
 
 
 def export_html(
@@ -128,6 +159,9 @@ class InlineScene:
     """
 
     def __init__(self, page: str, height: int = 480) -> None:
+        count(height, "height", unit="px")
+        if height > MAX_HEIGHT:
+            raise ConfigError(f"must be at most {MAX_HEIGHT} [px], got {height!r}", field="height")
         self.page = page
         self.height = int(height)
 
@@ -150,4 +184,5 @@ def show(robot: Robot, res: Results, *, height: int = 480, **options) -> InlineS
         height: height of the iframe [px].
         options: as for :func:`animated_scene` (``cycles``, ``fps``, ``overlay``, ...).
     """
+    count(height, "height", unit="px")  # before the scene is drawn
     return InlineScene(animated_scene(robot, res, **options).html(), height=height)

@@ -7,7 +7,7 @@
   marked interrupted, and the summary says what was not computed.
 - Ctrl-C or SIGTERM during the save, once or twice: the save is completed, then exit 130
   (143); the third one aborts the save, and one line says what was not written.
-- The recording itself is capped at half the memory budget; the summary says where it stops.
+- The recording itself is capped at a quarter of the memory budget; the summary says where it stops.
 
 The interrupts are real signals (``signal.raise_signal``) sent from inside the step they
 interrupt, through the real CLI (:func:`main`), in this process; one test sends them to a
@@ -148,17 +148,18 @@ def test_a_third_ctrl_c_aborts_the_save_and_says_what_was_not_written(tmp_path, 
 
 
 def test_a_save_aborted_after_its_last_write_says_the_pair_was_written(tmp_path, monkeypatch, capsys):
-    import cyclic_arm.results as results_mod
+    from cyclic_arm.io import StagedFile
 
-    real = results_mod.atomic_write_json
+    real = StagedFile.commit
 
-    def write_then_interrupt(path, obj):
-        written = real(path, obj)
-        for _ in range(3):
-            signal.raise_signal(signal.SIGINT)
+    def commit_then_interrupt(self):
+        written = real(self)
+        if self.path.name == "summary.json":  # the save's last step
+            for _ in range(3):
+                signal.raise_signal(signal.SIGINT)
         return written
 
-    monkeypatch.setattr(results_mod, "atomic_write_json", write_then_interrupt)
+    monkeypatch.setattr(StagedFile, "commit", commit_then_interrupt)
     out = tmp_path / "out"
     assert main(["run", _scenario(tmp_path), "--out", str(out)]) == 130
     assert "interrupted at the end of the save: " in capsys.readouterr().err
@@ -266,8 +267,8 @@ def test_out_of_memory_while_the_trajectory_is_saved_saves_the_cycles(tmp_path, 
     assert _temporaries(out) == []
 
 
-def test_the_recording_is_capped_at_half_the_memory_budget(tmp_path, monkeypatch, capsys):
-    """6 cycles of 3000 samples of (t, q, q̇, f) [7 doubles] need 1.0 MB; a 1.4 MB budget caps them at 0.7 MB."""
+def test_the_recording_is_capped_at_a_quarter_of_the_memory_budget(tmp_path, monkeypatch, capsys):
+    """6 cycles of 3000 samples of (t, q, q̇, f) [7 doubles] need 1.0 MB; a 1.4 MB budget caps them at 0.35 MB."""
     monkeypatch.setenv("CYCLIC_ARM_MAX_MEMORY", str(1_400_000))
     out = tmp_path / "out"
     assert main(["run", _scenario(tmp_path, cycles=6, record=True), "--out", str(out)]) == 0
@@ -277,7 +278,7 @@ def test_the_recording_is_capped_at_half_the_memory_budget(tmp_path, monkeypatch
     assert res.cycles == 6 and not res.interrupted
     traj = res.trajectory
     kept = sum(a.nbytes for a in (traj.t, traj.q, traj.v, traj.tau))
-    assert 0 < kept <= 700_000
+    assert 0 < kept <= 350_000
     assert traj.t.size < 6 * 3000
     stop = float(res.meta["trajectory_incomplete"].split("t = ")[1].split(" s")[0])
     assert traj.t[-1] == pytest.approx(stop, abs=1e-9)  # the samples end where the note says
@@ -346,10 +347,8 @@ def test_double_ctrl_c_of_a_subprocess_during_a_multi_second_save(tmp_path):
     for line in proc.stdout:  # the last line before the save
         if line.startswith("max joint-limit violation"):
             break
-    t_second = time.monotonic()
     os.kill(proc.pid, signal.SIGINT)
     proc.wait(timeout=120)
-    save_time = time.monotonic() - t_second
     reader.join(timeout=10)
     text = "".join(stderr)
     assert proc.returncode == 130, text
@@ -359,7 +358,11 @@ def test_double_ctrl_c_of_a_subprocess_during_a_multi_second_save(tmp_path):
     samples = 0 if res.trajectory is None else res.trajectory.t.size
     assert res.cycles * 3000 <= samples < (res.cycles + 1) * 3000, samples  # with the interrupted cycle's intervals
     assert _temporaries(out) == []
-    assert save_time > 0.2, save_time  # the second Ctrl-C did arrive during the save, not after it
+    # the second Ctrl-C did arrive during the save, not after it: only the save's shield says
+    # "finishing the save" (the first interrupt stopped the cycles, outside the shield), and it says
+    # it once, for one held signal
+    held = [line for line in text.splitlines() if line.startswith("interrupt: finishing the save into")]
+    assert len(held) == 1 and "interrupt 2 more times to abort it" in held[0], text
 
 
 def test_load_refuses_an_npz_without_its_summary(tmp_path):

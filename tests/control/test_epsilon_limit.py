@@ -66,7 +66,7 @@ def test_check_exits_4_on_ur10_at_eps_1e3_and_the_run_diverges(tmp_path, capsys)
     assert res.diverged or res.final()["position"] > 1e-6  # what check predicted, measured
 
 
-def test_eps_auto_runs_at_half_the_prediction_and_records_it(tmp_path, capsys):
+def test_eps_auto_records_the_chosen_eps_and_converges(tmp_path, capsys):
     scen = tmp_path / "ur10.toml"
     _ur10_scenario(scen, '"auto"')
     assert main(["check", str(scen)]) == EXIT_OK
@@ -75,9 +75,8 @@ def test_eps_auto_runs_at_half_the_prediction_and_records_it(tmp_path, capsys):
     meta = json.loads((tmp_path / "out" / "summary.json").read_text())
     auto = meta["eps_auto"] if "eps_auto" in meta else meta["meta"]["eps_auto"]
     limit = epsilon_limit(_controller(UR10_POINTS), ca.load_robot("ur10"), 1e-3).limit
-    assert auto["fraction"] == 0.5
     assert auto["predicted_limit"] == pytest.approx(limit, rel=1e-9)
-    assert auto["eps"] == pytest.approx(0.5 * limit, rel=1e-9)
+    assert 0 < auto["eps"] <= 0.5 * limit and auto["fraction"] == pytest.approx(auto["eps"] / limit)
     res = ca.Results.load(tmp_path / "out")
     assert not res.diverged and res.final()["position"] < 1e-6
 

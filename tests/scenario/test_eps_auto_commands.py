@@ -7,11 +7,10 @@ import re
 import pytest
 from problems import scenario_text
 
-from cyclic_arm import CyclicController, load_robot
+from cyclic_arm import load_robot
 from cyclic_arm.cli.app import main
-from cyclic_arm.control.epsilon_limit import predicted_limit
 from cyclic_arm.scenario import parse_scenario
-from cyclic_arm.scenario.build import AUTO_EPS_FRACTION
+from cyclic_arm.scenario.build import resolve_eps
 
 #: The paper arm's 3-point cycle, 3 cycles, with ε chosen by "auto".
 AUTO = scenario_text(cycles=3).replace("eps = 0.001", 'eps = "auto"')
@@ -20,9 +19,12 @@ NUM = r"([0-9.]+(?:e[+-]?[0-9]+)?)"
 
 
 def auto_eps(basis: str = "poly3", gain: float = 0.5) -> float:
-    """ε of "auto" for the paper arm's cycle, derived here from the predictor itself [s/(kg m²)]."""
-    ctrl = CyclicController(parse_scenario(AUTO).cycle, gain=gain, basis=basis, law="paper")
-    return AUTO_EPS_FRACTION * float(predicted_limit(ctrl, load_robot("two_link_paper"), 1e-3))
+    """ε of "auto" for the paper arm's cycle, as ``run`` resolves it [s/(kg m²)]: every command must agree."""
+    from dataclasses import replace
+
+    sc = parse_scenario(AUTO)
+    sc = replace(sc, controller=replace(sc.controller, basis=basis, gain=gain))
+    return resolve_eps(sc, load_robot("two_link_paper"))[1]["eps"]
 
 
 def test_check_with_auto_prints_the_eps_it_checked(tmp_path, capsys):

@@ -52,3 +52,15 @@ def test_prismatic_joints_are_never_taken_for_degrees(tmp_path):
 <joint name="slide" type="prismatic"><parent link="base"/><child link="cart"/><axis xyz="1 0 0"/>
 <limit lower="-100" upper="100" effort="100" velocity="10"/></joint></robot>""")
     assert _prepared(ca.load_robot(str(urdf)), [[0.0], [50.0], [-40.0]]) == []  # metres, not radians
+
+
+def test_the_cli_prints_the_hint_as_one_warning_line(tmp_path, capsys):
+    from cyclic_arm.cli import main
+
+    path = tmp_path / "degrees.toml"
+    path.write_text('[robot]\nname = "double_pendulum_continuous"\n[cycle]\n'
+                    "points = [[0.0, 0.0], [30.0, 45.0], [10.0, 20.0]]\ndurations = [1.0, 1.0, 1.0]\n"
+                    "[simulation]\ncycles = 1\n")
+    assert main(["run", str(path)]) == 0  # legal, so it runs
+    err = [line for line in capsys.readouterr().err.splitlines() if "degrees" in line or "Warning" in line]
+    assert len(err) == 1 and err[0].startswith("warning: the cycle takes joint 'joint1' from 0 to 30 rad"), err

@@ -6,15 +6,13 @@ import importlib
 import re
 from dataclasses import replace
 
-import numpy as np
 import pytest
 from problems import scenario_text
 
 from cyclic_arm import CyclicController, load_robot
 from cyclic_arm.cli.app import main
-from cyclic_arm.control.epsilon_limit import predicted_limit
+from cyclic_arm.control.eps_auto import auto_eps
 from cyclic_arm.scenario import parse_scenario
-from cyclic_arm.scenario.build import AUTO_EPS_FRACTION
 from cyclic_arm.studies.region import estimate_region
 
 #: The module, not the function ``cyclic_arm.scenario.build`` that its package exports under the same name.
@@ -27,21 +25,21 @@ def expected_auto(gain: float = 0.5, basis: str = "poly3") -> tuple[float, float
     """(predicted limit, ε) of "auto" for the paper arm's cycle, derived here from the predictor itself."""
     sc = parse_scenario(AUTO)
     ctrl = CyclicController(sc.cycle, gain=gain, basis=basis, law="paper")
-    limit = float(predicted_limit(ctrl, load_robot("two_link_paper"), 1e-3))
-    return limit, AUTO_EPS_FRACTION * limit
+    chosen = auto_eps(ctrl, load_robot("two_link_paper"), 1e-3)
+    return chosen.limit, chosen.eps
 
 
 @pytest.fixture
 def count_predictions(monkeypatch):
     """Count the calls of the predictor that ``resolve_eps`` makes (serial runs: all in this process)."""
     calls = []
-    real = build_module.predicted_limit
+    real = build_module.auto_eps
 
     def counting(*args, **kwargs):
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(build_module, "predicted_limit", counting)
+    monkeypatch.setattr(build_module, "auto_eps", counting)
     return calls
 
 
@@ -52,9 +50,10 @@ def test_estimate_region_resolves_auto_once_and_runs_at_that_eps(count_predictio
     est = estimate_region(sc, ctrl, levels=1, samples=2, max_radius=0.1, cycles=3)
     assert len(count_predictions) == 1  # once for the study, not once per simulated sample
     assert est.eps == pytest.approx(eps, rel=1e-12)
-    assert est.eps_auto == pytest.approx({"fraction": AUTO_EPS_FRACTION, "predicted_limit": limit, "eps": eps},
-                                         rel=1e-12)
-    assert f"ε = {eps:.4g} (\"auto\": {AUTO_EPS_FRACTION:g} × the predicted largest ε {limit:.4g})" in est.format()
+    assert est.eps_auto["eps"] == pytest.approx(eps, rel=1e-12)
+    assert est.eps_auto["predicted_limit"] == pytest.approx(limit, rel=1e-12)
+    told = f"ε = {eps:.4g} (\"auto\": within 25 % of the fastest predicted rate; ρ < 1 up to {limit:.4g})"
+    assert told in est.format()
     # the samples ran at that ε: the same study at the number gives the same outcomes
     fixed = replace(sc, controller=replace(sc.controller, eps=eps))
     ref = estimate_region(fixed, ctrl, levels=1, samples=2, max_radius=0.1, cycles=3)
@@ -73,16 +72,17 @@ def test_region_command_with_eps_auto_prints_and_writes_the_eps_it_used(tmp_path
     limit, eps = expected_auto()
     text = (tmp_path / "region.txt").read_text()
     for where in (out, text):
-        m = re.search(r"ε = ([0-9.e+-]+) \(\"auto\": 0\.5 × the predicted largest ε ([0-9.e+-]+)\)", where)
+        m = re.search(r"ε = ([0-9.e+-]+) \(\"auto\": within 25 % of the fastest predicted rate; ρ < 1 up to "
+                      r"([0-9.e+-]+)\)", where)
         assert m is not None, where
         assert float(m.group(1)) == pytest.approx(eps, rel=1e-3)  # printed to 4 digits
         assert float(m.group(2)) == pytest.approx(limit, rel=1e-3)
-    assert np.isclose(eps, 0.5 * limit)
+    assert eps <= 0.5 * limit
 
 
-def test_region_with_auto_and_the_corrected_law_is_one_line(tmp_path, capfd):
+def test_region_with_auto_and_a_bad_corrected_option_is_one_line(tmp_path, capfd):
     f = tmp_path / "bad.toml"
-    f.write_text(AUTO.replace('basis = "poly3"', 'basis = "poly3"\nlaw = "eps-corrected"'))
+    f.write_text(AUTO.replace('basis = "poly3"', 'basis = "poly3"\nlaw = "eps-corrected"\noptions = { scale = 9.0 }'))
     assert main(["region", str(f), "--levels", "1", "--samples", "1", "--cycles", "2", "--workers", "1"]) == 2
-    err = capfd.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: controller.eps:"), err
+    err = [line for line in capfd.readouterr().err.strip().splitlines() if line.startswith(("error", "Traceback"))]
+    assert len(err) == 1 and err[0].startswith("error: controller.options.scale:"), err

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from cyclic_arm.viz.browser import find_chromium, screenshot
+from cyclic_arm.viz.browser import check_page, find_chromium, screenshot
 from cyclic_arm.viz.html import animated_scene
 
 pytestmark = [
@@ -34,6 +34,7 @@ def shots(tmp_path_factory, two_link_robot, short_run, two_link_scenario):
     scene.vis["cyclic_arm/arm"].set_property("visible", False)  # same page, arm hidden
     (d / "background.html").write_text(scene.html())
     return {
+        "page": d / "run.html",
         "early": _png(screenshot(d / "run.html", d / "early.png", virtual_time_ms=1000, size=SIZE)),
         "late": _png(screenshot(d / "run.html", d / "late.png", virtual_time_ms=2200, size=SIZE)),
         "background": _png(screenshot(d / "background.html", d / "bg.png", virtual_time_ms=1000, size=SIZE)),
@@ -57,3 +58,8 @@ def test_the_animation_moves(shots):
     # outside the arm's region nothing but the arm moves: the corners stay the same
     corner = (slice(0, 40), slice(0, 40))
     assert _changed(shots["early"][corner], shots["late"][corner]).sum() == 0
+
+
+def test_the_page_runs_without_an_uncaught_exception_or_a_console_error(shots):
+    report = check_page(shots["page"], virtual_time_ms=2200, size=SIZE)
+    assert report.ok, report.summary()

@@ -5,7 +5,7 @@
     ticked           TickPlant and run_ticks: an engine driven by a servo, tick by tick
     pinocchio_ticks  "pinocchio-ticks": our dynamics one tick at a time (the servo path's reference)
     mujoco           "mujoco": MuJoCo's own integrator and its soft plane contact
-    drake            "drake": Drake's discrete MultibodyPlant (free arms)
+    drake            "drake": Drake's discrete MultibodyPlant (free arms, and its point contact with a plane)
     engine_model     the URDF every engine loads, and the B(q)/g(q) check at load
     contact          PlaneContact, the geometry and soft-contact settings of a plane contact
 

@@ -74,6 +74,9 @@ class Plant(ABC):
             return f"the {name} plant runs free arms only"
         if not run.constrained and not self.can("free"):
             return f"the {name} plant runs constrained arms only"
+        if run.constrained and getattr(run.controller, "tangential_feedforward", 0.0) and not self.can("tangential"):
+            return (f"the {name} plant reads no tangential reaction at the tool: law (10) would run without the "
+                    "controller's tangential_feedforward; it runs on the pinocchio plant")
         if run.inner is not None and not self.can("inner-loops"):
             return (f"the {name} plant runs the high-gain loop of ε only; a given inner loop "
                     f"({type(run.inner).__name__}) runs on the pinocchio plant")

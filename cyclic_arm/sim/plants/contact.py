@@ -17,19 +17,29 @@ weakly damped friction reference does not.
 The normal force χ [N] is read after each step with ``mj_contactForce`` as a force sensor
 would read it: the component along n of the force the plane exerts on the arm, so that
 χ > 0 is a push of the arm on the surface, the convention of (7) with v = n'p − offset.
+
+The same contact on Drake (the ``"drake"`` plant) is a half-space at the same place and the same
+sphere, in Drake's point contact (hydroelastic off): ``contact_stiffness`` [N/m] and
+``contact_dissipation`` (Hunt–Crossley) [s/m] are the combined values of the pair, ``friction``
+the combined Coulomb coefficient, and ``approximation`` Drake's discrete contact approximation
+(``DiscreteContactApproximation``). MuJoCo ignores these three Drake settings and Drake ignores
+``solref``, ``solimp``, ``cone``, ``impratio`` and ``solreffriction``; the scenario parser
+refuses each on the plant that ignores it (the plants' ``keys``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ...constraint import FrameConstraint, make_constraint
 from ...errors import ConfigError
 
-__all__ = ["CONES", "DEFAULT_FRICTION", "DEFAULT_SOLIMP", "DEFAULT_SOLREF", "DEFAULT_SOLREFFRICTION", "PlaneContact"]
+__all__ = ["APPROXIMATIONS", "CONES", "DEFAULT_DISSIPATION", "DEFAULT_FRICTION", "DEFAULT_SOLIMP", "DEFAULT_SOLREF",
+           "DEFAULT_SOLREFFRICTION", "DEFAULT_STIFFNESS", "PlaneContact", "contact_advice"]
 
 #: MuJoCo's default soft-contact parameters (its ``<geom>``, ``<pair>`` and ``<option>`` defaults).
 DEFAULT_SOLREF = (0.02, 1.0)
@@ -37,6 +47,11 @@ DEFAULT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
 DEFAULT_FRICTION = 1.0
 DEFAULT_SOLREFFRICTION = (0.0, 0.0)  # (0, 0): the friction dimensions take solref
 CONES = ("pyramidal", "elliptic")
+#: Drake's discrete contact approximations, by their ``[plant] approximation`` names.
+APPROXIMATIONS = ("tamsi", "sap", "similar", "lagged")
+#: Drake's point contact of the pair: stiffness [N/m] (0.4 mm deep at 10 N) and Hunt–Crossley dissipation [s/m].
+DEFAULT_STIFFNESS = 2.5e4
+DEFAULT_DISSIPATION = 10.0
 
 
 def _finite(values, count: int, field: str) -> tuple[float, ...]:
@@ -73,6 +88,9 @@ class PlaneContact:
         cone: MuJoCo's friction cone, ``"pyramidal"`` (its default) or ``"elliptic"``.
         impratio: ratio of the friction to the normal impedance (> 0; MuJoCo's default 1).
         solreffriction: the friction dimensions' reference, as ``solref``; (0, 0) takes ``solref``.
+        approximation: Drake's discrete contact approximation, one of :data:`APPROXIMATIONS`.
+        contact_stiffness: Drake's point-contact stiffness of the pair [N/m] > 0.
+        contact_dissipation: Drake's Hunt–Crossley dissipation of the pair [s/m] ≥ 0.
     """
 
     frame: str
@@ -85,6 +103,9 @@ class PlaneContact:
     cone: str = "pyramidal"
     impratio: float = 1.0
     solreffriction: tuple[float, float] = DEFAULT_SOLREFFRICTION
+    approximation: str = "lagged"
+    contact_stiffness: float = DEFAULT_STIFFNESS
+    contact_dissipation: float = DEFAULT_DISSIPATION
 
     def __post_init__(self) -> None:
         n = np.asarray(_finite(self.normal, 3, "constraint.normal"))
@@ -110,10 +131,30 @@ class PlaneContact:
         fr = self.friction
         if isinstance(fr, bool) or not isinstance(fr, (int, float)) or not (math.isfinite(fr) and 0 <= fr <= 10):
             raise ConfigError(f"must be a number in [0, 10], got {fr!r}", field="plant.friction")
+        if self.approximation not in APPROXIMATIONS:
+            raise ConfigError(f"must be one of {', '.join(APPROXIMATIONS)} (Drake's discrete contact "
+                              f"approximations), got {self.approximation!r}", field="plant.approximation")
+        for name, low in (("contact_stiffness", 0.0), ("contact_dissipation", None)):
+            x = getattr(self, name)
+            bad = isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
+            if bad or (x <= low if low is not None else x < 0) or x > 1e12:
+                bound = "> 0 N/m" if low is not None else ">= 0 s/m"
+                raise ConfigError(f"must be a number {bound} (at most 1e12), got {x!r}", field=f"plant.{name}")
+            object.__setattr__(self, name, float(x))
         object.__setattr__(self, "solref", ref)
         object.__setattr__(self, "solimp", imp)
         object.__setattr__(self, "solreffriction", fref)
         object.__setattr__(self, "impratio", float(imp_ratio))
+
+    def settings(self, engine: str) -> dict[str, Any]:
+        """The settings ``engine`` (``"mujoco"`` or ``"drake"``) uses, for ``Results.meta`` (JSON-able)."""
+        if engine == "drake":
+            return {"approximation": self.approximation, "stiffness_N_per_m": self.contact_stiffness,
+                    "dissipation_s_per_m": self.contact_dissipation, "friction": self.friction,
+                    "radius": self.radius}
+        return {"solref": list(self.solref), "solimp": list(self.solimp), "friction": self.friction,
+                "radius": self.radius, "cone": self.cone, "impratio": self.impratio,
+                "solreffriction": list(self.solreffriction)}
 
     def surface(self, robot) -> FrameConstraint:
         """The plane as the constraint v(q) = n'p(q) − offset on ``robot``'s frame (the true surface of the contact)."""
@@ -131,3 +172,28 @@ class PlaneContact:
             half = 0.5 * math.atan2(s, c)
             quat = np.r_[math.cos(half), math.sin(half) * axis / s]
         return n * (self.offset - self.radius), quat
+
+
+#: The contacts measured to lift a sliding tip (docs/generated/friction.md: off the surface on 40–80 % of
+#: the first interval's ticks at μ = 0.5 and 1, where Drake's "lagged" and TAMSI stay on for every tick).
+_LIFTING = {("mujoco", None), ("drake", "sap"), ("drake", "similar")}
+_MEASURED = "with sliding friction this cycle failed on every engine measured, docs/generated/friction.md"
+
+
+def contact_advice(engine: str, contact: PlaneContact | None, off_share: float) -> str | None:
+    """What would work when a constrained run on ``engine`` failed, the tip off the surface ``off_share`` of the run.
+
+    The advice is the measured one of ``docs/generated/friction.md``; None without friction,
+    where the contact is not the known cause.
+    """
+    if contact is None or contact.friction == 0:
+        return None
+    key = (engine, None if engine == "mujoco" else contact.approximation)
+    if key in _LIFTING:
+        what = "MuJoCo's convex contact" if engine == "mujoco" else f'Drake\'s "{contact.approximation}" approximation'
+        switch = '[plant] engine = "drake", approximation = "lagged"' if engine == "mujoco" else \
+            '[plant] approximation = "lagged"'
+        return f"{what} lifts a sliding tip; {switch} keeps it on, and friction = 0 converges ({_MEASURED})"
+    if off_share < 0.05:
+        return f"the contact kept the tip on; friction = 0 converges ({_MEASURED})"
+    return f"friction = 0 converges ({_MEASURED})"

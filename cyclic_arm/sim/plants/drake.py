@@ -9,6 +9,17 @@ the plant's own step (its unrestricted update, ``CalcForcedUnrestrictedUpdate``)
 without a ``Simulator``. At load, B(q) (``CalcMassMatrix``) and g(q) (``−CalcGravityGeneralizedForces``)
 are checked against Pinocchio. A payload is a welded point-mass body, as on MuJoCo.
 
+With a :class:`~.contact.PlaneContact` the plant sits in a diagram with a ``SceneGraph``: a
+``HalfSpace`` on the world at n'x = offset − r and a ``Sphere`` of radius r on the constrained
+frame's link, centred on the frame, so that they touch exactly when the frame is on the surface,
+v(q) = 0, as on MuJoCo. The contact is Drake's point contact (``ContactModel.kPoint``,
+hydroelastic off) with the pair's stiffness, Hunt–Crossley dissipation and Coulomb coefficient
+(each geometry gets twice the stiffness and the same dissipation and friction, which Drake's
+combination rules turn into the pair's values), solved by the contact's ``approximation``. The
+normal force χ is read from the contact results (``get_contact_results_output_port``) of the
+step just taken: the results at the state the step starts from, under its torque, are the
+impulse of that step, as MuJoCo's ``mj_contactForce`` after ``mj_step`` reads its solve.
+
 Drake's time step is fixed when the plant is finalised: this plant runs the nominal tick only
 (no jittered ticks; a missed tick is two steps under one torque). ``drake`` is the extra
 ``cyclic_arm[drake]``.
@@ -16,32 +27,54 @@ Drake's time step is fixed when the plant is finalised: this plant runs the nomi
 
 from __future__ import annotations
 
+import logging
 import xml.etree.ElementTree as ET
+from types import SimpleNamespace
 from typing import ClassVar
 
 import numpy as np
 
 from ...errors import ConfigError
+from ...results import Results
 from ...robot import Robot
 from ...robot.payload import Payload, with_payload
 from .base import Engine
 from .contact import PlaneContact
-from .engine_model import check_dynamics, engine_urdf
+from .engine_model import check_dynamics, engine_urdf, record_repairs
 from .mujoco_payload import payload_body
 from .ticked import TickPlant
 
-__all__ = ["DrakeEngine", "DrakePlant"]
+__all__ = ["DrakeEngine", "DrakePlant", "explicit_damping_bound"]
 
 
-def _drake():
+def _drake() -> SimpleNamespace:
+    """The pydrake names the engine uses, or the one-line error naming the extra."""
     try:
+        from pydrake.geometry import AddContactMaterial, HalfSpace, ProximityProperties, Sphere
         from pydrake.math import RigidTransform, RotationMatrix
         from pydrake.multibody.parsing import Parser
-        from pydrake.multibody.plant import MultibodyPlant
+        from pydrake.multibody.plant import (
+            AddMultibodyPlantSceneGraph,
+            ContactModel,
+            CoulombFriction,
+            DiscreteContactApproximation,
+            MultibodyPlant,
+        )
         from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+        from pydrake.systems.framework import DiagramBuilder
     except ImportError as exc:
         raise ConfigError("the Drake plant needs drake: pip install 'cyclic_arm[drake]'", field="plant.engine") from exc
-    return MultibodyPlant, Parser, RigidTransform, RotationMatrix, SpatialInertia, RotationalInertia
+    return SimpleNamespace(
+        AddContactMaterial=AddContactMaterial, HalfSpace=HalfSpace, ProximityProperties=ProximityProperties,
+        Sphere=Sphere, RigidTransform=RigidTransform, RotationMatrix=RotationMatrix, Parser=Parser,
+        AddMultibodyPlantSceneGraph=AddMultibodyPlantSceneGraph, ContactModel=ContactModel,
+        CoulombFriction=CoulombFriction, DiscreteContactApproximation=DiscreteContactApproximation,
+        MultibodyPlant=MultibodyPlant, RotationalInertia=RotationalInertia, SpatialInertia=SpatialInertia,
+        DiagramBuilder=DiagramBuilder)
+
+
+#: ``[plant] approximation`` -> the name of Drake's ``DiscreteContactApproximation``.
+_APPROXIMATION = {"tamsi": "kTamsi", "sap": "kSap", "similar": "kSimilar", "lagged": "kLagged"}
 
 
 class DrakeEngine(Engine):
@@ -51,24 +84,31 @@ class DrakeEngine(Engine):
         robot: the robot (its URDF is loaded; its Pinocchio model is the reference of the load check).
         damping: D [N m s/rad], per joint or scalar.
         dt: the tick [s], Drake's time step.
+        contact: a plane for the constrained frame to touch (None: the free arm).
         payload: a point mass on a frame the controller does not know, or None.
 
     Raises:
-        ConfigError: Drake missing, or a URDF Drake cannot load.
+        ConfigError: Drake missing, a URDF Drake cannot load, or a contact frame it cannot place.
         RobotModelError: Drake's B(q) or g(q) differs from Pinocchio's.
     """
 
     name = "drake"
 
-    def __init__(self, robot: Robot, *, damping, dt: float, payload: Payload | None = None) -> None:
-        multibody_plant, parser, rigid_transform, rotation, spatial_inertia, rotational = _drake()
+    def __init__(self, robot: Robot, *, damping, dt: float, contact: PlaneContact | None = None,
+                 payload: Payload | None = None) -> None:
+        dk = _drake()
         self.robot = robot if payload is None else with_payload(robot, payload)
-        self.n, self.dt = robot.nv, float(dt)
+        self.n, self.dt, self.contact = robot.nv, float(dt), contact
         root = engine_urdf(robot, "Drake")
         text = ET.tostring(root, encoding="unicode")
-        plant = self.plant = multibody_plant(time_step=self.dt)
+        if contact is None:
+            plant, diagram = dk.MultibodyPlant(time_step=self.dt), None
+        else:  # the contact's geometry needs a SceneGraph, hence a diagram around the plant
+            builder = dk.DiagramBuilder()
+            plant, _ = dk.AddMultibodyPlantSceneGraph(builder, self.dt)
+        self.plant = plant
         try:
-            (instance,) = parser(plant).AddModelsFromString(text, "urdf")
+            (instance,) = dk.Parser(plant).AddModelsFromString(text, "urdf")
         except Exception as exc:  # the binding raises RuntimeError with the parser's message
             raise ConfigError(f"Drake cannot load the URDF of {robot.name!r}: {' '.join(str(exc).split())}",
                               field="plant.engine") from exc
@@ -78,11 +118,13 @@ class DrakeEngine(Engine):
             plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(base, instance))
         if payload is not None:
             link, translation, rot = payload_body(robot, payload, text)
-            com, none = np.array(payload.com), rotational(0.0, 0.0, 0.0)  # a point mass: no inertia of its own
-            point = spatial_inertia.MakeFromCentralInertia(payload.mass, com, none)
+            com, none = np.array(payload.com), dk.RotationalInertia(0.0, 0.0, 0.0)  # a point mass: no inertia
+            point = dk.SpatialInertia.MakeFromCentralInertia(payload.mass, com, none)
             body = plant.AddRigidBody("cyclic_arm_payload", instance, point)
             plant.WeldFrames(plant.GetFrameByName(link, instance), body.body_frame(),
-                             rigid_transform(rotation(rot), translation))
+                             dk.RigidTransform(dk.RotationMatrix(rot), translation))
+        if contact is not None:
+            self._tip = self._add_contact(dk, plant, instance, root, contact)
         d = np.broadcast_to(np.asarray(damping, float), (self.n,))
         joints = [plant.GetJointByName(name, instance) for name in robot.joint_names]
         for joint, di in zip(joints, d, strict=True):
@@ -94,13 +136,74 @@ class DrakeEngine(Engine):
                               field="plant.engine")
         self.qi = np.array([j.position_start() for j in joints])
         self.vi = np.array([j.velocity_start() for j in joints])
-        self.context = plant.CreateDefaultContext()
+        if contact is None:
+            self.context = plant.CreateDefaultContext()
+        else:
+            diagram = builder.Build()
+            self._diagram_context = diagram.CreateDefaultContext()  # owns the plant's context
+            self.context = plant.GetMyMutableContextFromRoot(self._diagram_context)
+            self._results = plant.get_contact_results_output_port()
+            self._diagram = diagram
+        self._chi = np.zeros(1)
+        self._normal = None if contact is None else np.asarray(contact.normal, float)
         self._port = plant.get_applied_generalized_force_input_port()
         self._tau = np.zeros(self.n)
         self._x = np.zeros(plant.num_positions() + plant.num_velocities())
         self.q, self.v = np.zeros(self.n), np.zeros(self.n)
         self._port.FixValue(self.context, self._tau)
         self.check_model()
+
+    def _add_contact(self, dk: SimpleNamespace, plant, instance, root: ET.Element, contact: PlaneContact):
+        """The sphere on the constrained frame's link and the half-space on the world; returns the sphere's body."""
+        robot = self.robot
+        if not robot.model.existFrame(contact.frame):
+            raise ConfigError(f"unknown frame {contact.frame!r}", field="constraint.frame")
+        frame = robot.model.frames[robot.model.getFrameId(contact.frame)]
+        if frame.parentJoint == 0:
+            raise ConfigError(f"frame {contact.frame!r} is fixed to the base: nothing to constrain",
+                              field="constraint.frame")
+        joint = robot.model.names[frame.parentJoint]
+        link = next((j.find("child").get("link") for j in root.iter("joint")
+                     if j.get("name") == joint and j.find("child") is not None), None)
+        if link is None:
+            raise ConfigError(f"the URDF has no child link of joint {joint!r}", field="constraint.frame")
+        body = plant.GetBodyByName(link, instance)
+        # each geometry twice the pair's stiffness: Drake combines them in series, k1 k2 / (k1 + k2); equal
+        # stiffnesses average the dissipations, and equal coefficients are their own combination
+        mu = contact.friction
+        props = dk.ProximityProperties()
+        dk.AddContactMaterial(contact.contact_dissipation, 2.0 * contact.contact_stiffness,
+                              dk.CoulombFriction(mu, mu), props)
+        n = np.asarray(contact.normal)
+        plant.RegisterCollisionGeometry(body, dk.RigidTransform(np.array(frame.placement.translation)),
+                                        dk.Sphere(contact.radius), "cyclic_arm_tip", props)
+        surface = dk.HalfSpace.MakePose(n, n * (contact.offset - contact.radius))  # its normal is n
+        plant.RegisterCollisionGeometry(plant.world_body(), surface, dk.HalfSpace(), "cyclic_arm_surface", props)
+        plant.set_contact_model(dk.ContactModel.kPoint)
+        plant.set_discrete_contact_approximation(getattr(dk.DiscreteContactApproximation,
+                                                         _APPROXIMATION[contact.approximation]))
+        # Drake warns once that a rigid half-space takes no part in deformable contact: none is modelled here
+        logging.getLogger("drake").setLevel(logging.ERROR)
+        return body.index()
+
+    def force(self) -> np.ndarray:
+        """The normal force χ (1,) [N] the surface exerts on the arm along n in the last step.
+
+        χ > 0 is a push of the arm on the surface; zero when they did not touch.
+        """
+        if self.contact is None:
+            raise ConfigError("the plant has no contact", field="plant")
+        return self._chi.copy()
+
+    def _read_force(self) -> None:
+        """χ of the step about to be taken from the current state, under the fixed torque (Drake's results)."""
+        results = self._results.Eval(self.context)
+        chi = 0.0
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            f = float(self._normal @ info.contact_force())  # the force on body B, in the world frame
+            chi += f if info.bodyB_index() == self._tip else -f
+        self._chi[0] = chi
 
     def _set(self, q: np.ndarray, v: np.ndarray) -> None:
         nq = self.plant.num_positions()
@@ -136,9 +239,17 @@ class DrakeEngine(Engine):
             raise ConfigError(f"Drake steps by its time step {self.dt:g} s, not {dt:g} s", field="plant.engine")
         self._tau[:] = tau
         self._port.FixValue(self.context, self._tau)
-        state = self.context.get_mutable_state()
         for _ in range(count):  # the plant's step is its unrestricted update, as a Simulator would take it
-            self.plant.CalcForcedUnrestrictedUpdate(self.context, state)
+            state = self.context.get_mutable_state()
+            if self.contact is not None:  # the results of this step, computed with it (the update reuses them)
+                self._read_force()
+            try:
+                self.plant.CalcForcedUnrestrictedUpdate(self.context, state)
+            except RuntimeError as exc:  # a diverged state: SceneGraph refuses a non-finite pose, or the solver
+                if "non-finite" not in str(exc) and "failed to converge" not in str(exc):  # gives up; the servo
+                    raise  # trips on the non-finite state
+                self.q[:], self.v[:] = np.nan, np.nan
+                return
         x = self.plant.GetPositionsAndVelocities(self.context)
         self.q[:] = x[self.qi]
         self.v[:] = x[self.plant.num_positions() + self.vi]
@@ -151,26 +262,52 @@ class DrakeEngine(Engine):
         return out
 
 
-class DrakePlant(TickPlant):
-    """Drake as a plant: free arms on its discrete ``MultibodyPlant``, through the servo, tick by tick.
+def explicit_damping_bound(run) -> float:
+    r"""dt·max eig(B(q)⁻¹ D), D = I/ε, over the start and the cycle's points: an explicit step of −D q̇ needs ≤ 2.
 
-    Its settings are those of :class:`~.ticked.TickPlant`; the tick is Drake's fixed time step, so
-    jittered ticks are refused.
+    TAMSI takes joint damping explicitly (measured: on the wall's two-link arm at dt = 1e-3 s it
+    holds at D = 300 N m s/rad, where this bound is 1.5–1.9, and diverges within 25 steps at 500,
+    2.5–3.2); Drake's convex approximations take it implicitly.
+    """
+    robot, dt = run.robot, run.options.dt
+    points = [run.q0, *np.asarray(run.controller.joint_points)]
+    return max(dt / run.options.eps * float(np.max(np.linalg.eigvals(np.linalg.inv(robot.mass_matrix(q))).real))
+               for q in points)
+
+
+class DrakePlant(TickPlant):
+    """Drake as a plant: free arms, and arms on its point contact with a plane, through the servo, tick by tick.
+
+    Its settings are those of :class:`~.ticked.TickPlant`; the contact's are Drake's fields of
+    :class:`~.contact.PlaneContact` (``approximation``, ``contact_stiffness``,
+    ``contact_dissipation``) with its ``friction`` and ``radius``. The tick is Drake's fixed time
+    step, so jittered ticks are refused.
     """
 
     name = "drake"
-    capabilities: ClassVar[frozenset[str]] = frozenset({"free", "payload"})
-    keys: ClassVar[frozenset[str]] = frozenset({"payload"})
+    capabilities: ClassVar[frozenset[str]] = frozenset({"free", "plane-contact", "payload"})
+    keys: ClassVar[frozenset[str]] = frozenset({"friction", "contact_radius", "approximation", "contact_stiffness",
+                                                "contact_dissipation", "force_law", "force_gain", "payload"})
 
     def refusal(self, run) -> str | None:
         """As :meth:`TickPlant.refusal`, and jittered ticks (Drake's time step is fixed)."""
         if self.jitter:
             return "the drake plant steps by its fixed time step: it takes no jittered ticks"
+        if run.constrained and self.contact_for(run).approximation == "tamsi":
+            bound = explicit_damping_bound(run)
+            if bound > 2.0:
+                return (f"Drake's TAMSI takes the joint damping D = 1/eps explicitly: dt max eig(B^-1 D) = "
+                        f"{bound:.3g} > 2 at the cycle's points, unstable; approximation = \"lagged\" (or "
+                        "\"similar\", \"sap\") takes it implicitly")
         return super().refusal(run)
 
     def engine(self, robot: Robot, *, damping, dt: float, contact: PlaneContact | None = None) -> DrakeEngine:
-        """Drake's model of ``robot``, joint damping D = ``damping`` [N m s/rad] (no contact yet)."""
-        if contact is not None or self.contact is not None:
-            raise ConfigError("the drake plant models no contact yet: run a constrained arm on pinocchio or mujoco",
-                              field="plant")
-        return DrakeEngine(robot, damping=damping, dt=dt, payload=self.payload)
+        """Drake's model of ``robot``, joint damping D = ``damping`` [N m s/rad], the contact (default the plant's)."""
+        return DrakeEngine(robot, damping=damping, dt=dt, contact=self.contact if contact is None else contact,
+                           payload=self.payload)
+
+    def run(self, run) -> Results:
+        """The run (see :class:`~.ticked.TickPlant`), with the engine URDF's inertia repairs in ``meta``."""
+        res = super().run(run)
+        record_repairs(res.meta, run.robot)
+        return res

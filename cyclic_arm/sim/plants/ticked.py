@@ -5,7 +5,10 @@ the robot's place. Each tick: τ = servo.torque(t, q, q̇) (with the force the e
 the previous step, on a contact); the engine steps by the tick length under τ − d(t + dt) (the
 disturbance enters as in (1), B q̈ + c + d = f); t advances. Ticks may be jittered (a uniform
 ±``jitter`` fraction of dt) and some missed (the engine steps two ticks under one torque), as
-on a real loop. The run ends when the servo has completed the cycles or its watchdog acted.
+on a real loop. The run ends when the servo has completed the cycles or its watchdog acted. On a
+contact, a run the watchdog stopped says in its ``stop_reason`` how often the tip was off the
+surface (a force reading ≤ 0), in the failing interval and over the run, and, where the engine's
+contact is the known cause, what works (:func:`~.contact.contact_advice`).
 
 :class:`TickPlant` is the plant of every engine: it builds the engine and the servo for a
 :class:`~cyclic_arm.sim.run.Run` and runs :func:`run_ticks`; an engine module adds only its
@@ -37,7 +40,7 @@ from ..run import Run
 from ..servo import Servo, Watchdog
 from ..servo_hybrid import HybridServo
 from .base import Engine, Plant
-from .contact import PlaneContact
+from .contact import PlaneContact, contact_advice
 
 __all__ = ["SETTLE_TIME", "TickPlant", "run_ticks"]
 
@@ -79,11 +82,14 @@ def run_ticks(servo: Servo, engine: Engine, run: Run, *, start: Callable[[], Non
     recorder = Recorder(opts.record)
     every = opts.record_every
     t, ticks, done, interrupted = 0.0, 0, 0, False
+    contact = _ContactWatch() if sensing else None
     rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
     wall0 = time.perf_counter()
     try:
         while servo.done < cycles and servo.fault is None:
             chi = engine.force() if sensing else None
+            if contact is not None:
+                contact.tick(servo.cycle, servo.interval, chi[0] <= 0.0)
             command = servo.torque(t, engine.q, engine.v, force=chi).copy()
             step = dt * (1.0 + jitter * rng.uniform(-1.0, 1.0)) if jitter else dt
             if missed_every and ticks % missed_every == missed_every - 1:
@@ -113,8 +119,39 @@ def run_ticks(servo: Servo, engine: Engine, run: Run, *, start: Callable[[], Non
     info = {"plant": engine.name, "step": "servo", **(meta or {})}
     if recorder.note is not None:
         info["trajectory_incomplete"] = recorder.note
-    return servo.results(robot=run.robot.name, interrupted=interrupted or cut, wall_time_s=wall, steps=ticks,
-                         limit_violation=viol.worst, meta=info, trajectory=trajectory)
+    res = servo.results(robot=run.robot.name, interrupted=interrupted or cut, wall_time_s=wall, steps=ticks,
+                        limit_violation=viol.worst, meta=info, trajectory=trajectory)
+    if contact is not None and servo.fault is not None and not res.interrupted:
+        res.stop_reason = contact.reason(servo.fault, engine)
+    return res
+
+
+class _ContactWatch:
+    """How often the tip was off the surface (a force reading ≤ 0): over the run, and in the interval under way."""
+
+    def __init__(self) -> None:
+        self.run = [0, 0]  # [ticks, ticks off the surface]
+        self.interval = [0, 0]
+        self.key = (-1, -1)  # (cycle, interval) under way
+
+    def tick(self, cycle: int, interval: int, off: bool) -> None:
+        """Count one tick of ``cycle``'s ``interval``, off the surface or not."""
+        if (cycle, interval) != self.key:
+            self.key, self.interval = (cycle, interval), [0, 0]
+        for tally in (self.run, self.interval):
+            tally[0] += 1
+            tally[1] += off
+
+    def reason(self, fault: str, engine: Engine) -> str:
+        """The servo's fault, the tip's share off the surface (the failing interval's, the run's), what would work."""
+        n, off = self.interval
+        run = self.run[1] / max(self.run[0], 1)
+        text = (f"{fault}; the tip was off the surface on {100 * off / max(n, 1):.0f} % of the last interval's "
+                f"ticks and {100 * run:.0f} % of the run's")
+        if self.key[1] >= 0:
+            text += f" (cycle {self.key[0] + 1}, interval {self.key[1] + 1})"
+        advice = contact_advice(engine.name, engine.contact, run)
+        return f"{text}; {advice}" if advice else text
 
 
 def _part(rows: list) -> tuple[np.ndarray, ...]:
@@ -240,10 +277,8 @@ class TickPlant(Plant):
                 engine.step(hold - d0, dt)  # the engine's input is f − d, as in run_ticks
             servo.start(engine.q, engine.v, hold, t=0.0, force=engine.force())
 
-        meta = {"contact": {"solref": list(contact.solref), "solimp": list(contact.solimp),
-                            "friction": contact.friction, "radius": contact.radius, "cone": contact.cone,
-                            "impratio": contact.impratio, "solreffriction": list(contact.solreffriction),
-                            "settle_s": float(self.settle), "plant_damps": servo.damping_in_plant},
+        meta = {"contact": {**contact.settings(engine.name), "settle_s": float(self.settle),
+                            "plant_damps": servo.damping_in_plant},
                 "constraint": surface.name}
         return run_ticks(servo, engine, run, start=start, jitter=self.jitter, missed_every=self.missed_every,
                          seed=self.seed, meta=meta)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import builtins
+import re
 import subprocess
 import sys
 
@@ -84,14 +85,22 @@ def test_drake_missing_is_one_line(two_link, monkeypatch):
     assert info.value.field == "plant.engine"
 
 
-def test_the_cli_runs_the_demo_on_drake_and_refuses_a_surface_in_one_line(tmp_path):
+def test_the_cli_runs_the_demo_and_the_wall_on_drake_and_refuses_another_surface_in_one_line(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "cyclic_arm.cli", "demo", "--plant", "drake", "--cycles", "2"],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode in (0, 3), proc.stderr
     proc = subprocess.run([sys.executable, "-m", "cyclic_arm.cli", "run", "examples/scenarios/wall_two_link.toml",
-                           "--plant", "drake", "--cycles", "1"], capture_output=True, text=True, timeout=600)
+                           "--plant", "drake", "--cycles", "1", "--out", str(tmp_path / "wall")],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode in (0, 3), proc.stderr
+    sphere = tmp_path / "sphere.toml"
+    text = open("examples/scenarios/wall_two_link_drake.toml").read()
+    text = re.sub(r"\nnormal = .*\noffset = .*\n", "\n", text.replace('kind = "plane"', 'kind = "sphere"'))
+    sphere.write_text(text.replace('kind = "sphere"', 'kind = "sphere"\ncenter = [0.0, 0.0, 0.0]\nradius = 0.6'))
+    proc = subprocess.run([sys.executable, "-m", "cyclic_arm.cli", "run", str(sphere), "--cycles", "1"],
+                          capture_output=True, text=True, timeout=600)
     lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2 and len(lines) == 1 and "drake" in lines[0] and "free arms only" in lines[0], lines
+    assert proc.returncode == 2 and len(lines) == 1 and "drake" in lines[0] and "plane only" in lines[0], lines
 
 
 def test_a_payload_on_drake_is_the_loaded_pinocchio_model(ur5):
