@@ -280,6 +280,7 @@ class MuJoCoPlant(TickPlant):
 
     def _free(self, run: Run) -> Results:
         """The free run in the compiled interval loop where it applies, else (or when it stops) on the tick path."""
+        _mujoco()  # without mujoco, its one-line refusal comes first, not the kernel's build warning
         why = "compiled=False" if not self.compiled else interval_refusal(run, jitter=self.jitter,
                                                                            missed_every=self.missed_every)
         kernel = auto_mujoco_kernel() if why is None else None
