@@ -372,7 +372,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     stopped: SweepInterrupted | SweepIncomplete | None = None
     try:
         with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler, warn=_warn) as ex:
-            rows = run_sweep(spec, executor=ex, out=out, progress=progress, keep_rows=total <= REPORT_ROWS)
+            # the default pool is started only when the first run says it pays; --workers N is honoured
+            adaptive = args.workers is None and args.scheduler is None
+            rows = run_sweep(spec, executor=ex, out=out, progress=progress, keep_rows=total <= REPORT_ROWS,
+                             serial_when_short=adaptive, note=lambda line: print(f"sweep {name}: {line}",
+                                                                                  file=sys.stderr))
     except (SweepInterrupted, SweepIncomplete) as exc:
         stopped, rows = exc, exc.rows
     except KeyboardInterrupt:

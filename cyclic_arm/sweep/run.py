@@ -27,6 +27,7 @@ import io
 import operator
 import os
 import stat
+import time
 from array import array
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, CancelledError, Executor, Future, wait
@@ -42,7 +43,7 @@ from ..errors import ConfigError, CyclicArmError, SimulationError
 from ..io import atomic_write_bytes, block_interrupts, locked_directory, staged_file, unblock_interrupts
 from ..scenario import Scenario, run_scenario
 from ..scenario.build import load_scenario_robot, resolve_eps
-from .executors import executor_slots, limit_blas_threads, one_blas_thread
+from .executors import SweepPool, executor_slots, limit_blas_threads, one_blas_thread
 from .report import REPORT_FILES
 from .spec import SweepPoint, SweepSpec
 
@@ -439,6 +440,19 @@ def _indices(indices: list[int], most: int = 8) -> str:
     return shown + (f", … ({len(indices)} in all)" if len(indices) > most else "")
 
 
+#: Wall time [s] a local pool's workers take to start (spawned interpreters importing the package:
+#: 3.2 s of CPU for two, measured, in parallel on two cores) before they return a first row.
+WORKER_START_S = 2.0
+
+
+def stays_serial(first_s: float, remaining: int, *, slots: int, start_s: float) -> bool:
+    """Whether ``remaining`` runs of ``first_s`` [s] each finish sooner here than on ``slots`` new workers.
+
+    Serial takes first_s·remaining; the pool takes first_s·⌈remaining/slots⌉ after ``start_s``.
+    """
+    return first_s * remaining <= first_s * -(-remaining // max(1, slots)) + start_s
+
+
 def run_sweep(
     spec: SweepSpec,
     *,
@@ -447,6 +461,8 @@ def run_sweep(
     progress: Callable[[int, int], None] | None = None,
     max_in_flight: int | None = None,
     keep_rows: bool = True,
+    serial_when_short: bool = False,
+    note: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every combination of ``spec``; ``out`` is this sweep's until its ``sweep.csv`` is published.
 
@@ -464,6 +480,10 @@ def run_sweep(
             :data:`IN_FLIGHT_PER_SLOT` per worker slot (:func:`executor_slots`).
         keep_rows: keep the rows in memory to return them; False keeps the memory flat for
             a huge sweep (read the rows from ``sweep.csv``) and returns an empty list.
+        serial_when_short: with a local :class:`~cyclic_arm.sweep.executors.SweepPool`, run the
+            first point here and stay here when the rest would finish sooner than starting the
+            workers (:func:`stays_serial`, :data:`WORKER_START_S`); the pool is then never started.
+        note: called with one line when ``serial_when_short`` keeps the sweep here.
 
     Returns:
         The rows, sorted by index.
@@ -500,9 +520,11 @@ def run_sweep(
     try:
         if progress is not None:
             progress(0, total)  # the sweep has started: its checks passed, its sweep.csv is fresh
-        if executor is None:
+        points = resolved_points(spec, auto)
+
+        def serial(some: Iterable[SweepPoint]) -> None:
             with one_blas_thread():  # many small runs here: threaded BLAS would only spin
-                for p in resolved_points(spec, auto):
+                for p in some:
                     current[:] = [p.index]
                     row = run_point(spec.scenario, p)
                     block_interrupts()  # the finished row is written and counted, or listed as dropped
@@ -511,8 +533,20 @@ def run_sweep(
                         done(row)
                     finally:
                         unblock_interrupts()
+
+        if serial_when_short and isinstance(executor, SweepPool) and total > 1:
+            start = time.perf_counter()
+            serial([next(points)])
+            first_s, slots = time.perf_counter() - start, executor_slots(executor)
+            if stays_serial(first_s, total - 1, slots=slots, start_s=WORKER_START_S):
+                executor = None
+                if note is not None:
+                    note(f"runs take {first_s:.2g} s: the other {total - 1} run here, serially, sooner than "
+                         f"starting {slots} workers would let them")
+        if executor is None:
+            serial(points)
         else:
-            _run_parallel(spec.scenario, resolved_points(spec, auto), executor, bound, running, done, lost, causes)
+            _run_parallel(spec.scenario, points, executor, bound, running, done, lost, causes)
     except KeyboardInterrupt as exc:
         for fut in running:
             fut.cancel()
