@@ -140,7 +140,7 @@ def auto_eps(ctrl: CyclicController, robot: Robot, dt: float, *, corrected_optio
     pick = int(ok.max())
     eps, radius = float(grid[pick]), float(radii[pick])
     if eps < floor:
-        if not floor < AUTO_MARGIN * limit:
+        if not floor < limit:  # below the margin, still predicted to converge: the tick's own bound wins
             raise ConfigError(f"no ε at or above dt = {floor:g} s is predicted to converge (ρ < 1 up to {limit:.3g}), "
                               "and a tick plant applies the loop once per tick: lower dt, or give eps as a number",
                               field="controller.eps")

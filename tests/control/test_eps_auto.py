@@ -86,3 +86,14 @@ def test_a_tick_plant_raises_auto_to_dt(plant):
     ticked = resolve_eps(replace(sc, plant=plant), robot)[1]
     assert ours["eps"] < DT  # the rate alone picks 4e-4 on this cycle
     assert ticked["eps"] == DT and ticked["floor"] == DT and "raised to dt" in ticked["reason"]
+
+
+def test_a_tick_plant_takes_dt_when_it_converges_though_beyond_the_margin(ur5):
+    """UR5's law (5) on this cycle converges up to about 1.4e-3 s/(kg m²): half of it is below dt, dt is not."""
+    from problems import UR5_POINTS
+
+    ctrl = ca.CyclicController(ca.Cycle(points=UR5_POINTS, durations=[1.0, 1.0, 1.0]))
+    ours = auto_eps(ctrl, ur5, DT)
+    assert ours.limit * 0.5 < DT < ours.limit  # the case: dt beyond the margin, within the limit
+    ticked = auto_eps(ctrl, ur5, DT, floor=DT)
+    assert ticked.eps == DT and ticked.radius < 1.0 and "raised to dt" in ticked.reason()
