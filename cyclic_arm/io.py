@@ -38,6 +38,7 @@ __all__ = [
     "lock_holder",
     "locked_directory",
     "npz_bytes",
+    "read_bounded",
     "read_regular_file",
     "remove_stale_temporaries",
     "staged_file",
@@ -100,18 +101,28 @@ def read_regular_file(path: str | Path, *, limit: int) -> bytes:
             raise FileRefused(path, f"is {kind}, not a regular file")
         if st.st_size > limit:
             raise FileRefused(path, f"is {st.st_size} bytes, over the limit of {limit} bytes", oversize=True)
-        chunks, size = [], 0
-        while size <= limit:
-            chunk = os.read(fd, min(1 << 20, limit + 1 - size))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-        if size > limit:
+        data = read_bounded(fd, limit)
+        if data is None:
             raise FileRefused(path, f"grew past the limit of {limit} bytes while it was read", oversize=True)
-        return b"".join(chunks)
+        return data
     finally:
         os.close(fd)
+
+
+def read_bounded(fd: int, limit: int) -> bytes | None:
+    """What is left to read of descriptor ``fd``, or None when it holds more than ``limit`` bytes.
+
+    At most ``limit`` + 1 bytes are ever read, in chunks of 1 MiB, so a file that grows
+    while it is read (or a device without an end) costs no more than that.
+    """
+    chunks, size = [], 0
+    while size <= limit:
+        chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+        if not chunk:
+            break
+        chunks.append(chunk)
+        size += len(chunk)
+    return None if size > limit else b"".join(chunks)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
 from ..errors import ConfigError, RobotModelError
+from ..io import read_bounded
 from .obj import uniform_texture_coordinates
 from .urdf_xml import parse_urdf, read_urdf, read_urdf_text
 
@@ -299,18 +300,12 @@ def _read_checked(path: Path, allowed: list[Path], name: str, urdf: Path, what: 
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
             raise MeshPathError(f"{what} {name!r} of {str(urdf)!r} is not a regular file", field="robot.package_dirs")
-        chunks, size = [], 0
-        while size <= MAX_MESH_BYTES:
-            chunk = os.read(fd, min(1 << 20, MAX_MESH_BYTES + 1 - size))
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-        if size > MAX_MESH_BYTES:
+        data = read_bounded(fd, MAX_MESH_BYTES)
+        if data is None:
             raise MeshPathError(
                 f"{what} {name!r} of {str(urdf)!r} is larger than {MAX_MESH_BYTES} bytes", field="robot.package_dirs"
             )
-        return b"".join(chunks)
+        return data
     finally:
         os.close(fd)
 

@@ -30,6 +30,7 @@ refuses each on the plant that ignores it (the plants' ``keys``).
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +38,7 @@ import numpy as np
 
 from ...constraint import FrameConstraint, make_constraint
 from ...errors import ConfigError
+from ...robot import Robot
 
 __all__ = ["APPROXIMATIONS", "CONES", "DEFAULT_DISSIPATION", "DEFAULT_FRICTION", "DEFAULT_SOLIMP", "DEFAULT_SOLREF",
            "DEFAULT_SOLREFFRICTION", "DEFAULT_STIFFNESS", "PlaneContact", "contact_advice"]
@@ -159,6 +161,28 @@ class PlaneContact:
     def surface(self, robot) -> FrameConstraint:
         """The plane as the constraint v(q) = n'p(q) − offset on ``robot``'s frame (the true surface of the contact)."""
         return make_constraint(robot, "plane", self.frame, normal=np.array(self.normal), offset=self.offset)
+
+    def tip(self, robot: Robot, root: ET.Element) -> tuple[np.ndarray, str]:
+        """Where an engine puts the tip sphere: its centre in its link's frame [m], and that link of ``root``.
+
+        ``root`` is the URDF the engine loads; the link is the child of the joint that carries
+        the constrained frame in the robot's model.
+
+        Raises:
+            ConfigError: an unknown frame, a frame fixed to the base, or a joint without a child link.
+        """
+        if not robot.model.existFrame(self.frame):
+            raise ConfigError(f"unknown frame {self.frame!r}", field="constraint.frame")
+        frame = robot.model.frames[robot.model.getFrameId(self.frame)]
+        if frame.parentJoint == 0:
+            raise ConfigError(f"frame {self.frame!r} is fixed to the base: nothing to constrain",
+                              field="constraint.frame")
+        joint = robot.model.names[frame.parentJoint]
+        link = next((j.find("child").get("link") for j in root.iter("joint")
+                     if j.get("name") == joint and j.find("child") is not None), None)
+        if link is None:
+            raise ConfigError(f"the URDF has no child link of joint {joint!r}", field="constraint.frame")
+        return np.array(frame.placement.translation), link
 
     def plane_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Position [m] and quaternion (w, x, y, z) of the MuJoCo plane geom: its z axis is n."""

@@ -155,18 +155,7 @@ class DrakeEngine(Engine):
 
     def _add_contact(self, dk: SimpleNamespace, plant, instance, root: ET.Element, contact: PlaneContact):
         """The sphere on the constrained frame's link and the half-space on the world; returns the sphere's body."""
-        robot = self.robot
-        if not robot.model.existFrame(contact.frame):
-            raise ConfigError(f"unknown frame {contact.frame!r}", field="constraint.frame")
-        frame = robot.model.frames[robot.model.getFrameId(contact.frame)]
-        if frame.parentJoint == 0:
-            raise ConfigError(f"frame {contact.frame!r} is fixed to the base: nothing to constrain",
-                              field="constraint.frame")
-        joint = robot.model.names[frame.parentJoint]
-        link = next((j.find("child").get("link") for j in root.iter("joint")
-                     if j.get("name") == joint and j.find("child") is not None), None)
-        if link is None:
-            raise ConfigError(f"the URDF has no child link of joint {joint!r}", field="constraint.frame")
+        centre, link = contact.tip(self.robot, root)
         body = plant.GetBodyByName(link, instance)
         # each geometry twice the pair's stiffness: Drake combines them in series, k1 k2 / (k1 + k2); equal
         # stiffnesses average the dissipations, and equal coefficients are their own combination
@@ -175,7 +164,7 @@ class DrakeEngine(Engine):
         dk.AddContactMaterial(contact.contact_dissipation, 2.0 * contact.contact_stiffness,
                               dk.CoulombFriction(mu, mu), props)
         n = np.asarray(contact.normal)
-        plant.RegisterCollisionGeometry(body, dk.RigidTransform(np.array(frame.placement.translation)),
+        plant.RegisterCollisionGeometry(body, dk.RigidTransform(centre),
                                         dk.Sphere(contact.radius), "cyclic_arm_tip", props)
         surface = dk.HalfSpace.MakePose(n, n * (contact.offset - contact.radius))  # its normal is n
         plant.RegisterCollisionGeometry(plant.world_body(), surface, dk.HalfSpace(), "cyclic_arm_surface", props)

@@ -145,25 +145,15 @@ class MuJoCoEngine(Engine):
 
     def _add_contact(self, spec, xml: str, contact: PlaneContact) -> None:
         """The sphere on the constrained frame's link and the plane in the world, touching through one pair."""
-        mj, robot = self.mj, self.robot
-        if not robot.model.existFrame(contact.frame):
-            raise ConfigError(f"unknown frame {contact.frame!r}", field="constraint.frame")
-        frame = robot.model.frames[robot.model.getFrameId(contact.frame)]
-        if frame.parentJoint == 0:
-            raise ConfigError(f"frame {contact.frame!r} is fixed to the base: nothing to constrain",
-                              field="constraint.frame")
-        joint = robot.model.names[frame.parentJoint]
-        link = next((j.find("child").get("link") for j in ET.fromstring(xml).iter("joint")
-                     if j.get("name") == joint and j.find("child") is not None), None)
-        if link is None:
-            raise ConfigError(f"the URDF has no child link of joint {joint!r}", field="constraint.frame")
+        mj = self.mj
+        centre, link = contact.tip(self.robot, ET.fromstring(xml))
         body = spec.body(link)
         if body is None:
             raise ConfigError(f"MuJoCo's model has no body {link!r}", field="constraint.frame")
         # the two geoms collide only through an explicit pair, which alone takes solreffriction
         quiet = {"contype": 0, "conaffinity": 0}
         self._sphere = body.add_geom(type=mj.mjtGeom.mjGEOM_SPHERE, size=[contact.radius, 0, 0],
-                                     pos=np.array(frame.placement.translation), name="cyclic_arm_tip", **quiet)
+                                     pos=centre, name="cyclic_arm_tip", **quiet)
         pos, quat = contact.plane_pose()
         spec.worldbody.add_geom(type=mj.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=pos, quat=quat,
                                 name="cyclic_arm_surface", **quiet)
