@@ -547,7 +547,7 @@ def _write_manifest(module: Path, digest: str) -> None:
 def compile_progress(name: str, *, every: float | None = None, out: TextIO | None = None) -> Iterator[None]:
     """Print ``still compiling NAME: 40 s`` every ``every`` seconds while the block runs.
 
-    A first build of ``steps.cpp`` keeps the compiler busy for 2 to 3 minutes with no
+    A first build of ``steps.cpp`` keeps the compiler busy for up to a minute with no
     output of its own; a line with the elapsed time tells the user it is still working.
     The lines come from a daemon thread, so the compile itself (``subprocess.run`` in the
     calling thread) is unchanged, and the thread stops as soon as the block ends.

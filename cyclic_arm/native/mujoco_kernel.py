@@ -40,7 +40,7 @@ _warned: list[bool] = []
 class _OwnLine(logging.Filter):
     """The builder's line for this kernel, said right: it compiles against MuJoCo, in seconds.
 
-    The builder logs "compiling the native kernel … against Pinocchio … (once; 2 to 3 minutes)"
+    The builder logs "compiling the native kernel … against Pinocchio … (once; under a minute)"
     when, and only when, it compiles; for this kernel the line is rewritten.
     """
 
