@@ -28,6 +28,7 @@ from cyclic_arm.control.eps_auto import AUTO_SLACK, auto_eps
 from cyclic_arm.control.epsilon import corrected_maps
 from cyclic_arm.cycle import Cycle
 from cyclic_arm.disturbance import PeriodicTorque
+from cyclic_arm.io import atomic_write_bytes
 from cyclic_arm.robot import load_robot
 
 TOL, CYCLES, DT = 1e-6, 30, 1e-3
@@ -106,7 +107,7 @@ def main() -> None:
         ok = ca is not None and (c3 is None or ca <= c3)
         lines.append(f"| {name} | {nv} | {law} | {ea:.3g} | {chosen.radius:.3g} | {ca if ca is not None else '—'} | "
                      f"{fa:.2e} | {c3 if c3 is not None else '—'} | {f3:.2e} | {'yes' if ok else 'no'} |")
-    args.out.write_text("\n".join(lines) + "\n")
+    atomic_write_bytes(args.out, ("\n".join(lines) + "\n").encode())
     print(f"wrote {args.out}")
 
 
