@@ -10,7 +10,12 @@ dt = 1e-3 s) for ``--cycles`` cycles at each friction coefficient μ of ``--mu``
   elliptic cone with ``impratio`` = 10;
 - Drake's point contact (stiffness 2.5e4 N/m, Hunt–Crossley dissipation 10 s/m) with each
   discrete contact approximation; TAMSI, which takes the joint damping D = 1/ε explicitly, is
-  refused at ε = 1e-3 (the refusal's line is the cell) and also run at ε = 5e-3, within its bound.
+  refused at ε = 1e-3 (the refusal's line is the cell) and also run at ε = 5e-3, within its bound;
+- with ``--feedforward``, instead: law (10) with k = 0.5 of the tangential reaction read one tick
+  late fed forward (``[controller] tangential_feedforward``), on our plant and on Drake's "lagged"
+  contact at 1e5 N/m with its stiction tolerance (the slip speed at the edge of the friction
+  cone, which sets the slope of friction near rest) at Drake's default 1e-4 m/s, at our plant's
+  v_s = 1e-3 m/s and at 1e-2 m/s, and the last without the feed-forward (k = 0).
 
 Every run records every tick. Per cell: the last cycle's tangent [rad] and force [N] errors;
 the first cycle from which both stay below 1e-4 rad and 0.05 N to the end; the fraction of ticks
@@ -19,6 +24,7 @@ and the mean normal speed |n'ṗ| of the tip against its mean sliding speed |ṗ
 the measure of the lifting. Writes ``docs/generated/friction.md`` (``--out``).
 
     python benchmarks/friction.py [--cycles 40] [--mu 0 0.3 0.5 1] [--out docs/generated/friction.md]
+    python benchmarks/friction.py --feedforward --mu 0.5 1 --out docs/generated/friction_feedforward.md
 """
 
 from __future__ import annotations
@@ -43,6 +49,9 @@ SCENARIO = ROOT / "examples" / "scenarios" / "wall_two_link.toml"
 OUT = ROOT / "docs" / "generated" / "friction.md"
 TAN_TARGET, FORCE_TARGET = 1e-4, 0.05  # rad, N
 TAMSI_EPS = 5e-3  # within TAMSI's explicit damping bound on this arm (dt max eig(B^-1 D) = 1.3 at the points)
+FF_GAIN = 0.5  # k of the feed-forward rows: the middle of the window measured on our plant (docs/servo.md)
+FF_STIFFNESS = 1e5  # N/m of the feed-forward rows' Drake contact
+OUT_FF = ROOT / "docs" / "generated" / "friction_feedforward.md"
 
 
 def _setup():
@@ -50,26 +59,38 @@ def _setup():
     return b.robot, b.controller, b.plant.constraint, b.options, b.disturbance
 
 
-def _plants(mu: float, true) -> list[tuple[str, float | None, object]]:
-    """(row name, ε or None for the scenario's, plant) of every engine at μ."""
+def _plants(mu: float, true, feedforward: bool = False) -> list[tuple[str, float | None, object, float]]:
+    """(row name, ε or None for the scenario's, plant, feed-forward gain k) of every engine at μ."""
 
     def plane(**kw) -> PlaneContact:
         return PlaneContact(true.frame, tuple(np.asarray(true.normal, float)), float(true.offset), friction=mu, **kw)
 
+    ours = PinocchioPlant(constraint=true, tangential=CoulombFriction(true, mu) if mu > 0 else None)
+    if feedforward:
+        k = FF_GAIN
+
+        def lagged(stiction: float) -> DrakePlant:
+            return DrakePlant(contact=plane(contact_stiffness=FF_STIFFNESS, stiction_tolerance=stiction))
+
+        return [
+            (f"ours, coulomb, k = {k:g}", None, ours, k),
+            *(
+                (f"Drake lagged 1e5 N/m, stiction {vs:g} m/s, k = {k:g}", None, lagged(vs), k)
+                for vs in (1e-4, 1e-3, 1e-2)
+            ),
+            ("Drake lagged 1e5 N/m, stiction 0.01 m/s, k = 0", None, lagged(1e-2), 0.0),
+        ]
     drake = [
-        (f"Drake {a}", None, DrakePlant(contact=plane(approximation=a))) for a in ("lagged", "similar", "sap", "tamsi")
+        (f"Drake {a}", None, DrakePlant(contact=plane(approximation=a)), 0.0)
+        for a in ("lagged", "similar", "sap", "tamsi")
     ]
     return [
-        (
-            "ours, coulomb",
-            None,
-            PinocchioPlant(constraint=true, tangential=CoulombFriction(true, mu) if mu > 0 else None),
-        ),
+        ("ours, coulomb", None, ours, 0.0),
         *drake[:2],
-        ("MuJoCo pyramidal", None, MuJoCoPlant(contact=plane(cone="pyramidal"))),
-        ("MuJoCo elliptic, impratio 10", None, MuJoCoPlant(contact=plane(cone="elliptic", impratio=10.0))),
+        ("MuJoCo pyramidal", None, MuJoCoPlant(contact=plane(cone="pyramidal")), 0.0),
+        ("MuJoCo elliptic, impratio 10", None, MuJoCoPlant(contact=plane(cone="elliptic", impratio=10.0)), 0.0),
         *drake[2:],
-        (f"Drake tamsi, eps = {TAMSI_EPS:g}", TAMSI_EPS, DrakePlant(contact=plane(approximation="tamsi"))),
+        (f"Drake tamsi, eps = {TAMSI_EPS:g}", TAMSI_EPS, DrakePlant(contact=plane(approximation="tamsi")), 0.0),
     ]
 
 
@@ -110,9 +131,10 @@ def _errors(res) -> tuple[int, float, float, int | None]:
     return done, float(tan[-1]), float(force[-1]), int(bad[-1]) + 2 if bad.size else 1
 
 
-def run_cell(name: str, mu: float, eps: float | None, plant, cycles: int) -> dict:
-    """One run of the wall cycle on ``plant``, every tick recorded; its row's numbers."""
+def run_cell(name: str, mu: float, eps: float | None, plant, cycles: int, k: float = 0.0) -> dict:
+    """One run of the wall cycle on ``plant``, feed-forward gain ``k``, every tick recorded; its row's numbers."""
     robot, ctrl, true, options, disturbance = _setup()
+    ctrl.tangential_feedforward = k
     options = options.replace(cycles=cycles, record=True, record_every=1, **({"eps": eps} if eps else {}))
     t0 = time.thread_time()
     try:
@@ -176,27 +198,35 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--cells", type=Path, help="a JSON of the cells to write (--save-cells) instead of running")
     ap.add_argument("--save-cells", type=Path, help="also write the cells as JSON here")
+    ap.add_argument(
+        "--feedforward",
+        action="store_true",
+        help="the rows of law (10) with the tangential feed-forward (default --out: " + str(OUT_FF) + ")",
+    )
     args = ap.parse_args()
+    out = args.out if args.out != OUT or not args.feedforward else OUT_FF
     if args.cells is not None:
-        _write(args.out, json.loads(args.cells.read_text()), args.cycles)
+        _write(out, json.loads(args.cells.read_text()), args.cycles, args.feedforward)
         return
     _, _, true, _, _ = _setup()
     cells = []
     for mu in args.mu:
-        for name, eps, plant in _plants(mu, true):
-            cells.append(run_cell(name, mu, eps, plant, args.cycles))
+        for name, eps, plant, k in _plants(mu, true, args.feedforward):
+            cells.append(run_cell(name, mu, eps, plant, args.cycles, k))
             if args.save_cells is not None:  # after every cell: a long run interrupted keeps what it measured
                 atomic_write_bytes(args.save_cells, json.dumps(cells, indent=1).encode())
-            _write(args.out, cells, args.cycles)
+            _write(out, cells, args.cycles, args.feedforward)
 
 
-def _write(out: Path, cells: list[dict], cycles: int) -> None:
+def _write(out: Path, cells: list[dict], cycles: int, feedforward: bool = False) -> None:
     """The table of ``cells``, ordered by plant and μ, to ``out``."""
-    order = [name for name, _, _ in _plants(0.0, _setup()[2])]
+    order = [name for name, _, _, _ in _plants(0.0, _setup()[2], feedforward)]
     rows = sorted(cells, key=lambda c: (order.index(c["name"]), c["mu"]))
+    title = "with the tangential feed-forward" if feedforward else "our plant, MuJoCo, Drake"
+    flag = " --feedforward --mu " + " ".join(f"{m:g}" for m in sorted({c["mu"] for c in cells})) if feedforward else ""
     text = (
-        f"# Hybrid cycles with Coulomb friction: our plant, MuJoCo, Drake\n\n"
-        f"Generated by `python benchmarks/friction.py --cycles {cycles}`: the wall scenario "
+        f"# Hybrid cycles with Coulomb friction: {title}\n\n"
+        f"Generated by `python benchmarks/friction.py{flag} --cycles {cycles}`: the wall scenario "
         f"`examples/scenarios/wall_two_link.toml` (5/10/5 N, its disturbance, ε = 1e-3 unless stated, dt = "
         f"1e-3 s), {cycles} cycles, every tick recorded. Target: 1e-4 rad and 0.05 N. Errors are the last "
         'cycle\'s; "on target from" is the first cycle from which both stay on target to the end. A tick is '
@@ -204,7 +234,34 @@ def _write(out: Path, cells: list[dict], cycles: int) -> None:
         "|ṗ − n n'ṗ|, over the first interval (0–1 s: the same plan from the same start on every plant, "
         "before any run fails) and over the whole run.\n\n" + HEAD + "\n" + "\n".join(map(_cell, rows)) + "\n"
     )
-    atomic_write_bytes(out, (text + _conclusion(rows)).encode())
+    atomic_write_bytes(out, (text + (_conclusion_ff(rows) if feedforward else _conclusion(rows))).encode())
+
+
+def _conclusion_ff(cells: list[dict]) -> str:
+    """The reading of the feed-forward table, its numbers taken from ``cells``."""
+    ran = [c for c in cells if "refused" not in c]
+    on = [f"{c['name']} at μ = {c['mu']:g} (from cycle {c['first']})" for c in ran if c["first"] is not None]
+    off = [
+        f"{c['name']} at μ = {c['mu']:g}: "
+        + (f"{c['tan']:.2g} rad / {c['force']:.2g} N after {c['done']} cycles" if c["done"] else "no cycle completed")
+        + (f" ({c['stop'].split(';')[0]})" if c["stop"] else "")
+        for c in ran
+        if c["first"] is None
+    ]
+    lines = [
+        "",
+        "## Reading",
+        "",
+        f"- On target after the run: {', '.join(on) if on else 'none'}.",
+        f"- Off target: {'; '.join(off) if off else 'none'}.",
+        "",
+        "Drake's stiction tolerance v_s is the slip speed at which its regularised friction reaches μχ: "
+        "near rest friction is a viscous term of slope μχ/v_s, the quantity that sets the predictor "
+        'Π = ε μ |χ| ℓ² / (v_s Q) of docs/servo.md ("Coulomb friction on a surface"). Our plant\'s v_s is '
+        "1e-3 m/s.",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def _conclusion(cells: list[dict]) -> str:
@@ -236,7 +293,9 @@ def _conclusion(cells: list[dict]) -> str:
         'MuJoCo (either cone) and Drake\'s SAP and "similar" convex approximations lift the tip, more as μ '
         "grows. A contact that does not lift is necessary, not sufficient: with sliding "
         "friction the cycle's law misses the target on every plant here, our rigid wall included, so the law "
-        "must change (a tangential reaction the update law does not see at the points), not the engine.",
+        "must change (a tangential reaction the update law does not see at the points), not the engine. "
+        "The changed law, k = 0.5 of the tangential reading fed forward, is measured in "
+        "docs/generated/friction_feedforward.md (`--feedforward`).",
         "",
     ]
     return "\n".join(lines)

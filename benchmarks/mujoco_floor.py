@@ -3,13 +3,15 @@
 The floor is a C loop of ``mj_step`` on the plant's own MjModel (the model the MuJoCo plant
 builds for the arm, damping and contact included), compiled by the native builder
 (``cyclic_arm/native/mujoco_kernel.py``, function ``steps``) and started from the run's start
-state under its holding torque. Against it, per step: the compiled free path of
+state under its holding torque. Against it, per step: the compiled path of
 ``--plant mujoco`` (``MuJoCoPlant()``), the Python tick path (``MuJoCoPlant(compiled=False)``,
 every tick through the servo) and our native plant (``"pinocchio"``, its compiled step).
 
 Rows: the two-link arm, UR5 and the panda free (``internal-state`` law, 3-point cycle,
-ε = dt = 1e-3), and the wall of ``wall_two_link_mujoco.toml`` (constrained, frictionless; it
-always runs on the tick path, with the compliant law (10) per tick).
+ε = dt = 1e-3), and the wall of ``wall_two_link_mujoco.toml`` (constrained, frictionless, the
+compliant law (10) per tick): its compiled path runs the usual ticks of each interval in the
+constrained kernel (``cyclic_arm/sim/plants/mujoco_hybrid_ticks.py``), its tick path every tick
+through the ``HybridServo``.
 
 A path's cost per step is its marginal cost: the thread CPU time of a run of 1 + ``--cycles``
 cycles less that of a 1-cycle run, over the steps the longer run adds, so that the set-up
@@ -31,6 +33,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402 - after the thread settings, which numpy reads when it loads
+import copy  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -39,7 +42,7 @@ import numpy as np  # noqa: E402
 import cyclic_arm as ca  # noqa: E402
 from cyclic_arm.constraint.base import project  # noqa: E402
 from cyclic_arm.io import atomic_write_bytes  # noqa: E402
-from cyclic_arm.native.mujoco_kernel import mujoco_kernel  # noqa: E402
+from cyclic_arm.native.mujoco_kernel import mujoco_hybrid_kernel, mujoco_kernel  # noqa: E402
 from cyclic_arm.scenario import build, load_scenario  # noqa: E402
 from cyclic_arm.sim.run import prepare_run  # noqa: E402
 
@@ -61,7 +64,7 @@ ARMS = {
 PATHS = ("compiled", "tick", "pinocchio")
 LABELS = {
     "floor": "C loop of mj_step",
-    "compiled": "compiled free path",
+    "compiled": "compiled path",
     "whole": "compiled, whole simulate",
     "tick": "Python tick path",
     "pinocchio": "our native plant",
@@ -85,8 +88,10 @@ class Case:
     def plant(self, path: str):
         if path == "pinocchio":
             return "pinocchio"
-        if self.built is not None:  # the scenario's own plant: constrained, it runs on the tick path
-            return self.built.plant
+        if self.built is not None:  # the scenario's own plant, compiled or on the tick path
+            plant = copy.copy(self.built.plant)
+            plant.compiled = path == "compiled"
+            return plant
         return ca.MuJoCoPlant(compiled=path == "compiled")
 
     def _options(self, cycles: int) -> ca.RunOptions:
@@ -156,12 +161,12 @@ def main() -> int:
     p.add_argument("--out", type=Path, default=ROOT / "docs" / "generated" / "mujoco_floor.md")
     args = p.parse_args()
     kernel = mujoco_kernel()
+    mujoco_hybrid_kernel()  # built here, in the foreground: the wall's compiled path then takes it
     cases = [Case(label) for label in (*ARMS, "wall")]
     steps_seen: dict[tuple[str, str], str] = {}
     for case in cases:  # build and warm every path once (the kernels compile here)
         for path in PATHS:
-            if not (case.built is not None and path == "compiled"):
-                steps_seen[case.label, path] = case.cost(path, 1)[2]
+            steps_seen[case.label, path] = case.cost(path, 1)[2]
     data = {
         c.label: {
             k: []
@@ -182,19 +187,14 @@ def main() -> int:
         for case in cases:
             row = data[case.label]
             row["floor"].append(case.floor_us(kernel))
-            per = {"compiled": np.nan}
+            per = {}
             for path in PATHS:
-                if case.built is not None and path == "compiled":
-                    continue  # constrained: the plant runs it on the tick path
                 lo, s_lo, _ = case.cost(path, 1)
                 hi, s_hi, _ = case.cost(path, 1 + args.cycles)
                 per[path] = 1e6 * (hi - lo) / (s_hi - s_lo)
                 row[path].append(per[path])
                 if path == "compiled":
                     row["whole"].append(1e6 * hi / s_hi)
-            if np.isnan(per["compiled"]):
-                row["compiled"].append(np.nan)
-                row["whole"].append(np.nan)
             floor = row["floor"][-1]
             row["compiled/floor"].append(per["compiled"] / floor)
             row["whole/floor"].append(row["whole"][-1] / floor)
@@ -210,8 +210,11 @@ def main() -> int:
         f"cost is marginal (a run of {1 + args.cycles} cycles less a 1-cycle run, over the added steps), the",
         "floor a C loop of `mj_step` on the plant's own MjModel built by the native builder. Ratios within a",
         f"repeat. One BLAS thread. Load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end.",
-        "The wall (wall_two_link_mujoco, constrained) runs on the tick path only (its plant's HybridServo",
-        "with the compliant law (10) per tick): it has no compiled-path cells.",
+        "The compiled path of the free arms runs each interval in one C loop; that of the wall",
+        "(wall_two_link_mujoco: constrained, frictionless, the compliant law (10) per tick) runs the",
+        "usual ticks of each interval in the constrained kernel (law, checks, force reading and mj_step",
+        "in C), the ticks that end an interval through the HybridServo. The tick path runs every tick",
+        "through the servo.",
         "",
         "| arm | " + " | ".join(LABELS.values()) + " |",
         "|---|" + "---|" * len(LABELS),

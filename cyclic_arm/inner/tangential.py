@@ -15,7 +15,10 @@ cycle map); k = 0.5 converges at μ = 0.3, 0.5 and 1 (measured in docs/servo.md,
 
 :class:`FedForwardReaction` is the net tangential torque our plant's step sees: the surface's
 reaction plus the motor's feed-forward. It keeps the feed-forward it applied on each step, so
-that the whole-run loop can add it to the recorded motor torque.
+that the whole-run loop can add it to the recorded motor torque. On an engine (MuJoCo, Drake,
+hardware) the servo subtracts k r̂^t from its torque itself
+(:class:`~cyclic_arm.sim.servo_hybrid.HybridServo`), r̂^t the engine's reading after the last
+step (:meth:`~cyclic_arm.sim.plants.base.Engine.tangential`): the same k, the same one-step delay.
 """
 
 from __future__ import annotations

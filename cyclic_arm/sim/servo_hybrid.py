@@ -16,6 +16,12 @@ force loop together with the step.
 At an interval end the slow state is y = [ζ; ζ̇; ζ̈; χ] from the tick's q, q̇, the q̈ of the
 last ticks' velocities and the force reading.
 
+With the controller's ``tangential_feedforward`` k > 0 each tick also takes the tangential
+reading r̂^t [N m] (the joint torque of the tangential contact force a force/torque sensor read
+after the previous step, :meth:`~.plants.base.Engine.tangential`) and law (10) returns its torque
+less k r̂^t, as on our plant (:mod:`cyclic_arm.inner.tangential`): the reading of step n − 1 fed
+forward on step n.
+
 A tick within an interval keeps nothing: the force reading is copied into a buffer and tested
 in one pass with the other bounds, u_ζ and u_χ are interpolated in place, and the law writes
 its torque into the servo's output (:meth:`~cyclic_arm.inner.force_laws.TickLaw.torque_into`).
@@ -96,6 +102,41 @@ class HybridServo(Servo):
         bound = _BELOW_ABSURD if self._force_limit is None else min(self._force_limit, _BELOW_ABSURD)
         self._chi_ok = Within(self._chi, -bound, bound)
         self._finite_out = Within(self._out, -np.finfo(float).max, np.finfo(float).max)
+        #: k of law (10)'s feed-forward of the tangential reading [1] (0: law (10) as written)
+        self.tangential_gain = float(getattr(controller, "tangential_feedforward", 0.0))
+        self._rt = np.zeros(self.n)  # the tick's tangential reading r̂^t [N m]
+        self._ff = np.zeros(self.n)  # −k r̂^t
+
+    def torque(self, t: float, q: np.ndarray, qdot: np.ndarray, *, qddot: np.ndarray | None = None,
+               force: np.ndarray | None = None, tangential: np.ndarray | None = None) -> np.ndarray:
+        """As :meth:`~.servo.Servo.torque`, with ``tangential`` r̂^t [N m] (n,), the tangential reading.
+
+        ``tangential`` is needed with the controller's ``tangential_feedforward`` k > 0 and refused
+        without it; a non-finite reading trips the watchdog.
+        """
+        if self.tangential_gain:
+            self._sense_tangential(t, tangential)
+        elif tangential is not None:
+            raise ConfigError("the controller's tangential_feedforward is 0: the servo takes no tangential reading",
+                              field="tangential")
+        return super().torque(t, q, qdot, qddot=qddot, force=force)
+
+    def _sense_tangential(self, t: float, tangential: Any) -> None:
+        if tangential is None:
+            raise ConfigError(f"the controller feeds forward k = {self.tangential_gain:g} of the tangential reaction: "
+                              "each tick needs its reading r^t [N m]", field="tangential")
+        if isinstance(tangential, (str, bytes)):
+            raise ConfigError(f"must be {self.n} numbers [N m], got {type(tangential).__name__}", field="tangential")
+        try:
+            rt = np.asarray(tangential, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ConfigError(f"must be {self.n} numbers [N m], got {type(tangential).__name__}",
+                              field="tangential") from None
+        if rt.shape != (self.n,):
+            raise ConfigError(f"must be {self.n} values [N m], got shape {np.shape(tangential)}", field="tangential")
+        self._rt[...] = rt
+        if self.fault is None and not _finite(rt):
+            self._trip(t, f"non-finite torque at t = {t:.4g} s (the tangential reading r^t is not finite or absurd)")
 
     def _reading(self, force: Any) -> np.ndarray:
         """A force reading as m floats [N]; a wrong type or shape is a ConfigError naming ``force``."""
@@ -177,6 +218,9 @@ class HybridServo(Servo):
             _between(self._uc_rows[ns], j, frac, uc)
             with np.errstate(divide="ignore", invalid="ignore"):  # a singular chart is reported below
                 self.law.torque_into(out, q, qdot, uz, uc, self._chi)
+            if self.tangential_gain:  # law (10) less k r̂^t, the reading of the previous step
+                np.multiply(-self.tangential_gain, self._rt, out=self._ff)
+                out += self._ff
             if self._finite_out():
                 self._hold[...] = out
                 return
@@ -190,7 +234,8 @@ class HybridServo(Servo):
     def _meta(self) -> dict[str, Any]:
         law = self.law
         return {**super()._meta(), "independent_joints": self.controller.independent.tolist(),
-                "force_law": law.name, **({"force_gain": law.k} if hasattr(law, "k") else {})}
+                "force_law": law.name, **({"force_gain": law.k} if hasattr(law, "k") else {}),
+                **({"tangential_feedforward": self.tangential_gain} if self.tangential_gain else {})}
 
 
 def _between(rows: list[np.ndarray], j: int, frac: float, out: np.ndarray) -> None:

@@ -107,6 +107,7 @@ def test_fed_forward_reaction_subtracts_k_times_the_last_step():
 
 
 @pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan"), "0.5", True])
+@pytest.mark.hostile_api
 def test_a_bad_feedforward_gain_is_refused(bad):
     robot = ca.load_robot("two_link_paper")
     plane = ca.FramePlane(robot, "tip", [-1.0, 0.0, 0.0], -0.6)
@@ -116,15 +117,15 @@ def test_a_bad_feedforward_gain_is_refused(bad):
         )
 
 
-def test_the_scenario_key_is_refused_on_a_free_arm_and_on_an_engine(tmp_path, capsys):
+@pytest.mark.hostile_cli
+def test_the_scenario_key_is_refused_on_a_free_arm_and_taken_on_an_engine(tmp_path, capsys):
+    """An engine that reads the tangential force at the tool (MuJoCo, Drake) takes the key; a free arm does not."""
     from cyclic_arm.cli.app import main
 
     text = open(WALL).read().replace("[controller]\n", "[controller]\ntangential_feedforward = 0.5\n")
     engine = text.replace("[simulation]", '[plant]\nengine = "mujoco"\nfriction = 0.5\n\n[simulation]')
     (tmp_path / "e.toml").write_text(engine)
-    assert main(["run", str(tmp_path / "e.toml")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "controller.tangential_feedforward" in err[0] and "pinocchio" in err[0]
+    assert load_scenario(tmp_path / "e.toml").controller.tangential_feedforward == 0.5
     free = (
         open("cyclic_arm/scenarios/two_link_paper.toml")
         .read()
@@ -140,14 +141,3 @@ def test_the_scenario_key_is_refused_on_a_free_arm_and_on_an_engine(tmp_path, ca
     (tmp_path / "b.toml").write_text(text.replace("tangential_feedforward = 0.5", "tangential_feedforward = 2"))
     assert main(["run", str(tmp_path / "b.toml")]) == 2
     assert "controller.tangential_feedforward: must be in [0, 1]" in capsys.readouterr().err
-
-
-@pytest.mark.parametrize("plant", ["mujoco", "drake"])
-def test_an_engine_plant_refuses_the_feedforward_in_the_api_too(plant):
-    """An engine does not read the tangential reaction: law (10) would run without the feed-forward asked for."""
-    built = build(load_scenario(WALL))
-    ctrl = built.controller
-    ctrl.tangential_feedforward = 0.5
-    with pytest.raises(ca.ConfigError, match="tangential") as err:
-        ca.simulate(built.robot, ctrl, built.options.replace(cycles=1), plant=plant, disturbance=built.disturbance)
-    assert err.value.field == "plant"

@@ -117,6 +117,7 @@ def test_watchdog_for_robot_leaves_joints_without_a_limit_unbounded():
 
 
 @pytest.mark.parametrize("plant_damps", [True, False])
+@pytest.mark.hostile_api
 def test_a_position_glitch_at_an_interval_end_trips_on_the_robots_limits(two_link, plant_damps):
     """q = 50 rad read once, at the tick that ends an interval: a fault before it is observed."""
     loop = Loop(two_link, Watchdog.for_robot(two_link), plant_damps=plant_damps)
@@ -127,6 +128,7 @@ def test_a_position_glitch_at_an_interval_end_trips_on_the_robots_limits(two_lin
 
 
 @pytest.mark.parametrize("plant_damps", [True, False])
+@pytest.mark.hostile_api
 def test_a_position_glitch_without_position_limits_trips_on_the_effort(two_link, plant_damps):
     """No position limits: the plan made from q = 50 rad commands far beyond E, and that trips."""
     effort = two_link.effort_limit
@@ -138,6 +140,7 @@ def test_a_position_glitch_without_position_limits_trips_on_the_effort(two_link,
 
 
 @pytest.mark.parametrize("plant_damps", [True, False])
+@pytest.mark.hostile_api
 def test_a_velocity_glitch_trips_on_the_effort(two_link, plant_damps):
     """q̇ = 1e4 rad/s read once mid-interval: −D q̇ is 1e7 N m; the watchdog trips, the torque stays bounded."""
     effort = two_link.effort_limit
@@ -148,6 +151,7 @@ def test_a_velocity_glitch_trips_on_the_effort(two_link, plant_damps):
 
 
 @pytest.mark.parametrize("qdot", [[1e300, 0.0], [1e308, -1e308], [np.inf, 0.0], [np.nan, 0.0]])
+@pytest.mark.hostile_api
 def test_huge_or_non_finite_readings_trip_without_warnings(two_link, qdot):
     """A loop may run with warnings as errors: the checks themselves must not warn on any reading."""
     import warnings
@@ -162,6 +166,7 @@ def test_huge_or_non_finite_readings_trip_without_warnings(two_link, qdot):
     assert servo.fault is not None and np.all(np.abs(out) <= effort)
 
 
+@pytest.mark.hostile_api
 def test_a_command_beyond_the_trip_factor_trips_and_one_below_saturates(two_link):
     effort = np.array([10.0, 10.0])
     for hold, fault in ((np.array([15.0, 0.0]), None), (np.array([25.0, 0.0]), "commanded torque")):
@@ -199,18 +204,23 @@ def test_the_ticked_plants_build_their_watchdog_from_the_robot(two_link, monkeyp
 def test_the_ticked_plants_build_the_constrained_watchdog_from_the_robot(wall_scene, monkeypatch):
     pytest.importorskip("mujoco")
     from cyclic_arm import MuJoCoPlant
-    from cyclic_arm.sim.plants import ticked
+    from cyclic_arm.sim.plants import mujoco_hybrid_ticks, ticked
     from cyclic_arm.sim.plants.contact import PlaneContact
 
     robot, ctrl_, true = wall_scene
     seen = []
-    original = ticked.run_ticks
 
-    def spy(servo, *args, **kwargs):
-        seen.append(servo.watchdog)
-        return original(servo, *args, **kwargs)
+    # the servo reaches the tick path (run_ticks) or the compiled constrained loop (_loop),
+    # whichever the plant takes; the kernel may still be building on a cold cache
+    def spying(original):
+        def spy(servo, *args, **kwargs):
+            seen.append(servo.watchdog)
+            return original(servo, *args, **kwargs)
 
-    monkeypatch.setattr(ticked, "run_ticks", spy)
+        return spy
+
+    for module, name in ((ticked, "run_ticks"), (mujoco_hybrid_ticks, "_loop")):
+        monkeypatch.setattr(module, name, spying(getattr(module, name)))
     contact = PlaneContact("tip", tuple(true.normal), true.offset, friction=0.0)
     res = simulate(robot, ctrl_, RunOptions(cycles=1, eps=1e-3, dt=1e-3), plant=MuJoCoPlant(contact=contact))
     assert res.cycles == 1 and not res.diverged
@@ -251,6 +261,7 @@ class WallLoop:
 
 @pytest.mark.parametrize("chi", [1e6, 1e300, -1e6])
 @pytest.mark.parametrize("tick", [FIRST_END, 500])
+@pytest.mark.hostile_api
 def test_a_force_glitch_trips_the_watchdog_on_the_force_limit(wall_scene, chi, tick):
     robot = wall_scene[0]
     pytest.importorskip("mujoco")
@@ -263,6 +274,7 @@ def test_a_force_glitch_trips_the_watchdog_on_the_force_limit(wall_scene, chi, t
 
 @pytest.mark.parametrize(("chi", "fault"), [(1e6, "commanded torque"), (1e50, "commanded torque"),
                                             (1e300, "force reading")])
+@pytest.mark.hostile_api
 def test_a_force_glitch_at_an_interval_end_trips_without_a_force_limit(wall_scene, chi, fault):
     """No force limit: the plan made from the reading commands beyond 2 E, and that trips; beyond 1e100 N at once."""
     robot = wall_scene[0]
@@ -274,6 +286,7 @@ def test_a_force_glitch_at_an_interval_end_trips_without_a_force_limit(wall_scen
 
 
 @pytest.mark.parametrize("chi", [float("nan"), float("inf"), 1e300, "5", None, [1.0, 2.0], {"x": 1}])
+@pytest.mark.hostile_api
 def test_the_hybrid_servo_refuses_a_bad_starting_force(wall_scene, chi):
     from cyclic_arm.inner.hybrid import HybridHighGainLoop
 
@@ -285,6 +298,7 @@ def test_the_hybrid_servo_refuses_a_bad_starting_force(wall_scene, chi):
     assert err.value.field == "force"
 
 
+@pytest.mark.hostile_api
 def test_the_hybrid_servo_refuses_a_starting_force_beyond_its_limit(wall_scene):
     from cyclic_arm.inner.hybrid import HybridHighGainLoop
 
@@ -304,6 +318,7 @@ def started(**kwargs) -> Servo:
 
 
 @pytest.mark.parametrize("t", [float("nan"), float("inf"), -float("inf"), "0", None, True, [0.0]])
+@pytest.mark.hostile_api
 def test_start_refuses_a_bad_time(t):
     servo = Servo(ctrl(), ca.HighGainLoop(1e-3, 2), dt=DT)
     with pytest.raises(ConfigError) as err:
@@ -313,6 +328,7 @@ def test_start_refuses_a_bad_time(t):
 
 @pytest.mark.parametrize(("name", "value"), [("q", "ab"), ("q", None), ("qdot", [1.0, "x"]), ("f_hold", None),
                                              ("q", np.zeros(3)), ("qdot", np.zeros((2, 1))), ("f_hold", [np.inf, 0])])
+@pytest.mark.hostile_api
 def test_start_refuses_bad_vectors(name, value):
     servo = Servo(ctrl(), ca.HighGainLoop(1e-3, 2), dt=DT)
     args = {"q": np.zeros(2), "qdot": np.zeros(2), "f_hold": np.zeros(2), name: value}
@@ -321,6 +337,7 @@ def test_start_refuses_bad_vectors(name, value):
     assert err.value.field == name
 
 
+@pytest.mark.hostile_api
 def test_start_twice_is_refused():
     servo = started()
     with pytest.raises(SimulationError, match="once"):
@@ -332,6 +349,7 @@ def test_start_twice_is_refused():
     ("qdot", {"a": 1}), ("t", "0.1"), ("t", None), ("t", True), ("t", np.zeros(2)), ("qddot", np.zeros(3)),
     ("qddot", "x"), ("force", np.zeros(1)),
 ])
+@pytest.mark.hostile_api
 def test_bad_tick_arguments_raise_a_config_error_at_once(name, value):
     """Mid-interval, not at the interval's end: the call is refused whole, the servo goes on."""
     servo = started(watchdog=Watchdog(effort_limit=np.array([50.0, 50.0])))
@@ -345,6 +363,7 @@ def test_bad_tick_arguments_raise_a_config_error_at_once(name, value):
     assert np.all(np.abs(servo.torque(0.1, q, np.zeros(2))) <= 50.0)  # and the next good tick is served
 
 
+@pytest.mark.hostile_api
 def test_time_going_backwards_trips_the_watchdog():
     effort = np.array([50.0, 50.0])
     servo = started(watchdog=Watchdog(effort_limit=effort))
@@ -359,6 +378,7 @@ def test_time_going_backwards_trips_the_watchdog():
 
 
 @pytest.mark.parametrize("t", [1e9, 2.0 + 2 * DT])
+@pytest.mark.hostile_api
 def test_a_jump_beyond_the_next_interval_trips_and_ends_nothing(t):
     effort = np.array([50.0, 50.0])
     servo = started(watchdog=Watchdog(effort_limit=effort))
@@ -399,6 +419,7 @@ def test_a_late_tick_within_one_interval_ends_the_interval_late():
     ({"on_fault": "explode"}, "on_fault"),
     ({"divergence": 3}, "divergence"),
 ])
+@pytest.mark.hostile_api
 def test_the_watchdog_refuses_bad_fields(kwargs, field):
     with pytest.raises(ConfigError) as err:
         Watchdog(**kwargs)
@@ -422,6 +443,7 @@ def test_the_watchdog_copies_its_limits():
     ({"watchdog": Watchdog(position_limits=(np.zeros(3), np.ones(3)))}, "position_limits"),
     ({"log_events": 0}, "log_events"), ({"log_events": 10**9}, "log_events"),
 ])
+@pytest.mark.hostile_api
 def test_the_servo_refuses_bad_arguments(kwargs, field):
     args = {"dt": DT, **kwargs}
     tracemalloc.start()
@@ -435,6 +457,7 @@ def test_the_servo_refuses_bad_arguments(kwargs, field):
     assert peak < 50_000_000  # refused before anything of the requested size is allocated
 
 
+@pytest.mark.hostile_api
 def test_the_servo_refuses_a_wrong_inner_loop_or_controller():
     with pytest.raises(ConfigError) as err:
         Servo(ctrl(), object(), dt=DT)
@@ -452,6 +475,7 @@ def test_the_servo_says_it_is_not_thread_safe():
 
 
 # ---------------------------------------------------------------------------------------- the log
+@pytest.mark.hostile_api
 def test_the_log_keeps_counters_and_a_bounded_ring_of_events():
     """A loop at under half rate for 20 000 ticks: the log's size does not grow with the ticks."""
     servo = started(log_events=100)
@@ -473,6 +497,7 @@ def test_the_log_keeps_counters_and_a_bounded_ring_of_events():
                                   "boundary_max_s"}
 
 
+@pytest.mark.hostile_api
 def test_a_fault_stays_in_the_log_after_its_event_has_left_the_ring():
     servo = started(log_events=10)
     q = np.array(PAPER_POINTS[-1])

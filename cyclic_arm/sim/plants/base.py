@@ -39,6 +39,8 @@ CAPABILITIES = {
     "inner-loops": "any inner loop: the PD loop of Section 4, encoder measurements ([sensors])",
     "step-loops": "the choice of our step loops ([simulation] step)",
     "tangential": "a tangential reaction of the surface ([constraint] friction)",
+    "tangential-reading": "the tangential contact force read at the tool, fed forward by law (10) "
+                          "([controller] tangential_feedforward)",
     "payload": "a payload the controller's model does not know ([plant] payload)",
     "ticks": "jittered and missed ticks of a servo loop",
 }
@@ -74,7 +76,8 @@ class Plant(ABC):
             return f"the {name} plant runs free arms only"
         if not run.constrained and not self.can("free"):
             return f"the {name} plant runs constrained arms only"
-        if run.constrained and getattr(run.controller, "tangential_feedforward", 0.0) and not self.can("tangential"):
+        if run.constrained and getattr(run.controller, "tangential_feedforward", 0.0) and not (
+                self.can("tangential") or self.can("tangential-reading")):
             return (f"the {name} plant reads no tangential reaction at the tool: law (10) would run without the "
                     "controller's tangential_feedforward; it runs on the pinocchio plant")
         if run.inner is not None and not self.can("inner-loops"):
@@ -127,3 +130,15 @@ class Engine(ABC):
     def force(self) -> np.ndarray:
         """The normal force χ [N] on the contact, as read after the last step (a force sensor)."""
         raise ConfigError(f"the {self.name} engine has no contact to read a force from", field="plant")
+
+    def tangential(self) -> np.ndarray:
+        r"""r̂^t (n,) [N m]: the joint torque of the contact's tangential force in the last step (a force/torque sensor).
+
+        The force the surface exerts on the arm, less its part along the normal n, mapped to the
+        joints at the contact point with the state the step started from: J_c(q)' (F − n n'F), the
+        sign and joint frame of the surface's r^t on our plant (:mod:`cyclic_arm.constraint.reaction`),
+        so that law (10) feeds forward −k r̂^t as there (:mod:`cyclic_arm.inner.tangential`). Zero
+        without friction or out of contact. An engine that reads it has a plant declaring
+        ``"tangential-reading"``.
+        """
+        raise ConfigError(f"the {self.name} engine reads no tangential force at the tool", field="plant")

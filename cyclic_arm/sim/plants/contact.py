@@ -22,7 +22,9 @@ The same contact on Drake (the ``"drake"`` plant) is a half-space at the same pl
 sphere, in Drake's point contact (hydroelastic off): ``contact_stiffness`` [N/m] and
 ``contact_dissipation`` (Hunt–Crossley) [s/m] are the combined values of the pair, ``friction``
 the combined Coulomb coefficient, and ``approximation`` Drake's discrete contact approximation
-(``DiscreteContactApproximation``). MuJoCo ignores these three Drake settings and Drake ignores
+(``DiscreteContactApproximation``); ``stiction_tolerance`` [m/s] is the slip speed at which Drake's
+regularised friction reaches the cone, μχ (``set_stiction_tolerance``; Drake's default 1e-4 m/s),
+the v_s of our plant's Coulomb friction (1e-3 m/s there). MuJoCo ignores these Drake settings and Drake ignores
 ``solref``, ``solimp``, ``cone``, ``impratio`` and ``solreffriction``; the scenario parser
 refuses each on the plant that ignores it (the plants' ``keys``).
 """
@@ -41,7 +43,7 @@ from ...errors import ConfigError
 from ...robot import Robot
 
 __all__ = ["APPROXIMATIONS", "CONES", "DEFAULT_DISSIPATION", "DEFAULT_FRICTION", "DEFAULT_SOLIMP", "DEFAULT_SOLREF",
-           "DEFAULT_SOLREFFRICTION", "DEFAULT_STIFFNESS", "PlaneContact", "contact_advice"]
+           "DEFAULT_SOLREFFRICTION", "DEFAULT_STICTION", "DEFAULT_STIFFNESS", "PlaneContact", "contact_advice"]
 
 #: MuJoCo's default soft-contact parameters (its ``<geom>``, ``<pair>`` and ``<option>`` defaults).
 DEFAULT_SOLREF = (0.02, 1.0)
@@ -54,6 +56,8 @@ APPROXIMATIONS = ("tamsi", "sap", "similar", "lagged")
 #: Drake's point contact of the pair: stiffness [N/m] (0.4 mm deep at 10 N) and Hunt–Crossley dissipation [s/m].
 DEFAULT_STIFFNESS = 2.5e4
 DEFAULT_DISSIPATION = 10.0
+#: Drake's stiction tolerance [m/s] (``MultibodyPlantConfig().stiction_tolerance``).
+DEFAULT_STICTION = 1e-4
 
 
 def _finite(values, count: int, field: str) -> tuple[float, ...]:
@@ -93,6 +97,8 @@ class PlaneContact:
         approximation: Drake's discrete contact approximation, one of :data:`APPROXIMATIONS`.
         contact_stiffness: Drake's point-contact stiffness of the pair [N/m] > 0.
         contact_dissipation: Drake's Hunt–Crossley dissipation of the pair [s/m] ≥ 0.
+        stiction_tolerance: Drake's regularisation of friction [m/s] > 0: the slip speed at the edge
+            of the friction cone (TAMSI, "similar" and "lagged" take it; SAP does not).
     """
 
     frame: str
@@ -108,6 +114,7 @@ class PlaneContact:
     approximation: str = "lagged"
     contact_stiffness: float = DEFAULT_STIFFNESS
     contact_dissipation: float = DEFAULT_DISSIPATION
+    stiction_tolerance: float = DEFAULT_STICTION
 
     def __post_init__(self) -> None:
         n = np.asarray(_finite(self.normal, 3, "constraint.normal"))
@@ -136,11 +143,12 @@ class PlaneContact:
         if self.approximation not in APPROXIMATIONS:
             raise ConfigError(f"must be one of {', '.join(APPROXIMATIONS)} (Drake's discrete contact "
                               f"approximations), got {self.approximation!r}", field="plant.approximation")
-        for name, low in (("contact_stiffness", 0.0), ("contact_dissipation", None)):
+        for name, low in (("contact_stiffness", 0.0), ("contact_dissipation", None), ("stiction_tolerance", 0.0)):
             x = getattr(self, name)
             bad = isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x)
             if bad or (x <= low if low is not None else x < 0) or x > 1e12:
-                bound = "> 0 N/m" if low is not None else ">= 0 s/m"
+                bound = ({"contact_stiffness": "> 0 N/m", "stiction_tolerance": "> 0 m/s"}[name] if low is not None
+                         else ">= 0 s/m")
                 raise ConfigError(f"must be a number {bound} (at most 1e12), got {x!r}", field=f"plant.{name}")
             object.__setattr__(self, name, float(x))
         object.__setattr__(self, "solref", ref)
@@ -153,7 +161,9 @@ class PlaneContact:
         if engine == "drake":
             return {"approximation": self.approximation, "stiffness_N_per_m": self.contact_stiffness,
                     "dissipation_s_per_m": self.contact_dissipation, "friction": self.friction,
-                    "radius": self.radius}
+                    "radius": self.radius,
+                    **({"stiction_tolerance_m_per_s": self.stiction_tolerance}
+                       if self.stiction_tolerance != DEFAULT_STICTION else {})}
         return {"solref": list(self.solref), "solimp": list(self.solimp), "friction": self.friction,
                 "radius": self.radius, "cone": self.cone, "impratio": self.impratio,
                 "solreffriction": list(self.solreffriction)}
@@ -201,7 +211,11 @@ class PlaneContact:
 #: The contacts measured to lift a sliding tip (docs/generated/friction.md: off the surface on 40–80 % of
 #: the first interval's ticks at μ = 0.5 and 1, where Drake's "lagged" and TAMSI stay on for every tick).
 _LIFTING = {("mujoco", None), ("drake", "sap"), ("drake", "similar")}
-_MEASURED = "with sliding friction this cycle failed on every engine measured, docs/generated/friction.md"
+_MEASURED = "with sliding friction law (10) failed on every engine at its default contact, docs/generated/friction.md"
+#: The engine setting measured to meet the target with sliding friction: a friction regularised below 1 cm/s, whose
+#: slope near rest the cycle's update survives, and the tangential feed-forward, without which μ = 1 trips in cycle 1.
+_FEEDFORWARD = ("[controller] tangential_feedforward = 0.5 with [plant] stiction_tolerance = 0.01 converges at "
+                "μ = 0.5 and 1 (docs/generated/friction_feedforward.md)")
 
 
 def contact_advice(engine: str, contact: PlaneContact | None, off_share: float) -> str | None:
@@ -219,5 +233,8 @@ def contact_advice(engine: str, contact: PlaneContact | None, off_share: float) 
             '[plant] approximation = "lagged"'
         return f"{what} lifts a sliding tip; {switch} keeps it on, and friction = 0 converges ({_MEASURED})"
     if off_share < 0.05:
-        return f"the contact kept the tip on; friction = 0 converges ({_MEASURED})"
+        text = f"the contact kept the tip on; friction = 0 converges ({_MEASURED})"
+        if engine == "drake" and contact.approximation == "lagged":
+            text += f"; {_FEEDFORWARD}"
+        return text
     return f"friction = 0 converges ({_MEASURED})"

@@ -60,7 +60,7 @@ def _drake() -> SimpleNamespace:
             DiscreteContactApproximation,
             MultibodyPlant,
         )
-        from pydrake.multibody.tree import RotationalInertia, SpatialInertia
+        from pydrake.multibody.tree import JacobianWrtVariable, RotationalInertia, SpatialInertia
         from pydrake.systems.framework import DiagramBuilder
     except ImportError as exc:
         raise ConfigError("the Drake plant needs drake: pip install 'cyclic_arm[drake]'", field="plant.engine") from exc
@@ -70,7 +70,7 @@ def _drake() -> SimpleNamespace:
         AddMultibodyPlantSceneGraph=AddMultibodyPlantSceneGraph, ContactModel=ContactModel,
         CoulombFriction=CoulombFriction, DiscreteContactApproximation=DiscreteContactApproximation,
         MultibodyPlant=MultibodyPlant, RotationalInertia=RotationalInertia, SpatialInertia=SpatialInertia,
-        DiagramBuilder=DiagramBuilder)
+        DiagramBuilder=DiagramBuilder, JacobianWrtVariable=JacobianWrtVariable)
 
 
 #: ``[plant] approximation`` -> the name of Drake's ``DiscreteContactApproximation``.
@@ -145,7 +145,9 @@ class DrakeEngine(Engine):
             self._results = plant.get_contact_results_output_port()
             self._diagram = diagram
         self._chi = np.zeros(1)
+        self._rt = np.zeros(self.n)  # the tangential reading r̂^t of the last step [N m]
         self._normal = None if contact is None else np.asarray(contact.normal, float)
+        self._kv = dk.JacobianWrtVariable.kV
         self._port = plant.get_applied_generalized_force_input_port()
         self._tau = np.zeros(self.n)
         self._x = np.zeros(plant.num_positions() + plant.num_velocities())
@@ -169,10 +171,12 @@ class DrakeEngine(Engine):
         surface = dk.HalfSpace.MakePose(n, n * (contact.offset - contact.radius))  # its normal is n
         plant.RegisterCollisionGeometry(plant.world_body(), surface, dk.HalfSpace(), "cyclic_arm_surface", props)
         plant.set_contact_model(dk.ContactModel.kPoint)
+        plant.set_stiction_tolerance(contact.stiction_tolerance)
         plant.set_discrete_contact_approximation(getattr(dk.DiscreteContactApproximation,
                                                          _APPROXIMATION[contact.approximation]))
         # Drake warns once that a rigid half-space takes no part in deformable contact: none is modelled here
         logging.getLogger("drake").setLevel(logging.ERROR)
+        self._tip_frame = body.body_frame()
         return body.index()
 
     def force(self) -> np.ndarray:
@@ -184,14 +188,37 @@ class DrakeEngine(Engine):
             raise ConfigError("the plant has no contact", field="plant")
         return self._chi.copy()
 
+    def tangential(self) -> np.ndarray:
+        r"""r̂^t (n,) [N m]: J_c(q)' (F − n n'F) of the last step, F the surface's force on the tip at the contact point.
+
+        F is the contact result of the step (the force on the tip, world frame), J_c Drake's
+        translational Jacobian of the contact point on the tip's body at the state the step
+        started from (:meth:`~.base.Engine.tangential`). Zero without friction.
+        """
+        if self.contact is None:
+            raise ConfigError("the plant has no contact", field="plant")
+        return self._rt.copy()
+
     def _read_force(self) -> None:
-        """χ of the step about to be taken from the current state, under the fixed torque (Drake's results)."""
+        """χ and r̂^t of the step about to be taken from the current state, under the fixed torque (Drake's results)."""
         results = self._results.Eval(self.context)
         chi = 0.0
+        rubs = self.contact.friction > 0  # without friction the tangential part is zero: no Jacobian to form
+        if rubs:
+            self._rt[:] = 0.0
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
-            f = float(self._normal @ info.contact_force())  # the force on body B, in the world frame
-            chi += f if info.bodyB_index() == self._tip else -f
+            force = info.contact_force()  # the force on body B, in the world frame
+            sign = 1.0 if info.bodyB_index() == self._tip else -1.0
+            chi += sign * float(self._normal @ force)
+            if rubs:
+                on_tip = sign * np.asarray(force)
+                tangent = on_tip - self._normal * float(self._normal @ on_tip)
+                pose = self.plant.EvalBodyPoseInWorld(self.context, self.plant.get_body(self._tip))
+                point = pose.inverse().multiply(np.asarray(info.contact_point()))  # in the tip body's frame
+                jac = self.plant.CalcJacobianTranslationalVelocity(
+                    self.context, self._kv, self._tip_frame, point, self.plant.world_frame(), self.plant.world_frame())
+                self._rt += jac[:, self.vi].T @ tangent
         self._chi[0] = chi
 
     def _set(self, q: np.ndarray, v: np.ndarray) -> None:
@@ -274,9 +301,10 @@ class DrakePlant(TickPlant):
     """
 
     name = "drake"
-    capabilities: ClassVar[frozenset[str]] = frozenset({"free", "plane-contact", "payload"})
+    capabilities: ClassVar[frozenset[str]] = frozenset({"free", "plane-contact", "payload", "tangential-reading"})
     keys: ClassVar[frozenset[str]] = frozenset({"friction", "contact_radius", "approximation", "contact_stiffness",
-                                                "contact_dissipation", "force_law", "force_gain", "payload"})
+                                                "contact_dissipation", "stiction_tolerance", "force_law", "force_gain",
+                                                "payload"})
 
     def refusal(self, run) -> str | None:
         """As :meth:`TickPlant.refusal`, and jittered ticks (Drake's time step is fixed)."""

@@ -42,6 +42,7 @@ from ..servo import Watchdog
 from .base import Engine
 from .contact import PlaneContact
 from .engine_model import check_dynamics, engine_urdf, record_repairs
+from .mujoco_hybrid_ticks import run_constrained
 from .mujoco_intervals import TickPathNeeded, interval_refusal, run_intervals
 from .mujoco_payload import attach_payload, payload_body
 from .ticked import TickPlant
@@ -185,6 +186,34 @@ class MuJoCoEngine(Engine):
             chi += float(world @ n) * (1.0 if int(con.geom2) == self._tip_geom else -1.0)
         return np.array([chi])
 
+    def tangential(self) -> np.ndarray:
+        r"""r̂^t (n,) [N m]: J_c(q)' (F − n n'F) of the last step, F the plane's force on the tip at the contact point.
+
+        F is ``mj_contactForce`` rotated from the contact frame to the world, J_c the translational
+        Jacobian (``mj_jac``) of the contact point ``contact.pos`` on the tip's body, both from the
+        state the step started from (``mj_step`` does not recompute them after integrating), as
+        :meth:`~.base.Engine.tangential` asks. Zero without friction (``condim = 1``).
+        """
+        if self.contact is None:
+            raise ConfigError("the plant has no contact", field="plant")
+        mj, model, data, f6 = self.mj, self.model, self.data, self._f6
+        n = np.asarray(self.contact.normal)
+        out = np.zeros(self.n)
+        if self.contact.friction == 0:
+            return out
+        jacp = np.zeros((3, model.nv))
+        body = int(model.geom_bodyid[self._tip_geom])
+        for i in range(data.ncon):
+            con = data.contact[i]
+            if {int(con.geom1), int(con.geom2)} != {self._tip_geom, self._plane_geom}:
+                continue
+            mj.mj_contactForce(model, data, i, f6)
+            on_tip = (con.frame.reshape(3, 3).T @ f6[:3]) * (1.0 if int(con.geom2) == self._tip_geom else -1.0)
+            tangent = on_tip - n * float(n @ on_tip)
+            mj.mj_jac(model, data, jacp, None, np.array(con.pos), body)
+            out += jacp[:, self.vi].T @ tangent
+        return out
+
     def _set(self, q: np.ndarray, v: np.ndarray) -> None:
         self.data.qpos[self.qi], self.data.qvel[self.vi] = q, v
 
@@ -239,15 +268,18 @@ class MuJoCoPlant(TickPlant):
     of ``mj_step`` (:mod:`.mujoco_intervals`, ``meta["step"] == "native"``), equal to the tick
     path; the tick path (``"servo"``) runs what that loop cannot: jittered or missed ticks, a
     state-dependent disturbance, a run the watchdog ends inside an interval (run again on it
-    from the start), no compiler or ``$CYCLIC_ARM_NATIVE=0``, or ``compiled=False``.
+    from the start), no compiler or ``$CYCLIC_ARM_NATIVE=0``, or ``compiled=False``. A
+    constrained run with the compliant law takes the usual ticks of each interval in compiled
+    code and the others through its servo (:mod:`.mujoco_hybrid_ticks`, ``"native"``).
 
     Args:
-        compiled: run free intervals in the compiled loop where it applies (False: every tick
-            through the servo, the reference).
+        compiled: run free intervals, and a constrained run's usual ticks, in compiled code where
+            that applies (False: every tick through the servo, the reference).
         **settings: those of :class:`~.ticked.TickPlant`.
     """
 
     name = "mujoco"
+    capabilities: ClassVar[frozenset[str]] = TickPlant.capabilities | {"tangential-reading"}
     keys: ClassVar[frozenset[str]] = frozenset({"solref", "solimp", "friction", "contact_radius", "cone", "impratio",
                                                 "solreffriction", "force_law", "force_gain", "payload"})
 
@@ -267,6 +299,11 @@ class MuJoCoPlant(TickPlant):
         res = super().run(run)
         record_repairs(res.meta, run.robot)
         return res
+
+    def _constrained(self, run: Run) -> Results:
+        """The constrained run with its usual ticks compiled (:mod:`.mujoco_hybrid_ticks`) where that applies."""
+        _mujoco()
+        return run_constrained(self, run, super()._constrained)
 
     def _free(self, run: Run) -> Results:
         """The free run in the compiled interval loop where it applies, else (or when it stops) on the tick path."""

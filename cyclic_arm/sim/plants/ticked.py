@@ -76,6 +76,7 @@ def run_ticks(servo: Servo, engine: Engine, run: Run, *, start: Callable[[], Non
     else:
         start()
     sensing = engine.contact is not None
+    feeding = sensing and bool(getattr(servo, "tangential_gain", 0.0))
     # the motor torque f is the servo's command, less the −D q̇ the engine closes itself
     damping = servo.damping if servo.damping_in_plant else None
     viol = Violations(*run.limits)
@@ -90,7 +91,10 @@ def run_ticks(servo: Servo, engine: Engine, run: Run, *, start: Callable[[], Non
             chi = engine.force() if sensing else None
             if contact is not None:
                 contact.tick(servo.cycle, servo.interval, chi[0] <= 0.0)
-            command = servo.torque(t, engine.q, engine.v, force=chi).copy()
+            if feeding:  # law (10)'s feed-forward of the tangential reaction, read after the last step
+                command = servo.torque(t, engine.q, engine.v, force=chi, tangential=engine.tangential()).copy()
+            else:
+                command = servo.torque(t, engine.q, engine.v, force=chi).copy()
             step = dt * (1.0 + jitter * rng.uniform(-1.0, 1.0)) if jitter else dt
             if missed_every and ticks % missed_every == missed_every - 1:
                 step += dt

@@ -145,16 +145,57 @@ def test_a_scenario_on_drake_records_its_contact_settings(tmp_path):
             '"drake")',
         ),
         (
+            'engine = "drake"\nstiction_tolerance = 0.0\n',
+            "error: plant.stiction_tolerance: must be a number > 0 m/s (at most 1e12), got 0.0",
+        ),
+        (
+            'engine = "mujoco"\nstiction_tolerance = 0.01\n',
+            "error: plant: [plant] stiction_tolerance is not a setting of the mujoco plant's contact (set [plant] "
+            'engine = "drake")',
+        ),
+        (
             'engine = "drake"\napproximation = "tamsi"\n',
             "error: plant: Drake's TAMSI takes the joint damping D = 1/eps explicitly: dt max eig(B^-1 D) = 6.42 "
             '> 2 at the cycle\'s points, unstable; approximation = "lagged" (or "similar", "sap") takes it implicitly',
         ),
     ],
 )
+@pytest.mark.hostile_cli
 def test_bad_drake_contact_settings_exit_2_with_one_line(tmp_path, capsys, plant, line):
     (tmp_path / "s.toml").write_text(_with_plant(DRAKE_WALL.read_text(), plant))
     assert main(["run", str(tmp_path / "s.toml"), "--cycles", "1", "--out", str(tmp_path / "out")]) == 2
     assert capsys.readouterr().err.strip().splitlines() == [line]
+
+
+@pytest.mark.parametrize("approximation", ["lagged", "tamsi"])
+def test_the_stiction_tolerance_is_the_slip_speed_of_a_held_tip(wall_scene, approximation):
+    """Held on the wall under a push along it within the cone, the tip creeps at a speed proportional to v_s.
+
+    Drake's regularised friction reaches μχ at the slip speed v_s; a push f < μχ along the wall is
+    held at a slip speed of about v_s f / √((μχ)² − f²). Measured: the v_s this implies is 0.96–0.99
+    of the set value on "lagged" and 0.50 on TAMSI, at 1e-4 and 1e-3 m/s; ten times v_s creeps 9.6
+    and 9.8 times faster.
+    """
+    robot, ctrl, true = wall_scene
+    q0 = ctrl.joint_points[1]
+    n = np.asarray(true.normal)
+    tau = (
+        robot.gravity_torque(q0)
+        - true.jacobian(q0).T @ np.array([10.0])
+        - robot.frame_jacobian(q0, "tip")[:3].T @ np.array([0.0, 2.0, 0.0])
+    )
+    creep = []
+    for vs in (1e-4, 1e-3):
+        contact = _contact(
+            true, friction=0.5, approximation=approximation, contact_stiffness=1e5, stiction_tolerance=vs
+        )
+        engine = DrakeEngine(robot, damping=np.full(2, 10.0), dt=1e-3, contact=contact)
+        engine.reset(q0, np.zeros(2))
+        for _ in range(1500):
+            engine.step(tau, 1e-3)
+        pdot = robot.frame_jacobian(engine.q, "tip")[:3] @ engine.v
+        creep.append(float(np.linalg.norm(pdot - n * (n @ pdot))))
+    assert 8.0 < creep[1] / creep[0] < 12.0, creep
 
 
 def test_tamsis_explicit_damping_bound_is_the_measured_one(wall_scene):
@@ -179,6 +220,7 @@ def test_tamsis_explicit_damping_bound_is_the_measured_one(wall_scene):
         assert (moved < 1e-2) == stable, moved  # non-finite on divergence compares False
 
 
+@pytest.mark.hostile_cli
 def test_drake_missing_on_a_contact_is_one_line(tmp_path, capsys, monkeypatch):
     real_import = builtins.__import__
 
@@ -225,3 +267,9 @@ def test_the_contact_advice_names_what_works_only_where_the_engine_is_the_cause(
         )
     kept = contact_advice("drake", _contact(true, friction=0.5, approximation="lagged"), 0.0)
     assert kept.startswith("the contact kept the tip on; friction = 0 converges")
+    # the measured way with friction (docs/generated/friction_feedforward.md): the contact that keeps the tip on
+    assert kept.endswith(
+        "[controller] tangential_feedforward = 0.5 with [plant] stiction_tolerance = 0.01 converges at μ = 0.5 and 1 "
+        "(docs/generated/friction_feedforward.md)"
+    )
+    assert "tangential_feedforward" not in mujoco
