@@ -10,13 +10,14 @@ compiling (pybullet 3.2.7 has a manylinux wheel for CPython 3.11; only its data 
 For each arm, 3 points are drawn with a fixed seed inside its position limits (uniform in the
 middle half of each finite range, at most ±0.5 rad or m about its middle; ±0.5 about 0 where
 a joint has no limit), δ = 1 s, gravity on, poly3, a start 0.02 off the last point, dt = 1e-3 s,
-30 cycles, on our plant (``pinocchio``) and on MuJoCo, with laws ``paper`` and
-``internal-state``, at ε = 1e-3 and ``eps = "auto"``. The run of law ``internal-state`` at
+30 cycles, on our plant (``pinocchio``) and on MuJoCo, with laws ``paper``, ``internal-state``
+and ``eps-corrected``, at ε = 1e-3 and ``eps = "auto"``. The run of law ``internal-state`` at
 ε = 1e-3 on our plant is also recorded and exported with :func:`cyclic_arm.viz.export_html`;
 the page is run in headless Chromium with :func:`cyclic_arm.viz.browser.check_page`.
 
 Writes docs/generated/external_arms.md; ``--json`` keeps the rows, ``--render`` rewrites the
-page from them.
+page from them (from several files too: runs of different ``--laws`` or ``--arms``, merged in
+the table's order).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ DURATION = 1.0  # s, each interval
 HALF = 0.5  # rad (m): largest half-width of the range points are drawn from
 START = 0.02  # rad (m): offset of the start from the last point
 SEED = 27
-LAWS = ("paper", "internal-state")
+LAWS = ("paper", "internal-state", "eps-corrected")
 EPSILONS = (1e-3, "auto")
 PLANTS = ("pinocchio", "mujoco")
 
@@ -161,7 +162,7 @@ def page_check(robot, res, directory: Path) -> dict:
     return out
 
 
-def run_arm(label: str, urdf: Path, locked: tuple[str, ...]) -> list[dict]:
+def run_arm(label: str, urdf: Path, locked: tuple[str, ...], laws: tuple[str, ...] = LAWS) -> list[dict]:
     """The rows of one arm: every plant, law and ε, and its page."""
     from cyclic_arm.robot import load_robot
 
@@ -177,7 +178,7 @@ def run_arm(label: str, urdf: Path, locked: tuple[str, ...]) -> list[dict]:
     points, offset = points_in_limits(robot)
     rows = []
     for plant in PLANTS:
-        for law in LAWS:
+        for law in laws:
             for eps in EPSILONS:
                 record = plant == "pinocchio" and law == "internal-state" and eps == 1e-3
                 text = scenario_text(urdf, locked, points, offset, law=law, eps=eps, plant=plant)
@@ -221,7 +222,19 @@ def chosen(how: dict) -> str:
     """How ``eps = "auto"`` chose its ε, in a few words (empty for a given ε)."""
     if "radius" in how and "predicted_limit" in how:
         per = how.get("cycles", float("nan"))
-        return f" (predicted ρ {how['radius']:.3g}, {per:.3g} cycles per 10⁴; ρ < 1 up to {how['predicted_limit']:.3g})"
+        flags = "".join(
+            [
+                "; held to the default's predicted cycles" if how.get("capped") else "",
+                "; raised to dt"
+                if how.get("floor") and how.get("eps") == how.get("floor") and not how.get("capped")
+                else "",
+                "; no tick floor: no effort limits" if how.get("floor_waived") else "",
+            ]
+        )
+        return (
+            f" (predicted ρ {how['radius']:.3g}, {per:.3g} cycles per 10⁴; ρ < 1 up to "
+            f"{how['predicted_limit']:.3g}{flags})"
+        )
     if "fraction" in how and "predicted_limit" in how:
         return f" ({how['fraction']:g} × the predicted limit {how['predicted_limit']:.3g})"
     return ""
@@ -239,8 +252,11 @@ def table(rows: list[dict], meta: dict) -> str:
         f"with seed {SEED} inside each arm's position limits (the middle half of each range, at most "
         f"±{HALF} about its middle), δ = {DURATION} s, gravity on, poly3, start {START} off the last point, "
         f"dt = {DT} s, {CYCLES} cycles. nq/nv: the URDF's whole model; n: the joints run (locked ones "
-        "dropped). ε: the value run (`auto`: the one `resolve_eps` chose, as the fraction × the largest ε "
-        "`check` predicts). *Cycles to 1e-6*: the first "
+        "dropped). ε: the value run (`auto`: the one `resolve_eps` chose, with its predicted ρ, its predicted "
+        "cycles per 10⁴-fold cut and the predicted largest ε with ρ < 1; *held to the default's predicted "
+        "cycles*: the slack alone would have chosen an ε predicted slower than 1e-3; *raised to dt*: the tick "
+        "plant's floor; *no tick floor*: waived, as the arm has no effort limit for it to guard). "
+        "*Cycles to 1e-6*: the first "
         "cycle whose largest position error over the points is below 1e-6. *Page*: the HTML of the "
         "`internal-state`, ε = 1e-3 run on our plant, run in headless Chromium (`check_page`: uncaught "
         "exceptions and `console.error` calls).",
@@ -298,23 +314,58 @@ def summary(rows: list[dict]) -> list[str]:
                       and f["eps_given"] != "auto"), None)  # fmt: skip
         pairs += 1
         if cycles(r) > cycles(fixed):
-            slower.append(f"{r['arm']} / {r['plant']} / {r['law']}: {cycles(r):g} against {cycles(fixed):g}")
-    out += ["", f'`eps = "auto"` is slower to 1e-6 than ε = 1e-3 in {len(slower)} of {pairs} (arm, plant, law) '
-            "cases (∞: not in 30 cycles, or diverged):", "", *[f"- {s}" for s in slower]]  # fmt: skip
+            slower.append(
+                (r["law"], f"{r['arm']} / {r['plant']} / {r['law']}: {cycles(r):g} against {cycles(fixed):g}")
+            )
+    laws = sorted({r["law"] for r in ran if r.get("eps_given") == "auto"}, key=lambda law: LAWS.index(law))
+    per_law = []
+    for law in laws:
+        mine = [text for which, text in slower if which == law]
+        count = sum(1 for r in ran if r.get("eps_given") == "auto" and r["law"] == law)
+        per_law.append(f"{law} {count - len(mine)} of {count}")
+    out += [
+        "",
+        f'`eps = "auto"` is no slower to 1e-6 than ε = 1e-3 in {pairs - len(slower)} of {pairs} (arm, plant, '
+        f"law) cases ({', '.join(per_law)}); ∞ below: not in {CYCLES} cycles, diverged, or refused.",
+    ]
+    out += [
+        "",
+        "Slower:" if slower else "Slower: none.",
+        *([""] if slower else []),
+        *[f"- {text}" for _, text in slower],
+    ]
     return out
+
+
+def merged(rows: list[dict]) -> list[dict]:
+    """``rows`` of several runs in the table's order: arm, plant, law, ε (a row that did not load first)."""
+    arms = [label for label, *_ in ARMS]
+
+    def key(r: dict) -> tuple:
+        arm = arms.index(r["arm"]) if r["arm"] in arms else len(arms)
+        if "plant" not in r:
+            return (arm, -1, -1, -1)
+        return (arm, PLANTS.index(r["plant"]), LAWS.index(r["law"]), EPSILONS.index(r["eps_given"]))
+
+    return sorted(rows, key=key)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--packages", help="directory holding pybullet_data and airo_models (default $EXTERNAL_ARMS)")
     ap.add_argument("--arms", nargs="*", help="only these labels")
+    ap.add_argument("--laws", nargs="*", default=list(LAWS), choices=LAWS, help="only these laws (default: all)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--json", type=Path, help="also write the rows, as JSON, to this file (after every arm)")
-    ap.add_argument("--render", type=Path, help="write the Markdown from rows saved with --json, without running")
+    ap.add_argument("--render", type=Path, nargs="+", help="write the Markdown from rows saved with --json "
+                    "(one or more files), without running")  # fmt: skip
     args = ap.parse_args()
     if args.render is not None:
-        saved = json.loads(args.render.read_text())
-        args.out.write_text(table(saved["rows"], saved["meta"]))
+        saved = [json.loads(path.read_text()) for path in args.render]
+        metas = {json.dumps(s["meta"], sort_keys=True) for s in saved}
+        if len(metas) > 1:
+            sys.exit(f"--render: the files come from different code or packages: {sorted(metas)}")
+        args.out.write_text(table(merged([row for s in saved for row in s["rows"]]), saved[0]["meta"]))
         print(f"wrote {args.out}")
         return
     pkgs = packages_dir(args.packages)
@@ -323,7 +374,7 @@ def main() -> None:
     for label, collection, rel, locked in ARMS:
         if args.arms and label not in args.arms:
             continue
-        rows += run_arm(label, pkgs / collection / rel, locked)
+        rows += run_arm(label, pkgs / collection / rel, locked, tuple(args.laws))
         if args.json is not None:
             args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -51,16 +51,21 @@ DEFAULT_SCENARIO = "two_link_paper"
 
 def parse_scenario(
     text: str, *, name: str = "scenario", base_dir: str | Path = ".", ignore_tables: tuple[str, ...] = (),
-    source: str | None = None,
+    source: str | None = None, plant: str | None = None,
 ) -> Scenario:
     """Parse and validate scenario TOML ``text``; relative paths resolve against ``base_dir``.
 
     ``source`` (the file's path) names the text in a refusal of its size or nesting depth.
 
+    ``plant`` (the command line's ``--plant``) replaces ``[plant] engine``: the ``[plant]``
+    keys are checked against that plant (a key it does not take is refused naming ``plant``,
+    a table it cannot run naming ``--plant``).
+
     ``ignore_tables`` names extra top-level tables that a caller reads itself (e.g. a
     sweep file's ``[sweep]``); they are skipped instead of refused.
     """
     check_document(text, "scenario", source=source)
+    override = plant
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -198,6 +203,8 @@ def parse_scenario(
     if "viz" in doc:  # the viewers' [viz] table; its frames are checked against the robot (loaded only then)
         from .build import load_scenario_robot
         sc = sc.with_viz(table(doc, "viz", False), load_scenario_robot(robot).frame_names)
+    if override is not None:  # the command line's plant decides which [plant] keys are allowed
+        return with_plant(sc, override)
     return with_plant(sc, plant, field="plant.engine")
 
 
@@ -287,7 +294,7 @@ def with_plant(sc: Scenario, engine: str, *, field: str = "--plant") -> Scenario
 
             contact_of(sc)  # its values are checked here, before any run
             force_law_of(sc)
-        if sc.controller.tangential_feedforward and not cls.can("tangential"):
+        if sc.controller.tangential_feedforward and not (cls.can("tangential") or cls.can("tangential-reading")):
             raise ConfigError(f"controller.tangential_feedforward needs the tangential force read at the tool, "
                               f"which the {engine} plant does not report; it runs on the pinocchio plant",
                               field=field)
@@ -321,13 +328,13 @@ def scenario_warnings(sc: Scenario) -> list[str]:
     return out
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file (or the embedded default by name)."""
+def load_scenario(path: str | Path, *, plant: str | None = None) -> Scenario:
+    """Read and validate a scenario file (or the embedded default by name); ``plant`` as in :func:`parse_scenario`."""
     if str(path) == DEFAULT_SCENARIO:
         text = resources.files("cyclic_arm").joinpath(f"scenarios/{DEFAULT_SCENARIO}.toml").read_text()
-        return parse_scenario(text, name=DEFAULT_SCENARIO)
+        return parse_scenario(text, name=DEFAULT_SCENARIO, plant=plant)
     p = Path(path)
-    return parse_scenario(read_text_file(p, "scenario"), name=p.stem, base_dir=p.parent, source=str(p))
+    return parse_scenario(read_text_file(p, "scenario"), name=p.stem, base_dir=p.parent, source=str(p), plant=plant)
 
 
 def read_text_file(path: Path, kind: str) -> str:
