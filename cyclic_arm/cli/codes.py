@@ -5,7 +5,7 @@
 3    diverged
 4    infeasible plan (``check``)
 5    a compiled kernel cannot be built here (``native``, or ``[simulation] step = "native"``)
-6    a sweep lost runs with a worker (killed, out of memory): its completed rows are kept
+6    a sweep lost runs with a worker (killed, out of memory) or with its Dask scheduler: its completed rows are kept
 130  interrupted by SIGINT; 143 by SIGTERM (completed cycles are still written with ``--out``)
 """
 

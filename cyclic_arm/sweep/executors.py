@@ -25,8 +25,10 @@ from contextlib import contextmanager
 from typing import Any
 
 from ..errors import ConfigError
+from ..io import INTERRUPTS
 
 __all__ = [
+    "CLOSE_TIMEOUT",
     "CONNECT_TIMEOUT",
     "SCHEDULER_ADDRESS",
     "SINGLE_THREAD_ENV",
@@ -360,7 +362,8 @@ def _connect(client_type: Any, scheduler: str, security: Any) -> Any:
     Dask's own timeout does not cover a peer that accepts the TCP connection and then never
     speaks (its handshake waits for ever), so the connection is made in a daemon thread and
     waited for at most the timeout (plus a grace for Dask's own error to arrive first); a
-    connection still pending then is abandoned to that thread.
+    connection still pending then is abandoned to that thread. That thread, and the threads
+    Dask starts from it, block SIGINT and SIGTERM: signals go to the main thread only.
 
     Raises:
         ConfigError: the scheduler refused, failed or did not answer in time (field ``--scheduler``).
@@ -368,6 +371,10 @@ def _connect(client_type: Any, scheduler: str, security: Any) -> Any:
     outcome: dict[str, Any] = {}
 
     def connect() -> None:
+        # Dask's event-loop threads start from this one and inherit its mask: with SIGINT and
+        # SIGTERM blocked in them, a Ctrl-C always reaches the main thread, where the sweep holds
+        # it back while a finished row is written (io.block_interrupts masks that thread only)
+        signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
         try:
             outcome["client"] = client_type(scheduler, timeout=f"{CONNECT_TIMEOUT:g}s", security=security)
         except BaseException as exc:  # handed to the waiting thread
@@ -390,6 +397,22 @@ def _connect(client_type: Any, scheduler: str, security: Any) -> Any:
     if exc is not None:
         raise exc
     return outcome["client"]
+
+
+#: How long closing a Dask client may take [s]: a scheduler that stopped answering never acknowledges it.
+CLOSE_TIMEOUT = 5.0
+
+
+def _close_client(client: Any) -> None:
+    """Close ``client`` within :data:`CLOSE_TIMEOUT`; a scheduler that is gone cannot make that an error.
+
+    The sweep's rows are written by then: a close that times out, or finds the connection
+    closed, only abandons what Dask held for this client.
+    """
+    try:
+        client.close(timeout=CLOSE_TIMEOUT)
+    except (OSError, TimeoutError, RuntimeError):  # distributed's TimeoutError is the built-in one
+        pass
 
 
 @contextmanager
@@ -426,7 +449,7 @@ def open_executor(
         try:
             yield executor
         finally:
-            client.close()
+            _close_client(client)
         return
     if workers is None:
         workers = os.cpu_count() or 1

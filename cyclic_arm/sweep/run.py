@@ -13,6 +13,10 @@ lost runs) the file is published in index order: replaced atomically by a sorted
 copy (or just fsync'd when already in order). The rows carry no timings, so the CSV of a
 parallel run equals, byte for byte, the CSV of the serial run.
 
+On a Dask cluster the wait for runs also watches the scheduler (:mod:`.watch`): one that
+stops answering is said once, with how long the sweep waits for it, and one that does not
+come back stops the sweep like a lost worker (its runs under way are lost, the rows kept).
+
 ``eps = "auto"`` is resolved before any run, in this process, once per (gain, basis) pair
 (:func:`validate`): each point then runs at a number, the one a ``run`` of the same
 scenario would choose, and its row records that number and the prediction behind it.
@@ -46,6 +50,7 @@ from ..scenario.build import load_scenario_robot, resolve_eps
 from .executors import SweepPool, executor_slots, limit_blas_threads, one_blas_thread
 from .report import REPORT_FILES
 from .spec import SweepPoint, SweepSpec
+from .watch import WATCH_EVERY, SchedulerLost, SchedulerWatch, cancel_quietly, scheduler_watch
 
 __all__ = [
     "COLUMNS",
@@ -147,13 +152,23 @@ class SweepIncomplete(SimulationError):
         completed: the number of completed runs (the rows of ``sweep.csv``).
         lost: the indices of the runs that failed with their worker.
         not_started: how many combinations were never submitted.
+        reason: what lost them, in a few words ("runs lost with a worker", or "the Dask
+            scheduler stopped answering").
     """
 
     def __init__(
-        self, message: str, *, rows: list[dict[str, Any]], completed: int, lost: list[int], not_started: int
+        self,
+        message: str,
+        *,
+        rows: list[dict[str, Any]],
+        completed: int,
+        lost: list[int],
+        not_started: int,
+        reason: str = "runs lost with a worker",
     ) -> None:
         super().__init__(message)
         self.rows, self.completed, self.lost, self.not_started = rows, completed, lost, not_started
+        self.reason = reason
 
 
 def run_point(base: Scenario, point: SweepPoint) -> dict[str, Any]:
@@ -419,6 +434,8 @@ def _succeeded(fut: Future) -> bool:
 def _describe(exc: BaseException) -> str:
     if isinstance(exc, BrokenExecutor):
         return "a worker process died (killed, or out of memory)"
+    if isinstance(exc, SchedulerLost):
+        return str(exc)
     text = str(exc).splitlines()[0] if str(exc) else ""
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
@@ -483,7 +500,10 @@ def run_sweep(
         serial_when_short: with a local :class:`~cyclic_arm.sweep.executors.SweepPool`, run the
             first point here and stay here when the rest would finish sooner than starting the
             workers (:func:`stays_serial`, :data:`WORKER_START_S`); the pool is then never started.
-        note: called with one line when ``serial_when_short`` keeps the sweep here.
+        note: called with one line when ``serial_when_short`` keeps the sweep here, and, on a
+            Dask executor, when its scheduler stops answering (what the sweep waits for, and
+            how long), answers again, or has no workers
+            (:class:`~cyclic_arm.sweep.watch.SchedulerWatch`).
 
     Returns:
         The rows, sorted by index.
@@ -492,7 +512,9 @@ def run_sweep(
         SweepInterrupted: SIGINT or SIGTERM (a KeyboardInterrupt subclass). Pending runs
             are cancelled, runs under way dropped, and ``sweep.csv`` holds the completed ones.
         SweepIncomplete: runs lost with a worker (a broken pool stops the sweep; Dask's
-            KilledWorker loses that run only); the completed rows are in ``sweep.csv``.
+            KilledWorker loses that run only), or with a Dask scheduler that stopped answering
+            and did not come back within the wait announced (it stops the sweep); the
+            completed rows are in ``sweep.csv``.
         CyclicArmError: a bad value or an ``"auto"`` that cannot be resolved, before any run
             (:func:`validate`); ``ConfigError`` (field ``--out``) when another sweep or save
             is writing into ``out``.
@@ -500,7 +522,14 @@ def run_sweep(
     auto = validate(spec)
     bound = _in_flight_bound(executor, max_in_flight)
     total = spec.size
-    live = _LiveCSV(Path(out) / "sweep.csv") if out is not None else None
+    # sweep.csv begun and the start reported as one step: an interrupt lands before both (nothing
+    # written) or after both (the interrupted sweep's file, published below), never between them
+    block_interrupts()
+    try:
+        live = _LiveCSV(Path(out) / "sweep.csv") if out is not None else None
+    except BaseException:
+        unblock_interrupts()
+        raise
     rows: list[dict[str, Any]] = []
     state = {"done": 0}
     running: dict[Future, int] = {}  # the parallel runs submitted and not yet collected
@@ -518,8 +547,11 @@ def run_sweep(
             progress(state["done"], total)
 
     try:
-        if progress is not None:
-            progress(0, total)  # the sweep has started: its checks passed, its sweep.csv is fresh
+        try:
+            if progress is not None:
+                progress(0, total)  # the sweep has started: its checks passed, its sweep.csv is fresh
+        finally:
+            unblock_interrupts()
         points = resolved_points(spec, auto)
 
         def serial(some: Iterable[SweepPoint]) -> None:
@@ -546,10 +578,10 @@ def run_sweep(
         if executor is None:
             serial(points)
         else:
-            _run_parallel(spec.scenario, points, executor, bound, running, done, lost, causes)
+            watch = scheduler_watch(executor, note)
+            _run_parallel(spec.scenario, points, executor, bound, running, done, lost, causes, watch)
     except KeyboardInterrupt as exc:
-        for fut in running:
-            fut.cancel()
+        cancel_quietly(running)
         for fut in sorted((f for f in running if _succeeded(f)), key=running.__getitem__):
             done(fut.result(), report=False)  # finished before the interrupt, not yet collected: a complete run
             del running[fut]
@@ -557,8 +589,7 @@ def run_sweep(
         completed = live.publish() if live is not None else state["done"]
         raise SweepInterrupted(sorted(rows, key=lambda r: r["index"]), completed, dropped, total, lost) from exc
     except BaseException:
-        for fut in running:
-            fut.cancel()
+        cancel_quietly(running)
         if live is not None:
             live.publish()
         raise
@@ -569,11 +600,17 @@ def run_sweep(
         where = f" in {live.path}" if live is not None else ""
         parts = [f"{len(lost)} of {total} runs lost (indices {_indices(lost)})"] if lost else []
         parts += [f"{not_started} not started"] if not_started else []
+        # the scheduler's loss explains the runs Dask cancelled with the connection too
+        cause = next((c for c in causes if isinstance(c, SchedulerLost)), causes[0])
         msg = (
-            f"{_describe(causes[0])}: {' and '.join(parts)}; the {completed} completed rows are kept{where}; "
+            f"{_describe(cause)}: {' and '.join(parts)}; the {completed} completed rows are kept{where}; "
             "run the sweep again for the rest"
         )
-        raise SweepIncomplete(msg, rows=rows, completed=completed, lost=sorted(lost), not_started=not_started)
+        lost_with = "the Dask scheduler stopped answering" if isinstance(cause, SchedulerLost) else None
+        reason = lost_with or "runs lost with a worker"
+        raise SweepIncomplete(
+            msg, rows=rows, completed=completed, lost=sorted(lost), not_started=not_started, reason=reason
+        )
     return rows
 
 
@@ -586,18 +623,33 @@ def _run_parallel(
     done: Callable[[dict[str, Any]], None],
     lost: list[int],
     causes: list[BaseException],
+    watch: SchedulerWatch | None = None,
 ) -> None:
     """Keep at most ``bound`` runs in ``running``, collect each as it completes.
 
     A run lost with its worker goes to ``lost`` (its error to ``causes``); after a broken
-    executor (every later submit would fail) nothing more is submitted.
+    executor (every later submit would fail) nothing more is submitted. With a ``watch`` (a
+    Dask executor) the wait looks at the scheduler every :data:`~cyclic_arm.sweep.watch.WATCH_EVERY`
+    seconds; nothing is submitted while it does not answer, and when it is lost for good the
+    runs under way are lost with it (:class:`~cyclic_arm.sweep.watch.SchedulerLost` in ``causes``).
     """
     lost_errors = _lost_run_errors()
     dask = getattr(executor, "_client", None) is not None  # distributed's ClientExecutor
     fn = run_point_in_worker if dask else run_point  # a local pool bounds its threads in init_worker
-    broken = False
+    broken = gone = False
+
+    def scheduler_lost(finished: set[Future]) -> bool:
+        """Look at the scheduler; when it is lost, the runs under way (not ``finished``) are lost with it."""
+        try:
+            watch.check()
+        except SchedulerLost as exc:
+            lost.extend(running.pop(f) for f in [f for f in running if f not in finished])
+            causes.append(exc)
+            return True
+        return False
+
     while True:
-        while not broken and len(running) < bound:
+        while not broken and (watch is None or watch.answering) and len(running) < bound:
             p = next(points, None)
             if p is None:
                 break
@@ -606,9 +658,26 @@ def _run_parallel(
             except BrokenExecutor as exc:
                 causes.append(exc)
                 broken = True
-        if not running:
+            except Exception:
+                # a Dask client that closed between two looks refuses the submission: its scheduler is gone
+                if watch is None or not scheduler_lost(set()):
+                    raise
+                broken = gone = True
+        if not running and (watch is None or watch.answering or gone):
             return
-        finished, _ = wait(running, return_when=FIRST_COMPLETED)
+        if watch is None:
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+        else:
+            if running:
+                finished, _ = wait(running, timeout=WATCH_EVERY, return_when=FIRST_COMPLETED)
+            else:  # every run was lost with the connection: wait for the scheduler, or for its end
+                time.sleep(WATCH_EVERY)
+                finished = set()
+            if finished:
+                watch.heard()
+            # a run that finished as the scheduler went is collected below; the rest are lost
+            if not gone and scheduler_lost(finished):
+                broken = gone = True
         for fut in sorted(finished, key=running.__getitem__):
             block_interrupts()  # a collected row is written and counted before a Ctrl-C acts
             try:
@@ -623,3 +692,5 @@ def _run_parallel(
                     done(row)
             finally:
                 unblock_interrupts()
+        if gone:  # what finished with the scheduler's last answer is collected; nothing else will come
+            return

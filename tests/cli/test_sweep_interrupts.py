@@ -128,6 +128,7 @@ def test_killed_worker_keeps_the_completed_runs_and_exits_nonzero_with_one_line(
     assert group_gone(proc.pid), "worker processes left behind"
 
 
+@pytest.mark.hostile_cli
 def test_a_second_sweep_into_the_same_directory_is_refused(tmp_path, capsys):
     """The first sweep's rows are never replaced under it: the directory is locked for the sweep."""
     from problems import TINY

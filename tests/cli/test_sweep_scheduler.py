@@ -31,7 +31,7 @@ class FakeClient:
     def get_executor(self, **kwargs):
         return self.pool
 
-    def close(self):
+    def close(self, timeout=None):
         self.pool.shutdown()
 
 
@@ -59,6 +59,7 @@ def sweep_file(tmp_path):
         "tcp://128.0.0.1:8786",
     ],
 )
+@pytest.mark.hostile_cli
 def test_remote_scheduler_needs_the_flag(tmp_path, sweep_file, fake_client, capsys, address):
     code = main(["sweep", str(sweep_file), "--out", str(tmp_path / "o"), "--scheduler", address])
     err = capsys.readouterr().err
@@ -98,6 +99,7 @@ def test_loopback_scheduler_needs_no_flag_and_no_warning(tmp_path, sweep_file, f
     assert fake_client.addresses == [address]
 
 
+@pytest.mark.hostile_cli
 def test_tls_without_certificates_is_refused_in_one_line(tmp_path, sweep_file, fake_client, capsys):
     with dask.config.set({"distributed.comm.tls.ca-file": None, "distributed.comm.tls.client.cert": None}):
         code = main(["sweep", str(sweep_file), "--out", str(tmp_path / "o"), "--scheduler", "tls://127.0.0.1:8786"])
@@ -133,6 +135,7 @@ def client_tls(ca, cert, key):
 
 
 @pytest.mark.dask
+@pytest.mark.hostile_cli
 def test_tls_scheduler_on_loopback(tmp_path, sweep_file, capsys):
     cert, key = self_signed(tmp_path, "cluster")
     roles = {f"tls_{r}_{k}": v for r in ("client", "scheduler", "worker") for k, v in (("cert", cert), ("key", key))}
@@ -165,6 +168,7 @@ def test_tls_scheduler_on_loopback(tmp_path, sweep_file, capsys):
 
 
 @pytest.mark.parametrize("command", ["bases", "region"])
+@pytest.mark.hostile_cli
 def test_bases_and_region_share_the_remote_rule(tmp_path, fake_client, capsys, command):
     scenario = tmp_path / "s.toml"
     scenario.write_text(BASE)
