@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
-import time
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager
@@ -20,38 +19,13 @@ import numpy as np
 from ..errors import ConfigError, NativeBuildError
 from ..results import Results
 from .codes import EXIT_DIVERGED, EXIT_NO_NATIVE, EXIT_OK, EXIT_SIGINT, bad_input
+from .progress import RunProgress as _Progress
 from .view import ViewOptions
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
 
 __all__ = ["cmd_demo", "cmd_laws", "cmd_native", "cmd_paper", "cmd_robots", "cmd_run", "format_table", "report"]
-
-
-class _Progress:
-    """A progress bar on stderr, shown once a run has lasted more than a second."""
-
-    def __init__(self, label: str) -> None:
-        self.label = label
-        self.t0 = time.perf_counter()
-        self.shown = False
-        self.tty = sys.stderr.isatty()
-
-    def __call__(self, done: int, total: int) -> None:
-        if time.perf_counter() - self.t0 < 1.0:
-            return
-        self.shown = True
-        width = 30
-        fill = int(width * done / total)
-        end = "\n" if done == total or not self.tty else ""
-        if self.tty or done == total or done % max(1, total // 10) == 0:
-            lead = "\r" if self.tty else ""
-            sys.stderr.write(f"{lead}{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} cycles{end}")
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.shown and self.tty:
-            sys.stderr.write("\n")
 
 
 def format_table(res: Results) -> str:
@@ -247,14 +221,12 @@ def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | 
     marked interrupted; during the save, the save is completed first (see :func:`_report_shielded`).
     """
     from ..io import block_interrupts, unblock_interrupts
-    from ..scenario import load_scenario, run_scenario, scenario_warnings, with_plant
+    from ..scenario import load_scenario, run_scenario, scenario_warnings
     from ..sim.core import keep_results
 
     if out is not None and not out:  # an empty --out asks for results and would silently write none
         raise ConfigError("must be a directory path, got ''", field="--out")
-    sc = load_scenario(scenario)
-    if plant is not None:
-        sc = with_plant(sc, plant)
+    sc = load_scenario(scenario, plant=plant)  # --plant decides which [plant] keys the scenario may set
     for warning in scenario_warnings(sc):
         print(f"warning: {warning}", file=sys.stderr)
     view = view if view is not None else ViewOptions()
@@ -270,7 +242,8 @@ def run(scenario: str, cycles: int | None, out: str | None, view: ViewOptions | 
     with keep_results() as kept:
         try:
             try:
-                res = run_scenario(sc, cycles=cycles, progress=prog, record=True if view.needs_trajectory else None)
+                with prog.intervals():
+                    res = run_scenario(sc, cycles=cycles, progress=prog, record=True if view.needs_trajectory else None)
                 if out:  # from here a signal waits for the save's shield instead of losing the run
                     block_interrupts()
             finally:
@@ -297,7 +270,8 @@ def paper(cycles: int, out: str, ideal: bool) -> int:
 
     prog = _Progress("paper")
     try:
-        report = run_paper(cycles, ideal=ideal, progress=prog)
+        with prog.intervals():
+            report = run_paper(cycles, ideal=ideal, progress=prog)
     finally:
         prog.close()
     if report.pd.results.cycles == 0:

@@ -41,7 +41,7 @@ class Stages:
         self.after = PROGRESS_AFTER if after is None else float(after)
         self.every = PROGRESS_EVERY if every is None else float(every)
         self.out = out
-        self._stage = "starting"
+        self._stage: str | None = "starting"
         self._changed = True
         self._lock = threading.Lock()
         self._done = threading.Event()
@@ -50,15 +50,21 @@ class Stages:
         self._thread: threading.Thread | None = None
         self.lines = 0
 
-    def stage(self, text: str) -> None:
-        """Name the stage that starts now (shown on the next line)."""
+    def stage(self, text: str | None) -> None:
+        """Name the stage that starts now (shown on the next line); None: a stage that reports itself.
+
+        Within a stage of None (a run whose progress bar is moving) no line is written until the
+        next named stage.
+        """
         with self._lock:
-            self._stage, self._changed = text, True
-        if self.after <= 0.0:  # no threshold: say it now, in order with the work
+            self._stage, self._changed = text, text is not None
+        if self.after <= 0.0 and text is not None:  # no threshold: say it now, in order with the work
             self._write()
 
     def _write(self) -> None:
         with self._lock:
+            if self._stage is None:  # the stage reports itself
+                return
             now = time.monotonic()
             stage, self._changed, self._last = self._stage, False, now
             self.lines += 1

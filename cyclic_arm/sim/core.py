@@ -10,7 +10,9 @@ assembly of the Results exist once. :class:`Violations` is the one limit bookkee
 its per-cycle record the same way (a servo on hardware runs for as long as its loop does).
 
 :func:`keep_results` hands a caller the Results as soon as they exist, so an interrupt in the
-work that follows a run (its analysis) does not lose them.
+work that follows a run (its analysis) does not lose them. :func:`interval_progress` hands it
+the end of every interval, so a caller can say how far a long cycle has come (output only:
+nothing the run computes depends on it).
 """
 
 from __future__ import annotations
@@ -29,8 +31,8 @@ from ..results import Results, Trajectory
 from .budget import format_bytes, limits
 from .inplace import Within
 
-__all__ = ["CycleCore", "CycleLog", "DivergenceRule", "Recorder", "Violations", "cycle_record_cap", "keep_results",
-           "record_cap", "run_meta"]
+__all__ = ["CycleCore", "CycleLog", "DivergenceRule", "Recorder", "Violations", "cycle_record_cap", "interval_progress",
+           "keep_results", "record_cap", "run_meta"]
 
 #: The list :func:`keep_results` opened in this context, or None outside it.
 _KEPT: contextvars.ContextVar[list[Results] | None] = contextvars.ContextVar("cyclic_arm_kept_results", default=None)
@@ -51,6 +53,28 @@ def keep_results() -> Iterator[list[Results]]:
         yield kept
     finally:
         _KEPT.reset(token)
+
+
+#: The callback :func:`interval_progress` opened in this context, or None outside it.
+_INTERVAL: contextvars.ContextVar[Callable[[int, int, int], None] | None] = contextvars.ContextVar(
+    "cyclic_arm_interval_progress", default=None)
+
+
+@contextlib.contextmanager
+def interval_progress(callback: Callable[[int, int, int], None]) -> Iterator[None]:
+    """Call ``callback(h, k, r)`` at the end of interval k (0-based) of cycle h of every run inside the block.
+
+    ``r`` is the number of intervals of a cycle. The per-cycle ``progress`` of
+    :class:`~.options.RunOptions` says nothing while a long cycle runs (a cycle of 200 points
+    on a tick plant can take minutes); this says it between its intervals, on every plant,
+    since every plant records each interval through :meth:`CycleCore.record`. Like
+    :func:`keep_results` it is per context (thread or task), and it only observes the run.
+    """
+    token = _INTERVAL.set(callback)
+    try:
+        yield
+    finally:
+        _INTERVAL.reset(token)
 
 
 def record_cap() -> int:
@@ -344,6 +368,9 @@ class CycleCore:
         log.states[i][k], log.torques[i][k], log.controls[i][k] = z, torque, w
         if true_error is not None:
             log.true_pos[i][k] = true_error
+        tell = _INTERVAL.get()
+        if tell is not None:
+            tell(h, k, self.r)
 
     def observe(self, k: int, z: np.ndarray) -> None:
         """Feed the slow state measured at the end of interval k back to the controller."""
