@@ -18,6 +18,8 @@ from fulldisk import Quota, fill, free_bytes, temporaries, tmpfs
 from cyclic_arm.io import atomic_write_bytes, staged_file
 from cyclic_arm.results import NPZ, SUMMARY, Results, Trajectory
 
+pytestmark = pytest.mark.hostile_api
+
 
 def _results(cycles: int, seed: int, *, samples: int = 0) -> Results:
     """A made-up 2-joint, 3-point run; ``samples`` > 0 adds a recorded trajectory (random, so it compresses badly)."""

@@ -167,6 +167,7 @@ SUMMARY_CASES = {
 
 
 @pytest.mark.parametrize("case", list(SUMMARY_CASES))
+@pytest.mark.hostile_api
 def test_a_summary_field_of_a_wrong_type_or_shape_is_refused_naming_it(saved, case):
     out, summary, members = saved
     mutate, words = SUMMARY_CASES[case]
@@ -194,6 +195,7 @@ TEXT_CASES = {
 
 
 @pytest.mark.parametrize("case", list(TEXT_CASES))
+@pytest.mark.hostile_api
 def test_a_summary_that_is_not_bounded_strict_json_is_refused(saved, case):
     out, summary, members = saved
     edit, words = TEXT_CASES[case]
@@ -257,6 +259,7 @@ NPZ_CASES = {
 
 
 @pytest.mark.parametrize("case", list(NPZ_CASES))
+@pytest.mark.hostile_api
 def test_an_npz_array_of_a_wrong_dtype_shape_or_size_is_refused_naming_it(saved, case):
     out, summary, members = saved
     edit, words = NPZ_CASES[case]
@@ -265,6 +268,7 @@ def test_an_npz_array_of_a_wrong_dtype_shape_or_size_is_refused_naming_it(saved,
     _refused(out, words)
 
 
+@pytest.mark.hostile_api
 def test_an_npz_that_is_not_a_zip_is_refused(saved):
     out, summary, _ = saved
     _write(out, summary, os.urandom(4096))
@@ -311,6 +315,7 @@ def _zip_with_bomb(members: dict[str, bytes], name: str, shape: tuple, chunk: in
     return out.getvalue()
 
 
+@pytest.mark.hostile_api
 def test_an_npz_that_expands_over_100_times_its_size_is_refused_before_it_expands(saved):
     """128 MiB of zeros in about 130 kB: over the 64 MiB floor and 100 times the file."""
     out, summary, members = saved
@@ -321,6 +326,7 @@ def test_an_npz_that_expands_over_100_times_its_size_is_refused_before_it_expand
     _refused(out, "expands to 128 MiB", "over the limit of 64 MiB")
 
 
+@pytest.mark.hostile_api
 def test_the_memory_budget_bounds_both_files(tmp_path, monkeypatch):
     out = _results(samples=5000).save(tmp_path / "big")
     assert Results.load(out).cycles == 3 and (out / NPZ).stat().st_size > 8 * (out / SUMMARY).stat().st_size
@@ -380,6 +386,7 @@ SPECIAL_CASES = {
 
 
 @pytest.mark.parametrize("case", list(SPECIAL_CASES))
+@pytest.mark.hostile_api
 def test_a_fifo_or_a_device_is_refused_without_reading_it(saved, case):
     out, _, _ = saved
     name, plant, words = SPECIAL_CASES[case]
@@ -389,6 +396,7 @@ def test_a_fifo_or_a_device_is_refused_without_reading_it(saved, case):
     assert got["message"].endswith(f": {name} {words}, not a regular file"), got
 
 
+@pytest.mark.hostile_api
 def test_the_1_6_gb_npz_of_1_5_mb_is_refused_in_a_child_under_a_memory_limit(saved):
     """The size of the bomb seen in review: 1.5 MB on disk, 1.6 GB of zeros once read."""
     out, summary, members = saved
@@ -401,6 +409,7 @@ def test_the_1_6_gb_npz_of_1_5_mb_is_refused_in_a_child_under_a_memory_limit(sav
     assert "expands to 1.56 GiB" in got["message"], got
 
 
+@pytest.mark.hostile_api
 def test_a_directory_or_a_socket_is_refused(saved):
     out, _, _ = saved
     (out / SUMMARY).unlink()
@@ -427,6 +436,7 @@ ARGUMENTS = [123, None, 1.5, b"/tmp", ["dir"], {"dir": 1}, object(), "", "a\0b"]
 
 
 @pytest.mark.parametrize("arg", ARGUMENTS, ids=[type(a).__name__ + str(i) for i, a in enumerate(ARGUMENTS)])
+@pytest.mark.hostile_api
 def test_an_argument_that_is_not_a_path_is_a_config_error(arg):
     with pytest.raises(ConfigError) as info:
         Results.load(arg)
@@ -488,6 +498,7 @@ HTML_FIELDS = ["robot", "r", "steps", "wall_time_s", "stop_reason", "step", "nv"
 
 
 @pytest.mark.parametrize("key", HTML_FIELDS)
+@pytest.mark.hostile_api
 def test_repr_html_escapes_every_value(key):
     res = _results()
     if key == "step":
@@ -504,6 +515,7 @@ def test_repr_html_escapes_every_value(key):
     assert "<img" not in page and ("&lt;img src=x onerror=&quot;alert(1)&quot;&gt;" in page) == (key != "nv")
 
 
+@pytest.mark.hostile_api
 def test_a_loaded_summary_with_markup_in_its_strings_is_shown_escaped(saved):
     out, summary, members = saved
     summary.update(robot=MARKUP, stop_reason="<script>alert(1)</script>", step=MARKUP)
@@ -536,6 +548,7 @@ def test_the_load_budget_is_the_run_budget(monkeypatch, value):
 
 
 @pytest.mark.parametrize("value", ["lots", "-1", "0", "nan", "inf"])
+@pytest.mark.hostile_api
 def test_a_bad_budget_variable_is_refused_as_the_run_budget_refuses_it(monkeypatch, value, saved):
     from cyclic_arm.sim.budget import limits
 

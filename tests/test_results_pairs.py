@@ -33,6 +33,7 @@ def test_a_saved_pair_loads_back(tmp_path):
     np.testing.assert_array_equal(back.errors["velocity"], a.errors["velocity"])
 
 
+@pytest.mark.hostile_api
 def test_an_npz_from_another_run_is_refused(tmp_path):
     _results(3, 1).save(tmp_path / "a")
     _results(20, 2).save(tmp_path / "b")
@@ -42,6 +43,7 @@ def test_an_npz_from_another_run_is_refused(tmp_path):
         Results.load(tmp_path / "a")
 
 
+@pytest.mark.hostile_api
 def test_a_summary_from_another_run_is_refused_even_with_equal_arrays(tmp_path):
     a = _results(3, 1)
     a.save(tmp_path / "a")
@@ -51,6 +53,7 @@ def test_a_summary_from_another_run_is_refused_even_with_equal_arrays(tmp_path):
         Results.load(tmp_path / "a")
 
 
+@pytest.mark.hostile_api
 def test_a_truncated_npz_is_refused(tmp_path):
     _results(3, 1).save(tmp_path)
     npz = tmp_path / "result.npz"
@@ -62,6 +65,7 @@ def test_a_truncated_npz_is_refused(tmp_path):
 
 @pytest.mark.parametrize("setup", ["missing-dir", "empty-dir", "garbage-npz", "garbage-json", "no-summary",
                                    "no-npz", "summary-not-an-object"])
+@pytest.mark.hostile_api
 def test_a_missing_or_garbage_directory_raises_our_error(tmp_path, setup):
     out = tmp_path / "out"
     if setup != "missing-dir":

@@ -43,6 +43,7 @@ BAD_SENSORS = [("resolution", "-1.0"), ("dropout", "1.5"), ("degree", "1"), ("wi
 
 
 @pytest.mark.parametrize("key, value", BAD_SENSORS)
+@pytest.mark.hostile_api
 def test_bad_sensor_settings(key, value):
     from cyclic_arm.errors import ConfigError
     from cyclic_arm.scenario import build

@@ -102,6 +102,7 @@ def test_ur5_fast_torques_exceed_effort_limits(ur5):
         robot.joint_names[j] for j in np.flatnonzero(over.any(axis=0))}
 
 
+@pytest.mark.hostile_cli
 def test_check_bad_input_exits_2(capsys):
     assert main(["check", "no/such/file.toml"]) == 2
     assert capsys.readouterr().err.startswith("error: scenario:")

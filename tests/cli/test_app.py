@@ -50,6 +50,7 @@ BAD = [
 
 
 @pytest.mark.parametrize("text, match", BAD)
+@pytest.mark.hostile_cli
 def test_bad_input_exits_2_with_one_line(tmp_path, capsys, text, match):
     code = main(["run", write(tmp_path, text)])
     assert code == 2
@@ -58,6 +59,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, text, match):
     assert match in err
 
 
+@pytest.mark.hostile_cli
 def test_singular_basis_exits_2(tmp_path, capsys, monkeypatch):
     import numpy as np
 
@@ -70,6 +72,7 @@ def test_singular_basis_exits_2(tmp_path, capsys, monkeypatch):
     assert code == 2 and "condition number" in err and err.count("\n") == 1
 
 
+@pytest.mark.hostile_cli
 def test_missing_file_and_bad_arguments(tmp_path, capsys):
     assert main(["run", str(tmp_path / "none.toml")]) == 2
     assert "does not exist" in capsys.readouterr().err

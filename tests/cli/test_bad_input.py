@@ -80,6 +80,7 @@ WALL_CASES = [
 
 
 @pytest.mark.parametrize("case, old, new, match", WALL_CASES, ids=[c[0] for c in WALL_CASES])
+@pytest.mark.hostile_cli
 def test_cli_bad_constrained_scenario(tmp_path, capsys, case, old, new, match):
     assert old in WALL, case
     path = tmp_path / "wall.toml"
@@ -103,6 +104,7 @@ def scenario_dir(tmp_path):
 
 
 @pytest.mark.parametrize("case, old, new, match", SCENARIO_CASES, ids=[c[0] for c in SCENARIO_CASES])
+@pytest.mark.hostile_cli
 def test_cli_bad_scenario(scenario_dir, capsys, case, old, new, match):
     assert old in BASE, case
     path = scenario_dir / "scenario.toml"
@@ -141,6 +143,7 @@ API_CASES = [
 
 
 @pytest.mark.parametrize("case, call, exc", API_CASES, ids=[c[0] for c in API_CASES])
+@pytest.mark.hostile_api
 def test_api_bad_input(case, call, exc):
     with pytest.raises(exc) as info:
         call()
@@ -148,6 +151,7 @@ def test_api_bad_input(case, call, exc):
     assert str(info.value)
 
 
+@pytest.mark.hostile_cli
 def test_cli_bad_paths(tmp_path, capsys):
     scen = tmp_path / "s.toml"
     scen.write_text(BASE)
@@ -167,6 +171,7 @@ def test_cli_bad_paths(tmp_path, capsys):
         assert err.count("\n") == 1 and match in err and "Traceback" not in err, (argv, err)
 
 
+@pytest.mark.hostile_cli
 def test_unknown_law_option_names_the_option(tmp_path, capsys):
     scen = tmp_path / "s.toml"
     scen.write_text(BASE.replace('basis = "poly3"', 'basis = "poly3"\n[controller.options]\nrho = 0.1'))

@@ -316,6 +316,7 @@ def _check_one_line(err: str, field: str) -> None:
 
 
 @pytest.mark.parametrize("case, text, field", SCENARIOS, ids=[c[0] for c in SCENARIOS])
+@pytest.mark.hostile_cli
 def test_bad_scenario_exits_2_naming_the_field(tmp_path, capsys, case, text, field):
     path = tmp_path / "s.toml"
     path.write_text(text)
@@ -369,6 +370,7 @@ ARGUMENTS = [
 
 
 @pytest.mark.parametrize("case, argv, field", ARGUMENTS, ids=[c[0] for c in ARGUMENTS])
+@pytest.mark.hostile_cli
 def test_bad_argument_exits_2_naming_it(tmp_path, capsys, case, argv, field):
     scen = tmp_path / "s.toml"
     scen.write_text(BASE)

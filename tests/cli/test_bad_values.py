@@ -37,6 +37,7 @@ CASES = [
 
 
 @pytest.mark.parametrize("case, old, new, match", CASES, ids=[c[0] for c in CASES])
+@pytest.mark.hostile_cli
 def test_cli_bad_value(tmp_path, capsys, case, old, new, match):
     assert old in BASE, case
     path = tmp_path / "s.toml"
@@ -49,6 +50,7 @@ def test_cli_bad_value(tmp_path, capsys, case, old, new, match):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.hostile_cli
 def test_cli_huge_plane_offset(tmp_path, capsys):
     path = tmp_path / "wall.toml"
     path.write_text(WALL_JOINT_POINTS.replace("offset = -0.6 ", "offset = 1e308 ").replace("cycles = 40", "cycles = 1"))
@@ -59,6 +61,7 @@ def test_cli_huge_plane_offset(tmp_path, capsys):
 
 @pytest.mark.parametrize("address", ["ucx://127.0.0.1:8786", "tls://127.0.0.1:8786", "tcp://127.0.0.1:99999",
                                      "127.0.0.1:8786", "tcp://"])
+@pytest.mark.hostile_cli
 def test_cli_sweep_scheduler_protocol(tmp_path, capsys, address):
     path = tmp_path / "sweep.toml"
     path.write_text(TINY)
@@ -69,6 +72,7 @@ def test_cli_sweep_scheduler_protocol(tmp_path, capsys, address):
 
 
 @pytest.mark.parametrize("port", [-5, 99999, 65536])
+@pytest.mark.hostile_cli
 def test_viewer_server_refuses_bad_port(port):
     proc = subprocess.run([sys.executable, "-m", "cyclic_arm.viz.server", "--port", str(port)],
                           capture_output=True, text=True, timeout=60)
@@ -79,6 +83,7 @@ def test_viewer_server_refuses_bad_port(port):
     assert info.value.field == "--port"
 
 
+@pytest.mark.hostile_api
 def test_check_port():
     assert check_port(None) is None and check_port(0) == 0 and check_port(65535) == 65535
     for bad in (-1, 65536, True, "80", 1.5):

@@ -51,6 +51,7 @@ def _one_error_line(err: str, field: str) -> None:
 
 
 # ---------------------------------------------------------------- task-space positions
+@pytest.mark.hostile_api
 def test_task_positions_over_the_lifted_budget_are_refused_before_inverse_kinematics(monkeypatch):
     # 10 000 positions of a 2-joint arm: the lifted form is 4 (60 000)² doubles, 115 GB
     monkeypatch.setattr(task_module, "solve_points", _no_work)
@@ -59,6 +60,7 @@ def test_task_positions_over_the_lifted_budget_are_refused_before_inverse_kinema
     assert exc.value.field == "cycle.positions"
 
 
+@pytest.mark.hostile_cli
 def test_task_positions_over_the_budget_exit_2_naming_the_field(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(task_module, "solve_points", _no_work)
     path = tmp_path / "many.toml"
@@ -73,6 +75,7 @@ def test_a_few_task_positions_still_solve():
 
 
 @pytest.mark.parametrize("r, n, refused", [(100, 6, False), (455, 6, False), (456, 6, True), (1000, 2, False)])
+@pytest.mark.hostile_api
 def test_the_lifted_budget_is_four_dense_matrices(r, n, refused):
     # 4 (r·3n)² doubles against 2 GiB: 455 points of 6 joints fit (1.9 GiB), 456 do not
     need = 4 * (r * 3 * n) ** 2 * 8
@@ -85,6 +88,7 @@ def test_the_lifted_budget_is_four_dense_matrices(r, n, refused):
 
 
 # ---------------------------------------------------------------- check on many points
+@pytest.mark.hostile_cli
 def test_check_on_1000_points_is_refused_before_the_plan(tmp_path, monkeypatch, capsys):
     # 1000 points × 401 samples: 4e5 plan samples, each an RNEA call, a Jacobian and its SVD
     monkeypatch.setattr(plan_module, "slow_states", _no_work)
@@ -94,6 +98,7 @@ def test_check_on_1000_points_is_refused_before_the_plan(tmp_path, monkeypatch, 
     _one_error_line(capsys.readouterr().err, "cycle.points")
 
 
+@pytest.mark.hostile_cli
 def test_check_samples_over_the_budget_names_the_flag(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(plan_module, "slow_states", _no_work)
     path = tmp_path / "s.toml"
@@ -102,6 +107,7 @@ def test_check_samples_over_the_budget_names_the_flag(monkeypatch, capsys, tmp_p
     _one_error_line(capsys.readouterr().err, "--samples")
 
 
+@pytest.mark.hostile_api
 def test_check_plan_refuses_the_budget_in_the_api(monkeypatch):
     built = build(parse_scenario(BASE))
     monkeypatch.setattr(plan_module, "slow_states", _no_work)
@@ -114,6 +120,7 @@ def test_check_plan_refuses_the_budget_in_the_api(monkeypatch):
     "r, samples, field",
     [(3, 400, None), (498, 400, None), (499, 400, "cycle.points"), (1, DEFAULT_MAX_PLAN_SAMPLES, "samples")],
 )
+@pytest.mark.hostile_api
 def test_the_plan_budget_counts_intervals_times_samples(r, samples, field):
     # r (samples + 1) against 2e5: 498 × 401 = 199 698 fit, 499 × 401 = 200 099 do not
     if field is None:
@@ -125,6 +132,7 @@ def test_the_plan_budget_counts_intervals_times_samples(r, samples, field):
 
 
 # ---------------------------------------------------------------- region
+@pytest.mark.hostile_cli
 def test_region_with_a_million_levels_and_samples_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(lyapunov_module, "lyapunov", _no_work)
     monkeypatch.setattr(region, "lyapunov", _no_work)
@@ -134,6 +142,7 @@ def test_region_with_a_million_levels_and_samples_is_refused_before_any_work(tmp
     _one_error_line(capsys.readouterr().err, "--samples")
 
 
+@pytest.mark.hostile_cli
 def test_region_max_radius_1e300_exits_2(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(lyapunov_module, "lyapunov", _no_work)
     monkeypatch.setattr(region, "lyapunov", _no_work)
@@ -152,6 +161,7 @@ def test_region_max_radius_1e300_exits_2(tmp_path, monkeypatch, capsys):
         ({"max_radius": 101.0}, "max_radius"),
     ],
 )
+@pytest.mark.hostile_api
 def test_estimate_region_refuses_the_budget_in_the_api(kw, field, monkeypatch):
     sc = parse_scenario(BASE)
     ctrl = build(sc).controller
@@ -161,6 +171,7 @@ def test_estimate_region_refuses_the_budget_in_the_api(kw, field, monkeypatch):
     assert exc.value.field == field
 
 
+@pytest.mark.hostile_api
 def test_the_region_budget_is_the_steps_of_all_its_runs():
     # levels × samples runs of cycles × Σ δ/dt steps: 6 × 8 × 25 × 3000 = 3.6e6 steps fit in 1e9
     sc = parse_scenario(BASE)

@@ -33,6 +33,7 @@ def _one_error_line(err: str) -> str:
 
 
 @pytest.mark.parametrize("leave", [0, 2048, 8192, 12288, 16384, 24576])
+@pytest.mark.hostile_cli
 def test_run_out_on_a_full_tmpfs_keeps_the_previous_pair_and_names_the_file(tmp_path, capsys, leave):
     scenario = _scenario(tmp_path)
     with tmpfs(tmp_path / "fs") as fs:
@@ -57,6 +58,7 @@ def test_run_out_on_a_full_tmpfs_keeps_the_previous_pair_and_names_the_file(tmp_
 
 
 @pytest.mark.parametrize("left", [0, 100, 2000, 5000])
+@pytest.mark.hostile_cli
 def test_run_out_on_a_quota_keeps_the_previous_pair_and_names_the_file(tmp_path, monkeypatch, capsys, left):
     out = tmp_path / "out"
     assert main(["run", _scenario(tmp_path, cycles=1), "--out", str(out)]) == 0
@@ -80,6 +82,7 @@ def test_run_out_on_a_quota_keeps_the_previous_pair_and_names_the_file(tmp_path,
     ids=["check-out", "run-plots", "bases-out"],
 )
 @pytest.mark.parametrize("left", [0, 200])
+@pytest.mark.hostile_cli
 def test_every_output_on_a_full_disk_is_one_line_naming_the_file(tmp_path, monkeypatch, capsys, argv, written, left):
     out = tmp_path / "out"
     out.mkdir()
@@ -125,6 +128,7 @@ def test_an_aborted_save_is_judged_by_the_run_id_not_by_equal_facts(tmp_path, mo
 
 
 @pytest.mark.parametrize("command", ["robots", "laws", "check", "bases", "region", "sweep", "paper", "native"])
+@pytest.mark.hostile_cli
 def test_running_out_of_memory_in_any_command_is_one_line(tmp_path, monkeypatch, capsys, command):
     def exhausted(args):
         raise MemoryError

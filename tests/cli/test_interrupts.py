@@ -365,6 +365,7 @@ def test_double_ctrl_c_of_a_subprocess_during_a_multi_second_save(tmp_path):
     assert len(held) == 1 and "interrupt 2 more times to abort it" in held[0], text
 
 
+@pytest.mark.hostile_api
 def test_load_refuses_an_npz_without_its_summary(tmp_path):
     """What a save interrupted between the npz and the summary leaves is refused, naming the path."""
     main(["run", _scenario(tmp_path, cycles=1), "--out", str(tmp_path / "out")])

@@ -36,6 +36,7 @@ def fifo(tmp_path):
     return path
 
 
+@pytest.mark.hostile_cli
 def test_html_onto_a_symlink_is_refused_and_the_link_kept(tmp_path, capsys):
     target = tmp_path / "elsewhere.html"
     target.write_text("keep me")
@@ -46,6 +47,7 @@ def test_html_onto_a_symlink_is_refused_and_the_link_kept(tmp_path, capsys):
     assert link.is_symlink() and target.read_text() == "keep me"
 
 
+@pytest.mark.hostile_cli
 def test_html_onto_a_dangling_symlink_is_refused(tmp_path, capsys):
     link = tmp_path / "dangling.html"
     link.symlink_to(tmp_path / "nowhere" / "x.html")
@@ -53,12 +55,14 @@ def test_html_onto_a_dangling_symlink_is_refused(tmp_path, capsys):
     assert link.is_symlink()
 
 
+@pytest.mark.hostile_cli
 def test_html_onto_a_fifo_is_refused_and_the_fifo_kept(tmp_path, fifo, capsys):
     err = _refused(capsys, ["run", _scenario(tmp_path), "--html", str(fifo)], "--html")
     assert "not a regular file" in err
     assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
 
 
+@pytest.mark.hostile_cli
 def test_html_onto_a_character_device_is_refused(tmp_path, capsys):
     node = tmp_path / "null.html"
     try:
@@ -70,6 +74,7 @@ def test_html_onto_a_character_device_is_refused(tmp_path, capsys):
     assert stat.S_ISCHR(os.lstat(node).st_mode)
 
 
+@pytest.mark.hostile_cli
 def test_a_symlinked_out_directory_is_refused(tmp_path, capsys):
     real = tmp_path / "real"
     real.mkdir()
@@ -92,6 +97,7 @@ def test_regular_files_directories_and_new_paths_pass(tmp_path, flag, directory)
 
 
 @pytest.mark.parametrize("flag, directory", [("--html", False), ("--plots", True), ("--out", True)])
+@pytest.mark.hostile_api
 def test_the_check_refuses_a_fifo_and_a_symlink_for_every_flag(tmp_path, fifo, flag, directory):
     link = tmp_path / "link"
     link.symlink_to(tmp_path / ("d" if directory else "f"))

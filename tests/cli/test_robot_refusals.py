@@ -19,6 +19,7 @@ def _one_error_line(capfd) -> str:
     return lines[0]
 
 
+@pytest.mark.hostile_cli
 def test_malformed_urdf_gives_one_line_without_urdfdom_output(tmp_path, capfd):
     (tmp_path / "bad.urdf").write_text(
         '<robot name="bad"><link name="a"/><link name="b"/>'
@@ -30,6 +31,7 @@ def test_malformed_urdf_gives_one_line_without_urdfdom_output(tmp_path, capfd):
     assert "limits" in line  # urdfdom's reason, folded into our message
 
 
+@pytest.mark.hostile_api
 def test_stderr_still_works_after_a_parse_failure(tmp_path, capfd):
     (tmp_path / "bad.urdf").write_text("<robot name='x'><joint name='j' type='revolute'/></robot>")
     with pytest.raises(RobotModelError):
@@ -44,6 +46,7 @@ def test_stderr_still_works_after_a_parse_failure(tmp_path, capfd):
     ("cassie", "", "robot.name"),
     ("so100", 'locked_joints = ["root_joint"]\n', "robot.locked_joints"),
 ])
+@pytest.mark.hostile_cli
 def test_unusable_example_robots_exit_2_with_one_line(tmp_path, capfd, name, extra, field):
     (tmp_path / "s.toml").write_text(f'[robot]\nname = "{name}"\n{extra}' + CYCLE)
     assert main(["check", str(tmp_path / "s.toml")]) == 2

@@ -54,6 +54,7 @@ KINDS = {
 
 @pytest.mark.parametrize("command", ["run", "check", "bases", "region"])
 @pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.hostile_cli
 def test_a_scenario_that_is_not_a_regular_file_is_named_for_what_it_is(tmp_path, capsys, command, kind):
     assert main([command, _special(tmp_path, kind)]) == 2
     line = _one_line(capsys)
@@ -62,17 +63,20 @@ def test_a_scenario_that_is_not_a_regular_file_is_named_for_what_it_is(tmp_path,
 
 
 @pytest.mark.parametrize("kind", ["fifo", "zero-link", "/dev/zero"])
+@pytest.mark.hostile_cli
 def test_a_sweep_file_that_is_not_a_regular_file_is_named_for_what_it_is(tmp_path, capsys, kind):
     assert main(["sweep", _special(tmp_path, kind), "--out", str(tmp_path / "out")]) == 2
     line = _one_line(capsys)
     assert f"is {KINDS[kind]}, not a regular file" in line, line
 
 
+@pytest.mark.hostile_cli
 def test_a_missing_scenario_still_says_it_does_not_exist(tmp_path, capsys):
     assert main(["run", str(tmp_path / "nope.toml")]) == 2
     assert "does not exist" in _one_line(capsys)
 
 
+@pytest.mark.hostile_cli
 def test_a_scenario_that_is_not_utf8_is_one_line(tmp_path, capsys):
     path = tmp_path / "latin.toml"
     path.write_bytes(scenario_text().encode() + b"# caf\xe9\n")
@@ -81,6 +85,7 @@ def test_a_scenario_that_is_not_utf8_is_one_line(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("names", ["", ",", " , ", ",,,", "   "])
+@pytest.mark.hostile_cli
 def test_bases_with_no_basis_is_refused_naming_the_flag(tmp_path, capsys, names):
     path = tmp_path / "s.toml"
     path.write_text(scenario_text(cycles=2))
@@ -116,6 +121,7 @@ FAR = {
 
 @pytest.mark.parametrize("command", ["run", "check"])
 @pytest.mark.parametrize("position", FAR.values(), ids=FAR.keys())
+@pytest.mark.hostile_cli
 def test_a_position_far_beyond_the_arms_reach_is_one_line_without_warnings(tmp_path, capsys, command, position):
     path = tmp_path / "far.toml"
     path.write_text(UR5_TASK.replace("[0.3, -0.2, 0.45]", position))
@@ -125,6 +131,7 @@ def test_a_position_far_beyond_the_arms_reach_is_one_line_without_warnings(tmp_p
 
 
 @pytest.mark.parametrize("coords", ["[1e300, 0.0]", "[0.6, 1e300]", "[-1e300, -1e300]", "[1e30, 0.0]"])
+@pytest.mark.hostile_cli
 def test_plane_coordinates_far_off_the_arms_reach_are_one_line_without_warnings(tmp_path, capsys, coords):
     text = (
         (SCENARIOS / "wall_two_link.toml")
@@ -138,6 +145,7 @@ def test_plane_coordinates_far_off_the_arms_reach_are_one_line_without_warnings(
     assert line.startswith("error: cycle.positions[1]: ") and "reach of 'tip'" in line, line
 
 
+@pytest.mark.hostile_cli
 def test_a_sweep_of_a_far_position_is_one_line(tmp_path, capsys):
     path = tmp_path / "sweep.toml"
     path.write_text(

@@ -17,6 +17,7 @@ def test_defaults_ask_for_nothing():
     assert not opts.active and not opts.needs_trajectory and opts.wait
 
 
+@pytest.mark.hostile_api
 def test_flags_are_parsed_and_checked():
     opts = _parse("--viz", "--speed", "2.5", "--no-wait", "--show-cycles", "10,1", "--viz-server",
                   "tcp://localhost:6001")
@@ -30,6 +31,7 @@ def test_flags_are_parsed_and_checked():
     assert _parse("--plots", "p").cycles_for(40) == (1, 40)
 
 
+@pytest.mark.hostile_api
 def test_html_must_not_be_a_directory(tmp_path):
     with pytest.raises(ConfigError, match="is a directory") as err:
         _parse("--html", str(tmp_path))

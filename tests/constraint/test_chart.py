@@ -60,6 +60,7 @@ def test_repartition_when_ill_conditioned(two_link, wall):
     assert new.condition(q_bad) < 10.0
 
 
+@pytest.mark.hostile_api
 def test_choose_partition_and_projection_errors(two_link, wall):
     jacs = [np.array([[1.0, 0.0, 2.0]]), np.array([[0.5, 0.0, -1.0]])]
     ind, dep = choose_partition(jacs)

@@ -66,6 +66,7 @@ def test_a_block_slides_to_rest_as_the_closed_form_says(block):
     assert x == pytest.approx(v0**2 / (2 * mu * g), rel=1e-2)
 
 
+@pytest.mark.hostile_cli
 def test_a_scenario_takes_coulomb_on_our_plant_and_refuses_it_on_an_engine(tmp_path, capsys):
     from cyclic_arm.cli.app import main
 

@@ -50,6 +50,7 @@ def test_decomposition_solves_constrained_dynamics(which, two_link, ur5, wall, r
     np.testing.assert_allclose(B @ S @ zdd + gamma, f + J.T @ chi + rt, atol=1e-9)
 
 
+@pytest.mark.hostile_api
 def test_rank_deficient_g_is_refused(two_link, wall):
     q = project(wall, np.array([-1.2, 2.0]))
     J = wall.jacobian(q)

@@ -90,6 +90,7 @@ def test_callable_matches_builtin(two_link, rng):
         np.testing.assert_allclose(user.drift(q, v), plane.drift(q, v), atol=1e-6 * max(1.0, v @ v))
 
 
+@pytest.mark.hostile_api
 def test_make_constraint_and_errors(two_link):
     con = make_constraint(two_link, "sphere", "tip", center=[0, 0, 0], radius=0.8)
     assert isinstance(con, FrameSphere)

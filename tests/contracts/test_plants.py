@@ -65,6 +65,7 @@ def test_every_surface_plant_converges_on_the_wall(two_link, name):
 
 @pytest.mark.parametrize("name", [n for n, cls in PLANTS.items() if not cls.can("surface") and
                                   not cls.can("plane-contact")])
+@pytest.mark.hostile_api
 def test_a_plant_without_a_surface_refuses_a_constrained_run_in_one_line(two_link, name):
     wall = ca.make_constraint(two_link, "plane", "tip", normal=np.array([-1.0, 0.0, 0.0]), offset=-0.6)
     ctrl = ca.HybridCycleController(wall, WALL_POINTS, [5.0, 10.0, 5.0], [1.0, 1.0, 1.0])

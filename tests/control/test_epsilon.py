@@ -57,6 +57,7 @@ def test_maps_tend_to_the_slow_model_as_eps_vanishes(robot, cycle):
     np.testing.assert_allclose(half["P"][0] - ctrl.P[0], 0.5 * (full["P"][0] - ctrl.P[0]), rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.hostile_api
 def test_bad_inputs(robot, cycle):
     with pytest.raises(ConfigError, match="> 0"):
         corrected_maps(robot, cycle, 0.0)

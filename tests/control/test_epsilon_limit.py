@@ -81,6 +81,7 @@ def test_eps_auto_records_the_chosen_eps_and_converges(tmp_path, capsys):
     assert not res.diverged and res.final()["position"] < 1e-6
 
 
+@pytest.mark.hostile_cli
 def test_eps_must_be_a_number_or_auto(tmp_path, capfd):
     scen = tmp_path / "ur10.toml"
     _ur10_scenario(scen, '"fast"')

@@ -53,6 +53,7 @@ def test_guard_is_silent_when_the_plans_are_safe(ur5):
     np.testing.assert_array_equal(plain.states, guarded.states)
 
 
+@pytest.mark.hostile_api
 def test_guard_settings_are_checked(two_link):
     with pytest.raises(ca.ConfigError, match=r"guard\.margin"):
         LimitGuard(two_link, margin=1.5)

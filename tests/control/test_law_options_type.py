@@ -13,6 +13,7 @@ BAD = [[1], [("gain", 0.5)], "gain", 1, 0.5, True, {1: 0.5}, {("gain",): 0.5}, b
 
 
 @pytest.mark.parametrize("options", BAD, ids=[repr(o) for o in BAD])
+@pytest.mark.hostile_api
 def test_law_options_that_are_not_a_mapping_of_names_are_refused(options):
     cycle = ca.Cycle(np.array(PAPER_POINTS), np.ones(3))
     with pytest.raises(ConfigError) as err:

@@ -59,6 +59,7 @@ def test_each_point_starts_from_the_previous_one(ur5):
     assert np.sign(sol.joint_points[:, 2]).tolist() == [1.0, 1.0, 1.0]  # the elbow of the seed, throughout
 
 
+@pytest.mark.hostile_api
 def test_unreachable_and_outside_the_limits_are_told_apart(ur5, two_link):
     with pytest.raises(ConfigError, match=r"point 2 at \[2.0, 0.0, 0.0\] m is unreachable: the closest 'tool0' "
                                           r"gets is [0-9.]+ m away") as err:
@@ -93,6 +94,7 @@ def test_plane_coordinates_and_rpy_against_closed_forms():
         np.testing.assert_allclose(rpy_matrix(rpy), pin.rpy.rpyToMatrix(*rpy), atol=1e-12)
 
 
+@pytest.mark.hostile_api
 def test_seed_of_the_wrong_size_is_refused(ur5):
     with pytest.raises(ConfigError, match="must be 6 finite joint values") as err:
         solve_points(ur5, "tool0", [Pose(np.array(UR5_POSITIONS[0]))], seed=np.zeros(3))

@@ -35,6 +35,7 @@ def test_the_compliant_law_is_its_formula_built_independently(wall_scene):
 
 
 
+@pytest.mark.hostile_api
 def test_the_registry_and_its_checks():
     assert set(FORCE_LAWS) == {"paper", "compliant"}
     assert check_force_law("compliant", 0.5) == ("compliant", 0.5)

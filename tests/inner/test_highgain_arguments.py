@@ -10,6 +10,7 @@ from cyclic_arm.inner.highgain import HighGainLoop
 
 
 @pytest.mark.parametrize("n", [-1, 0, "2", 2.5, True, None, float("nan"), float("inf"), [2], np.bool_(True), -(10**6)])
+@pytest.mark.hostile_api
 def test_a_joint_count_that_is_not_a_positive_integer_is_refused(n):
     with pytest.raises(ConfigError) as err:
         HighGainLoop(1e-3, n)

@@ -74,6 +74,7 @@ class _Sampled(HighGainLoop):
         self.sample_steps = 5
 
 
+@pytest.mark.hostile_api
 def test_refusals():
     with pytest.raises(ConfigError, match="already samples"):
         EncoderMeasurement(_Sampled(), ca.Encoder(), dt=1e-3)

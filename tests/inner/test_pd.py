@@ -84,6 +84,7 @@ def test_sampled_model_is_close_to_the_continuous_one():
     np.testing.assert_array_equal(cont.target([0.1, -0.2]), [0.1, -0.2, 0, 0, 0.1, -0.2])
 
 
+@pytest.mark.hostile_api
 def test_model_rejects_bad_input():
     with pytest.raises(ConfigError, match="same length"):
         pd_loop_model([1.0, 2.0], [1.0], [1.0, 1.0])
@@ -172,6 +173,7 @@ def test_ideal_loop_measures_exact_state():
     np.testing.assert_array_equal(loop.measure(q, v, np.zeros(N))[: 2 * N], np.concatenate([q, v]))
 
 
+@pytest.mark.hostile_api
 def test_loop_rejects_bad_settings():
     with pytest.raises(ConfigError, match="must divide the sample time"):
         PDLoop(KD_, KP_, dt=0.003)

@@ -39,6 +39,7 @@ DISTURBANCES = [
 
 
 @pytest.mark.parametrize("case, kwargs, field", DISTURBANCES, ids=[c[0] for c in DISTURBANCES])
+@pytest.mark.hostile_api
 def test_periodic_torque_refuses_a_bad_parameter_naming_it(case, kwargs, field):
     with pytest.raises(ConfigError) as info:
         ca.PeriodicTorque.build(2, **kwargs)
@@ -48,6 +49,7 @@ def test_periodic_torque_refuses_a_bad_parameter_naming_it(case, kwargs, field):
 @pytest.mark.parametrize(
     "n", ["2", 2.5, 0, -1, True, None], ids=["string", "float", "zero", "negative", "bool", "none"]
 )
+@pytest.mark.hostile_api
 def test_periodic_torque_refuses_a_bad_joint_count(n):
     with pytest.raises(ConfigError) as info:
         ca.PeriodicTorque.build(n, amplitude=1.0)
@@ -70,6 +72,7 @@ def test_periodic_torque_still_takes_what_it_took():
     [1e308, 3.0, MAX_SCALE * (1 + 1e-9), -1e-12, np.inf, np.nan],
     ids=["1e308", "three", "just-above", "just-below-zero", "inf", "nan"],
 )
+@pytest.mark.hostile_api
 def test_corrected_maps_refuse_a_scale_outside_its_bound(two_link, cycle, scale):
     with pytest.raises(ConfigError, match=r"must be in \[0, 2\]") as info:
         corrected_maps(two_link, cycle, 1e-2, scale=scale)
@@ -88,6 +91,7 @@ def test_the_bound_is_where_the_correction_stops_helping(two_link, cycle):
         assert off_none > 0 and off_double == pytest.approx(off_none, rel=1e-9)
 
 
+@pytest.mark.hostile_cli
 def test_a_scenario_with_a_huge_scale_is_refused_not_run(tmp_path, capsys):
     from problems import scenario_text
 
@@ -119,6 +123,7 @@ LAW_OPTIONS = [
 
 
 @pytest.mark.parametrize("case, law, options, field", LAW_OPTIONS, ids=[c[0] for c in LAW_OPTIONS])
+@pytest.mark.hostile_api
 def test_a_bad_law_option_raises_our_error_naming_it(cycle, case, law, options, field):
     with pytest.raises(CyclicArmError) as info:
         ca.CyclicController(cycle, law=law, law_options=options)

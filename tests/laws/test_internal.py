@@ -79,6 +79,7 @@ def test_registered_with_description():
     assert InternalStateLaw.description and "\n" not in InternalStateLaw.description
 
 
+@pytest.mark.hostile_api
 def test_options_are_validated():
     with pytest.raises(ConfigError, match="unknown state block 'jerk'"):
         paper_controller("internal-state", measured=["jerk"])

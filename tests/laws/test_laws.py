@@ -62,6 +62,7 @@ def test_l1_zero_variant_converges(paper_cycle):
 
 
 @pytest.mark.parametrize("gain", [0.0, 2.0, -0.5, 3.0, float("nan")])
+@pytest.mark.hostile_api
 def test_gain_out_of_range_refused(paper_cycle, gain):
     with pytest.raises(ca.GainError, match=r"controller\.gain"):
         ca.CyclicController(paper_cycle, gain=gain)
@@ -106,6 +107,7 @@ def test_internal_state_laws_are_deadbeat_on_the_slow_model(paper_cycle, law):
     assert ctrl.slow_radius() < 1e-6
 
 
+@pytest.mark.hostile_api
 def test_unknown_law(paper_cycle):
     with pytest.raises(ca.ConfigError, match=r"valid: eps-corrected, internal-state, lifted-lqr, paper"):
         ca.CyclicController(paper_cycle, law="magic")
@@ -145,3 +147,4 @@ def test_paper_law_applied_is_the_inverse_of_5(paper_cycle):
     ctrl.law.applied(1, z, w)
     # α = P w + L z_start, computed independently
     np.testing.assert_allclose(ctrl.law.alpha[1], ctrl.P[1] @ w + ctrl.L[1] @ z, rtol=1e-12)
+

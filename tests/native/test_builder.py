@@ -169,6 +169,7 @@ def test_a_missing_compiler_is_named(monkeypatch):
     assert native.toolchain().compiler  # restored
 
 
+@pytest.mark.hostile_api
 def test_a_corrupt_module_is_refused(tmp_path):
     bogus = tmp_path / "_tiny.so"
     bogus.write_bytes(b"not an ELF file")
@@ -193,6 +194,7 @@ def test_enabled_reads_cyclic_arm_native(monkeypatch, value, on):
     assert native.enabled() is on
 
 
+@pytest.mark.hostile_api
 def test_unknown_kernel_is_refused():
     with pytest.raises(NativeBuildError, match="unknown kernel 'nope'; valid: steps"):
         native.kernel("nope")

@@ -78,6 +78,7 @@ def test_a_module_and_its_cache_are_private_and_recorded(tmp_path, builds):
     assert manifest["sha256"] == hashlib.sha256(good.read_bytes()).hexdigest()
 
 
+@pytest.mark.hostile_api
 def test_a_world_writable_cache_directory_is_not_imported_from(cache, builds, tmp_path):
     src, _root, module = cache
     # someone who may write there plants another module, with a manifest that matches it
@@ -103,6 +104,7 @@ def test_a_writable_directory_higher_in_the_chain_is_not_trusted(cache, where):
     assert path != module
 
 
+@pytest.mark.hostile_api
 def test_a_module_replaced_after_the_build_is_not_imported(cache, builds):
     src, _root, module = cache
     shutil.copyfile(builds[2], module)  # the bytes change, the manifest does not
@@ -117,6 +119,7 @@ def test_a_module_replaced_after_the_build_is_not_imported(cache, builds):
         assert build_mod.build(src) == path  # the rebuilt module is trusted again
 
 
+@pytest.mark.hostile_api
 def test_a_module_without_a_manifest_is_not_imported(cache):
     src, _root, module = cache
     (module.parent / "manifest.json").unlink()
@@ -127,6 +130,7 @@ def test_a_module_without_a_manifest_is_not_imported(cache):
     assert _twice(path) == 42
 
 
+@pytest.mark.hostile_api
 def test_a_directory_of_another_user_is_not_trusted(cache):
     src, _root, module = cache
     if os.getuid() != 0:
@@ -139,6 +143,7 @@ def test_a_directory_of_another_user_is_not_trusted(cache):
     assert path != module and _twice(path) == 42
 
 
+@pytest.mark.hostile_api
 def test_a_symlinked_module_folder_is_not_trusted(cache, tmp_path):
     src, _root, module = cache
     moved = tmp_path / "moved"
@@ -151,6 +156,7 @@ def test_a_symlinked_module_folder_is_not_trusted(cache, tmp_path):
     assert path != module
 
 
+@pytest.mark.hostile_api
 def test_a_fake_module_with_a_wrong_hash_is_refused_before_import(tmp_path):
     folder = tmp_path / "native" / "fake"
     folder.mkdir(parents=True, mode=0o700)

@@ -92,6 +92,7 @@ def _check_untouched(planted: Path, outside: Path, kind: str) -> None:
 
 @pytest.mark.parametrize("kind", list(PLANTS))
 @pytest.mark.parametrize("name", ["convergence_position.png", "last_cycle_tau.png"])
+@pytest.mark.hostile_api
 def test_run_plots_replace_what_is_planted_and_never_write_through_it(tmp_path, kind, name):
     plots = tmp_path / "plots"
     plots.mkdir()
@@ -123,6 +124,7 @@ def _writes_within(seconds: float, fn) -> None:
         raise box[0]
 
 
+@pytest.mark.hostile_api
 def test_a_fifo_planted_at_a_figure_is_replaced_not_opened(tmp_path):
     plots = tmp_path / "plots"
     plots.mkdir()
@@ -137,6 +139,7 @@ def test_a_fifo_planted_at_a_figure_is_replaced_not_opened(tmp_path):
 
 
 @pytest.mark.parametrize("kind", list(PLANTS))
+@pytest.mark.hostile_api
 def test_the_figure_functions_write_atomically(tmp_path, kind):
     (tmp_path / "outside").mkdir()
     res = _results()
@@ -153,6 +156,7 @@ def _rows(basis: str = "poly3") -> list[dict]:
              "diverged": False} for eps in (1e-3, 2e-3)]
 
 
+@pytest.mark.hostile_api
 def test_the_sweep_figure_is_replaced_through_a_planted_symlink(tmp_path):
     (tmp_path / "outside").mkdir()
     outside = _symlink(tmp_path / "outside" / "target")(tmp_path / "sweep.png")
@@ -166,6 +170,7 @@ def paper_report():
 
 
 @pytest.mark.parametrize("name", ["fig3.png", "fig8.png"])
+@pytest.mark.hostile_api
 def test_write_paper_replaces_a_planted_symlink(tmp_path, paper_report, name):
     out = tmp_path / "paper"
     out.mkdir()
@@ -176,6 +181,7 @@ def test_write_paper_replaces_a_planted_symlink(tmp_path, paper_report, name):
     _check_untouched(out / name, outside, "symlink")
 
 
+@pytest.mark.hostile_cli
 def test_cli_paper_out_replaces_planted_symlinks(tmp_path):
     out = tmp_path / "paper"
     out.mkdir()
@@ -204,6 +210,7 @@ def _scenario(folder: Path, urdf_name: str) -> Path:
     return path
 
 
+@pytest.mark.hostile_cli
 def test_cli_run_plots_replaces_planted_symlinks(tmp_path, capsys):
     plots = tmp_path / "plots"
     plots.mkdir()
@@ -241,6 +248,7 @@ ROBOT_NAMES = [BAD_MATH, r"$\alpha$", "$$", r"a$\frac{1}{0$b", r"\$x\$"]
 
 
 @pytest.mark.parametrize("robot", ROBOT_NAMES)
+@pytest.mark.hostile_api
 def test_a_robot_name_with_dollars_is_drawn_as_its_characters(tmp_path, drawn, robot):
     paths = write_run_plots(_results(robot=robot), tmp_path)
     assert len(paths) == 5 and all(p.read_bytes()[:8] == PNG for p in paths)
@@ -249,6 +257,7 @@ def test_a_robot_name_with_dollars_is_drawn_as_its_characters(tmp_path, drawn, r
     assert all(not math and not tex for _, math, tex in drawn), drawn
 
 
+@pytest.mark.hostile_api
 def test_a_block_name_with_dollars_is_drawn_as_its_characters(tmp_path, drawn):
     block = r"p$\foo{$x"
     (path,) = write_run_plots(_results(blocks=(block,)), tmp_path / "p")[:1]
@@ -256,6 +265,7 @@ def test_a_block_name_with_dollars_is_drawn_as_its_characters(tmp_path, drawn):
     assert (rf"max |{block} error| []", False, False) in drawn
 
 
+@pytest.mark.hostile_api
 def test_the_figure_functions_take_titles_and_labels_as_text(tmp_path, drawn):
     res = _results()
     plot_convergence(res.errors["position"], tmp_path / "a.png", ylabel=BAD_MATH, title=BAD_MATH)
@@ -263,6 +273,7 @@ def test_the_figure_functions_take_titles_and_labels_as_text(tmp_path, drawn):
     assert [t for t in drawn if t[0] == BAD_MATH] == [(BAD_MATH, False, False)] * 3
 
 
+@pytest.mark.hostile_api
 def test_a_sweep_with_dollars_in_its_basis_and_title_is_drawn_as_text(tmp_path, drawn):
     plot_sweep(_rows(basis=BAD_MATH), tmp_path / "sweep.png", title=BAD_MATH)
     assert (tmp_path / "sweep.png").read_bytes()[:8] == PNG
@@ -270,6 +281,7 @@ def test_a_sweep_with_dollars_in_its_basis_and_title_is_drawn_as_text(tmp_path, 
     assert all(not math and not tex for _, math, tex in drawn), drawn
 
 
+@pytest.mark.hostile_cli
 def test_cli_run_plots_with_a_urdf_named_with_mathtext(tmp_path, capsys):
     urdf = r"x$\foo{$y.urdf"
     assert main(["run", str(_scenario(tmp_path, urdf)), "--plots", str(tmp_path / "plots")]) == 0, \

@@ -67,6 +67,7 @@ def test_convergence_plot_is_semilog_with_one_line_per_point(tmp_path, run, monk
     np.testing.assert_allclose(ends, np.cumsum(durs))
 
 
+@pytest.mark.hostile_api
 def test_no_cycle_is_refused(tmp_path, run):
     from dataclasses import replace
 

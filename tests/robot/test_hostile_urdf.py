@@ -132,6 +132,7 @@ def test_the_generated_chain_itself_loads(tmp_path):
 
 # ------------------------------------------------------------------ trees (API and CLI)
 @pytest.mark.parametrize(("case", "text", "said"), TREES, ids=[c[0] for c in TREES])
+@pytest.mark.hostile_api
 def test_a_urdf_that_is_not_one_tree_is_refused(tmp_path, case, text, said):
     with pytest.raises(RobotModelError, match=r"^robot\.urdf: ") as info:
         ca.load_robot(_write(tmp_path, text))
@@ -139,6 +140,7 @@ def test_a_urdf_that_is_not_one_tree_is_refused(tmp_path, case, text, said):
 
 
 @pytest.mark.parametrize(("case", "text", "said"), TREES, ids=[c[0] for c in TREES])
+@pytest.mark.hostile_cli
 def test_a_urdf_that_is_not_one_tree_is_one_line_on_the_cli(tmp_path, capsys, case, text, said):
     err = _one_line_exit_2(capsys, ["run", _scenario(tmp_path, _write(tmp_path, text))])
     assert said in err
@@ -179,6 +181,7 @@ def _probe(args: list[str]) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.parametrize(("case", "n", "moving", "said"), SIZES, ids=[c[0] for c in SIZES])
+@pytest.mark.hostile_api
 def test_a_urdf_too_large_for_pinocchio_is_refused_before_it(tmp_path, case, n, moving, said):
     urdf = _write(tmp_path, chain(n, fixed_after=moving))
     proc = _probe([sys.executable, "-c", _PROBE, str(urdf)])
@@ -187,6 +190,7 @@ def test_a_urdf_too_large_for_pinocchio_is_refused_before_it(tmp_path, case, n, 
 
 
 @pytest.mark.parametrize(("case", "n", "moving", "said"), SIZES[:5], ids=[c[0] for c in SIZES[:5]])
+@pytest.mark.hostile_cli
 def test_a_urdf_too_large_for_pinocchio_is_one_line_on_the_cli(tmp_path, case, n, moving, said):
     urdf = _write(tmp_path, chain(n, fixed_after=moving))
     code = "import resource, sys\nresource.setrlimit(resource.RLIMIT_AS, (3 * 1024**3,) * 2)\n"
@@ -206,6 +210,7 @@ def test_the_largest_accepted_arm_loads(tmp_path):
 
 # ------------------------------------------------------------------ inertials
 @pytest.mark.parametrize(("case", "bad", "key"), INERTIALS, ids=[c[0] for c in INERTIALS])
+@pytest.mark.hostile_api
 def test_an_inertial_that_does_not_parse_is_refused_with_its_link(tmp_path, case, bad, key):
     with pytest.raises(RobotModelError, match=r"^robot\.urdf: ") as info:
         ca.load_robot(_write(tmp_path, chain(2, **bad)))
@@ -214,6 +219,7 @@ def test_an_inertial_that_does_not_parse_is_refused_with_its_link(tmp_path, case
 
 
 @pytest.mark.parametrize(("case", "bad", "key"), INERTIALS[::3], ids=[c[0] for c in INERTIALS[::3]])
+@pytest.mark.hostile_cli
 def test_an_inertial_that_does_not_parse_is_one_line_on_the_cli(tmp_path, capsys, case, bad, key):
     err = _one_line_exit_2(capsys, ["run", _scenario(tmp_path, _write(tmp_path, chain(2, **bad)))])
     assert "link 'l1'" in err and key in err
@@ -226,6 +232,7 @@ def test_the_inertial_numbers_urdfdom_reads_still_load(tmp_path):
 
 # ------------------------------------------------------------------ axes
 @pytest.mark.parametrize(("case", "text", "said"), AXES, ids=[c[0] for c in AXES])
+@pytest.mark.hostile_cli
 def test_a_zero_axis_is_named_not_a_massless_joint(tmp_path, capsys, case, text, said):
     urdf = _write(tmp_path, text)
     with pytest.raises(RobotModelError) as info:
@@ -235,6 +242,7 @@ def test_a_zero_axis_is_named_not_a_massless_joint(tmp_path, capsys, case, text,
     assert "axis" in err and "no mass" not in err
 
 
+@pytest.mark.hostile_api
 def test_a_nan_mass_is_named_not_a_massless_joint(tmp_path):
     with pytest.raises(RobotModelError) as info:
         ca.load_robot(_write(tmp_path, chain(2, mass="nan")))
@@ -258,6 +266,7 @@ NOT_FILES = [
 
 
 @pytest.mark.parametrize(("case", "make", "said"), NOT_FILES, ids=[c[0] for c in NOT_FILES])
+@pytest.mark.hostile_cli
 def test_a_path_that_is_not_a_file_says_what_it_is(tmp_path, capsys, case, make, said):
     path = make(tmp_path)
     with pytest.raises(CyclicArmError) as info:
@@ -267,6 +276,7 @@ def test_a_path_that_is_not_a_file_says_what_it_is(tmp_path, capsys, case, make,
     assert said in err
 
 
+@pytest.mark.hostile_api
 def test_a_missing_file_still_says_it_does_not_exist(tmp_path):
     with pytest.raises(ca.RobotNotFound, match="does not exist"):
         ca.load_robot(tmp_path / "nope.urdf")

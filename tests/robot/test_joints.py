@@ -266,6 +266,7 @@ def test_urdf_mimic_tags_are_read(mimic_urdf):
     assert (m.joint, m.driver, m.multiplier, m.offset) == ("joint3", "joint2", 0.5, 0.1)
 
 
+@pytest.mark.hostile_cli
 def test_a_free_mimic_joint_is_refused_naming_it(mimic_urdf, tmp_path, capfd):
     with pytest.raises(RobotModelError, match=r"joint3.*mimics 'joint2'") as err:
         ca.load_robot(str(mimic_urdf))

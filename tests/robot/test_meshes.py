@@ -74,6 +74,7 @@ def _scenario(tmp_path: Path, urdf: Path, extra: str = "") -> str:
     return str(path)
 
 
+@pytest.mark.hostile_cli
 def test_a_mesh_outside_the_urdf_directory_is_not_embedded_in_the_html(tmp_path, planted, capsys):
     urdf, secret = planted
     out = tmp_path / "out.html"
@@ -95,6 +96,7 @@ def test_naming_the_folder_in_package_dirs_allows_it(tmp_path, planted, capsys):
     assert MARKER.encode() in _embedded(out)  # the check, not something else, kept it out above
 
 
+@pytest.mark.hostile_api
 def test_the_grandparent_of_the_urdf_is_not_an_allowed_root(planted):
     urdf, _ = planted
     robot = ca.load_robot(str(urdf))
@@ -106,12 +108,14 @@ def test_the_grandparent_of_the_urdf_is_not_an_allowed_root(planted):
 
 
 @pytest.mark.parametrize("mesh", ["package://d/../elsewhere/secret/creds.obj", "../elsewhere/secret/creds.obj"])
+@pytest.mark.hostile_api
 def test_package_and_relative_uris_cannot_reach_the_grandparent(tmp_path, planted, mesh):
     urdf = _urdf_with_mesh(tmp_path / "d" / "r2.urdf", mesh)
     with pytest.raises(ConfigError, match="package_dirs"):
         ca.load_robot(str(urdf)).visual_model()
 
 
+@pytest.mark.hostile_api
 def test_a_symlink_inside_the_urdf_directory_to_a_file_outside_is_refused(tmp_path, planted):
     _, secret = planted
     link = tmp_path / "d" / "meshes" / "tip.obj"
@@ -132,6 +136,7 @@ def test_a_mesh_inside_the_urdf_directory_is_read(tmp_path):
     assert _mesh_files(robot.visual_model(), robot) == [mesh.resolve()]
 
 
+@pytest.mark.hostile_api
 def test_a_dae_texture_outside_the_roots_is_refused(tmp_path, planted):
     _, secret = planted
     dae = tmp_path / "d" / "meshes" / "tip.dae"

@@ -72,6 +72,7 @@ def test_a_chain_of_mimics_listed_out_of_order_is_held_where_its_tags_say(arm, t
             np.testing.assert_allclose(got.homogeneous, expected.homogeneous, atol=1e-12)
 
 
+@pytest.mark.hostile_api
 def test_a_loop_of_mimics_is_refused(tmp_path):
     loop = [("j1", "j2", 1.0, 0.0), ("j2", "j1", 1.0, 0.0)]
     with pytest.raises(RobotModelError, match="loop") as info:

@@ -79,11 +79,13 @@ def test_load_from_urdf_path():
     assert robot.nv == 2 and robot.name == "two_link_paper"
 
 
+@pytest.mark.hostile_api
 def test_unknown_robot_lists_valid_names():
     with pytest.raises(ca.RobotNotFound, match=r"two_link_paper.*ur5"):
         ca.load_robot("ur55")
 
 
+@pytest.mark.hostile_api
 def test_unknown_frame_and_joint(two_link):
     with pytest.raises(ca.RobotNotFound, match=r"valid frames: .*tip"):
         two_link.frame_id("hand")
@@ -93,6 +95,7 @@ def test_unknown_frame_and_joint(two_link):
         ca.load_robot("two_link_paper", locked_joints=["elbow"])
 
 
+@pytest.mark.hostile_api
 def test_missing_and_malformed_urdf(tmp_path):
     with pytest.raises(ca.RobotNotFound, match="does not exist"):
         ca.load_robot(str(tmp_path / "nope.urdf"))
@@ -102,6 +105,7 @@ def test_missing_and_malformed_urdf(tmp_path):
         ca.load_robot(str(bad))
 
 
+@pytest.mark.hostile_api
 def test_zero_mass_links_refused(tmp_path):
     text = bundled_urdf("two_link_paper").read_text()
     import re
@@ -119,6 +123,7 @@ def test_simulation_model_is_a_copy(two_link):
     np.testing.assert_allclose(two_link.model.armature, 0.0)
 
 
+@pytest.mark.hostile_api
 def test_mesh_paths_cannot_escape_package_dirs(tmp_path):
     from cyclic_arm.robot import check_mesh_paths
 

@@ -38,6 +38,7 @@ CYCLE = "[cycle]\npoints = [[0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8], [0.5, 0.0, 0.
         "durations = [1.0, 1.0]\n"
 
 
+@pytest.mark.hostile_api
 def test_a_misspelt_locked_joint_is_named_before_the_mimic_pairing():
     with pytest.raises(RobotNotFound) as err:
         ca.load_robot("panda", locked_joints=["panda_finger_joint1", "panda_finger_joint_2"])
@@ -47,6 +48,7 @@ def test_a_misspelt_locked_joint_is_named_before_the_mimic_pairing():
     assert "panda_finger_joint2" in err.value.message  # the valid names are listed
 
 
+@pytest.mark.hostile_cli
 def test_a_misspelt_locked_joint_in_a_scenario_is_one_line(tmp_path, capfd):
     (tmp_path / "s.toml").write_text(
         '[robot]\nname = "panda"\nlocked_joints = ["panda_finger_joint1", "panda_finger_joint_2"]\n' + CYCLE)
@@ -57,6 +59,7 @@ def test_a_misspelt_locked_joint_in_a_scenario_is_one_line(tmp_path, capfd):
 
 
 @pytest.mark.parametrize("locked", ["joint1", "panda_finger_joint1", b"panda_finger_joint1"])
+@pytest.mark.hostile_api
 def test_locked_joints_given_as_one_string_is_refused(locked):
     with pytest.raises(ConfigError) as err:
         ca.load_robot("panda", locked_joints=locked)
@@ -65,6 +68,7 @@ def test_locked_joints_given_as_one_string_is_refused(locked):
 
 
 @pytest.mark.parametrize(("locked", "field"), [(5, "robot.locked_joints"), (["j1", 3], "robot.locked_joints[1]")])
+@pytest.mark.hostile_api
 def test_locked_joints_that_are_not_names_are_refused(locked, field):
     with pytest.raises(ConfigError) as err:
         ca.load_robot("two_link_paper", locked_joints=locked)
@@ -100,6 +104,7 @@ def test_bundled_and_example_names_are_kept():
 
 
 @pytest.mark.parametrize("fname", ["arm.urdf.xacro", "arm.xacro", "arm.urdf"])
+@pytest.mark.hostile_api
 def test_a_xacro_file_says_to_expand_it_first(tmp_path, fname):
     path = tmp_path / fname
     path.write_text(XACRO)
@@ -111,6 +116,7 @@ def test_a_xacro_file_says_to_expand_it_first(tmp_path, fname):
     assert f"xacro {path}" in text  # the command to run
 
 
+@pytest.mark.hostile_api
 def test_a_xacro_file_named_without_a_directory_is_read_as_a_file(tmp_path, monkeypatch):
     (tmp_path / "arm.urdf.xacro").write_text(XACRO)
     monkeypatch.chdir(tmp_path)
@@ -127,6 +133,7 @@ def test_an_expanded_urdf_that_keeps_the_xacro_namespace_loads(tmp_path):
     assert robot.nv == 1 and robot.name == "expanded"
 
 
+@pytest.mark.hostile_cli
 def test_a_xacro_scenario_is_one_line_exit_2(tmp_path, capfd):
     (tmp_path / "arm.urdf.xacro").write_text(XACRO)
     (tmp_path / "s.toml").write_text('[robot]\nurdf = "arm.urdf.xacro"\n[cycle]\npoints = [[0.0], [0.1]]\n'

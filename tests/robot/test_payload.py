@@ -139,12 +139,14 @@ def test_the_payload_is_a_frozen_value_with_a_json_summary():
         ({"frame": "tool0", "mass": 1.0, "com": "abc"}, "com", "must be 3 finite values"),
     ],
 )
+@pytest.mark.hostile_api
 def test_bad_payload_values_are_refused_naming_the_field(kwargs, field, message):
     with pytest.raises(ConfigError, match=rf"^plant\.payload\.{field}: {message}") as err:
         Payload(**kwargs)
     assert err.value.field == f"plant.payload.{field}"
 
 
+@pytest.mark.hostile_api
 def test_an_unknown_frame_is_refused_with_valid_ones(ur5):
     with pytest.raises(ConfigError, match=r"^plant\.payload\.frame: unknown frame 'tool9' on robot 'ur5'; ") as err:
         with_payload(ur5, Payload("tool9", 1.0))
@@ -154,6 +156,7 @@ def test_an_unknown_frame_is_refused_with_valid_ones(ur5):
 
 
 @pytest.mark.parametrize("frame", ["base_link", "universe", "world"])
+@pytest.mark.hostile_api
 def test_a_frame_fixed_to_the_base_is_refused(ur5, frame):
     message = rf"^plant\.payload\.frame: frame '{frame}' of robot 'ur5' is fixed to the base: it carries no load$"
     with pytest.raises(ConfigError, match=message):

@@ -51,6 +51,7 @@ def test_a_scalar_amplitude_runs_on_the_cli(tmp_path, capsys):
         ("phase = {a = 1}", "disturbance.phase"),
     ],
 )
+@pytest.mark.hostile_cli
 def test_what_is_not_a_number_or_a_list_of_them_is_still_one_line(tmp_path, capsys, table, field):
     assert main(["run", str(_scenario(tmp_path, table))]) == 2
     err = capsys.readouterr().err

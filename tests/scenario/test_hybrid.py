@@ -67,12 +67,14 @@ def test_build_uses_model_and_friction():
          "3 entries"),
     ],
 )
+@pytest.mark.hostile_api
 def test_constraint_table_errors(extra, forces, field, match):
     with pytest.raises(ConfigError, match=match) as exc:
         _parse(extra, forces)
     assert exc.value.field == field
 
 
+@pytest.mark.hostile_api
 def test_kind_and_forces_without_constraint():
     with pytest.raises(ConfigError, match="unknown kind") as exc:
         parse_scenario(BASE.format(extra_constraint="", forces="forces = [1, 2, 3]").replace('"plane"', '"torus"'))
@@ -97,6 +99,7 @@ def test_cli_run_constrained(tmp_path, capsys):
     assert summ["max_constraint_violation"] < 1e-9
 
 
+@pytest.mark.hostile_cli
 def test_cli_bad_constraint_exits_2(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(BASE.format(extra_constraint="", forces="forces = [5.0, 10.0, 5.0]").replace('"tip"', '"nose"'))
@@ -126,6 +129,7 @@ def test_step_is_chosen_in_the_simulation_table(tmp_path, step):
     ('"python"', "unknown step 'python'; valid with a \\[constraint\\] table: auto, native, shared-surface, general"),
     ("1", "must be a non-empty string"),
 ])
+@pytest.mark.hostile_api
 def test_a_bad_step_is_refused_naming_the_field(step, match):
     text = BASE.format(extra_constraint="", forces="forces = [5.0, 10.0, 5.0]") + f"step = {step}\n"
     with pytest.raises(ConfigError, match=match) as exc:
@@ -133,6 +137,7 @@ def test_a_bad_step_is_refused_naming_the_field(step, match):
     assert exc.value.field == "simulation.step"
 
 
+@pytest.mark.hostile_cli
 def test_a_step_that_does_not_apply_exits_2_naming_the_field(tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.write_text(BASE.format(extra_constraint="[constraint.model]\nnormal = [-0.99, -0.1, 0.0]",

@@ -20,6 +20,7 @@ HUGE = scenario_text() + "\n# " + "x" * (40 * 1024**2) + "\n"  # 40 MB
 @pytest.mark.parametrize("command", ["run", "check"])
 @pytest.mark.parametrize("case, text, match", [("nested", NESTED, f"limit of {MAX_DEPTH} levels"),
                                                ("huge", HUGE, f"limit of {MAX_FILE_BYTES} bytes")])
+@pytest.mark.hostile_cli
 def test_cli_refuses_deep_or_huge_file(tmp_path, capsys, command, case, text, match):
     path = tmp_path / "s.toml"
     path.write_text(text)
@@ -37,6 +38,7 @@ def test_cli_refuses_deep_or_huge_file(tmp_path, capsys, command, case, text, ma
 
 @pytest.mark.parametrize("case, text", [("nested", TINY + "x = " + "[" * 50_000 + "]" * 50_000 + "\n"),
                                         ("huge", TINY + "# " + "x" * (2 * MAX_FILE_BYTES) + "\n")])
+@pytest.mark.hostile_api
 def test_sweep_refuses_deep_or_huge_file(tmp_path, case, text):
     path = tmp_path / "s.toml"
     path.write_text(text)
@@ -51,6 +53,7 @@ def test_depth_scan_skips_strings_and_comments():
         check_document("a = 1\nb = [[[[[1]]]]]\n", "s")
 
 
+@pytest.mark.hostile_api
 def test_parse_scenario_text_is_capped():
     with pytest.raises(ConfigError) as info:
         parse_scenario(NESTED)

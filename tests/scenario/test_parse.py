@@ -44,6 +44,7 @@ def test_urdf_path_relative_to_scenario(tmp_path):
         ("[simulation]", "[simulaton]", "simulaton"),
     ],
 )
+@pytest.mark.hostile_api
 def test_parser_rejects(old, new, match):
     assert old in BASE
     with pytest.raises(ca.ConfigError, match=match):
@@ -61,6 +62,7 @@ def test_parser_rejects(old, new, match):
         ('[controller]', '[controller]\nlaw = "magic"', ca.ConfigError, "unknown law"),
     ],
 )
+@pytest.mark.hostile_api
 def test_build_rejects(old, new, exc, match):
     with pytest.raises(exc, match=match):
         build(parse_scenario(BASE.replace(old, new, 1)))

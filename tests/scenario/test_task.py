@@ -99,18 +99,21 @@ def test_the_wall_example_is_given_as_tip_heights(two_link):
     (("seed = [0.0, -1.2, 1.0, -0.5, 0.3, 0.0]", "seed = [0.0]"), "cycle.seed", "must be 6 finite"),
     (("[0.4, 0.2, 0.3], ", "[0.4, 0.2, 0.3, 1.0], "), "cycle.positions[0]", "must have 2 or 3 entries"),
 ])
+@pytest.mark.hostile_api
 def test_bad_task_space_cycles_are_refused(edit, field, message):
     with pytest.raises(CyclicArmError, match=message) as err:
         parse_scenario(UR5.replace(*edit))
     assert err.value.field == field
 
 
+@pytest.mark.hostile_api
 def test_orientations_must_match_the_positions():
     with pytest.raises(ConfigError, match="one entry per position") as err:
         parse_scenario(PANDA.replace("[3.141592653589793, -0.2, -0.3]]", "]").replace("0.3], ]", "0.3]]"))
     assert err.value.field == "cycle.orientations"
 
 
+@pytest.mark.hostile_api
 def test_a_point_off_the_wall_is_refused():
     text = (SCENARIOS / "wall_two_link.toml").read_text()
     with pytest.raises(ConfigError, match=r"is 0\.01 m off the plane") as err:
@@ -119,6 +122,7 @@ def test_a_point_off_the_wall_is_refused():
     assert err.value.field == "cycle.positions[1]"
 
 
+@pytest.mark.hostile_cli
 def test_cli_unreachable_point_exits_2_with_the_residual(tmp_path, capsys):
     path = tmp_path / "far.toml"
     path.write_text(UR5.replace("[0.5, 0.0, 0.2]]", "[5.0, 0.0, 0.2]]"))

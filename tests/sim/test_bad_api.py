@@ -77,6 +77,7 @@ def _check(info, field):
 
 
 @pytest.mark.parametrize("case, kwargs, field", FREE, ids=[c[0] for c in FREE])
+@pytest.mark.hostile_api
 def test_simulate_bad_argument(free, case, kwargs, field):
     robot, ctrl = free
     with pytest.raises(ca.CyclicArmError) as info:
@@ -85,6 +86,7 @@ def test_simulate_bad_argument(free, case, kwargs, field):
 
 
 @pytest.mark.parametrize("robot", ["two_link_paper", None, 3], ids=["string", "none", "int"])
+@pytest.mark.hostile_api
 def test_simulate_bad_robot(free, robot):
     with pytest.raises(ca.CyclicArmError) as info:
         simulate(robot, free[1], RunOptions(cycles=1))
@@ -92,6 +94,7 @@ def test_simulate_bad_robot(free, robot):
 
 
 @pytest.mark.parametrize("ctrl", ["paper", None], ids=["string", "none"])
+@pytest.mark.hostile_api
 def test_simulate_bad_controller(free, ctrl):
     with pytest.raises(ca.CyclicArmError) as info:
         simulate(free[0], ctrl, RunOptions(cycles=1))
@@ -99,6 +102,7 @@ def test_simulate_bad_controller(free, ctrl):
 
 
 @pytest.mark.parametrize("case, kwargs, field", HYBRID, ids=[c[0] for c in HYBRID])
+@pytest.mark.hostile_api
 def test_simulate_constrained_bad_argument(hybrid, case, kwargs, field):
     robot, ctrl = hybrid
     with pytest.raises(ca.CyclicArmError) as info:
@@ -106,6 +110,7 @@ def test_simulate_constrained_bad_argument(hybrid, case, kwargs, field):
     _check(info, field)
 
 
+@pytest.mark.hostile_api
 def test_simulate_constrained_bad_robot_and_controller(hybrid, free):
     robot, ctrl = hybrid
     with pytest.raises(ca.CyclicArmError) as info:
@@ -121,6 +126,7 @@ def result(free):
     return run_with(*free, cycles=1)
 
 
+@pytest.mark.hostile_api
 def test_save_onto_existing_file(result, tmp_path):
     afile = tmp_path / "afile"
     afile.write_text("keep me")
@@ -131,12 +137,14 @@ def test_save_onto_existing_file(result, tmp_path):
 
 
 @pytest.mark.parametrize("bad", [3, None, ""], ids=["int", "none", "empty"])
+@pytest.mark.hostile_api
 def test_save_bad_path(result, bad):
     with pytest.raises(ca.CyclicArmError) as info:
         result.save(bad)
     _check(info, "out_dir")
 
 
+@pytest.mark.hostile_api
 def test_divergence_bound_is_not_a_divergence(free):
     """A negative bound is refused, not taken as a run that diverges in cycle 1."""
     with pytest.raises(ca.ConfigError):

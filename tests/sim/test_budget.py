@@ -35,6 +35,7 @@ CASES = [
 
 
 @pytest.mark.parametrize("case, text, extra, match", CASES, ids=[c[0] for c in CASES])
+@pytest.mark.hostile_cli
 def test_huge_run_is_refused_quickly(tmp_path, capsys, case, text, extra, match):
     path = tmp_path / "s.toml"
     path.write_text(text)
@@ -53,6 +54,7 @@ def test_huge_run_is_refused_quickly(tmp_path, capsys, case, text, extra, match)
     assert peak < PEAK  # what the refused run would need is terabytes; parsing the file is all that happened
 
 
+@pytest.mark.hostile_cli
 def test_check_samples_is_capped(tmp_path, capsys):
     path = tmp_path / "s.toml"
     path.write_text(BASE)
@@ -92,6 +94,7 @@ def test_budget_is_overridable(monkeypatch):
     assert info.value.field == "CYCLIC_ARM_MAX_MEMORY"
 
 
+@pytest.mark.hostile_api
 def test_simulate_refuses_before_allocating():
     robot = ca.load_robot("two_link_paper")
     ctrl = ca.CyclicController(ca.Cycle(points=[[0.5, -0.5], [0.0, 0.0]], durations=[1.0, 1.0]))

@@ -47,6 +47,7 @@ def test_a_recorded_run_fits_its_budget_whole_or_cut(tmp_path, monkeypatch, shar
     assert res.cycles == CYCLES  # the recording never cuts the run
 
 
+@pytest.mark.hostile_api
 def test_a_run_whose_other_memory_is_over_the_budget_is_still_refused(tmp_path, monkeypatch):
     monkeypatch.setenv("CYCLIC_ARM_MAX_MEMORY", str(20_000))  # below the step buffers of a 1 s interval
     path = tmp_path / "s.toml"

@@ -147,11 +147,13 @@ def test_results_round_trip(tmp_path, two_link, paper_cycle):
         ({"initial_offset": [0.1]}, "initial_offset"),
     ],
 )
+@pytest.mark.hostile_api
 def test_bad_simulation_arguments(two_link, paper_cycle, kwargs, match):
     with pytest.raises(ca.ConfigError, match=match):
         run(two_link, paper_cycle, **kwargs)
 
 
+@pytest.mark.hostile_api
 def test_wrong_point_dimension_and_limits(two_link, ur5):
     with pytest.raises(ca.ConfigError, match="2 joint values"):
         run(two_link, ca.Cycle(points=UR5_POINTS, durations=[1, 1, 1]))

@@ -120,6 +120,7 @@ def test_lifted_lqr_on_stacked_state(robot, wall):
     assert not res.diverged and tan[-1] < 0.05 * tan[0]
 
 
+@pytest.mark.hostile_api
 def test_refusals(robot, wall):
     flat = FramePlane(robot, "tip", [0.0, 0.0, 1.0], 0.0)  # the planar arm cannot push on it: ∂ṽ/∂q = 0
     with pytest.raises(ConstraintError, match=r"G̃ .* rank-deficient"):

@@ -16,6 +16,7 @@ def pendulum():
 
 
 @pytest.mark.parametrize("value", [1e16, -2e6, 1e300])
+@pytest.mark.hostile_api
 def test_a_point_beyond_any_resolution_is_refused(pendulum, value):
     with pytest.raises(ca.ConfigError, match="beyond ±1e\\+06") as err:
         ca.Cycle(points=[[0.0, 0.0], [value, 0.1]], durations=[1.0, 1.0])
@@ -24,6 +25,7 @@ def test_a_point_beyond_any_resolution_is_refused(pendulum, value):
 
 
 @pytest.mark.parametrize("eps", [1e300, 10.0, 2.0])
+@pytest.mark.hostile_api
 def test_an_eps_slower_than_the_intervals_is_refused(two_link, eps):
     ctrl = ca.CyclicController(ca.Cycle(points=PAPER_POINTS, durations=[1.0, 1.0, 1.0]))
     with pytest.raises(ca.ConfigError, match="time constant") as err:
@@ -44,6 +46,7 @@ def test_the_bound_on_eps_is_the_loops_time_constant(two_link):
 
 
 @pytest.mark.parametrize("period", [1e-300, 1e-3, 1.9e-3])
+@pytest.mark.hostile_api
 def test_a_disturbance_faster_than_two_steps_is_refused(two_link, period):
     ctrl = ca.CyclicController(ca.Cycle(points=PAPER_POINTS, durations=[1.0, 1.0, 1.0]))
     dist = ca.PeriodicTorque.build(2, amplitude=[0.1, 0.1], period=period)
@@ -57,6 +60,7 @@ def test_a_disturbance_faster_than_two_steps_is_refused(two_link, period):
     (("eps = 0.001", "eps = 1e300"), "controller.eps"),
     (("offset = [0.0, 0.2]", "offset = [0.0, 0.2]\nperiod = 1e-300"), "disturbance.period"),
 ])
+@pytest.mark.hostile_cli
 def test_the_cli_refuses_them_in_one_line(tmp_path, capsys, edit, field):
     path = tmp_path / "s.toml"
     path.write_text(scenario_text(disturbance=True, cycles=1).replace(*edit))

@@ -42,12 +42,14 @@ def test_every_simulation_key_is_a_run_option_of_the_same_name():
     ("max_memory", -5, "> 0"), ("guard", 3, "callable"), ("progress", "tick", "callable"),
     ("step", "", "non-empty"),
 ])
+@pytest.mark.hostile_api
 def test_run_options_are_validated_once_when_built(field, value, match):
     with pytest.raises(ca.ConfigError, match=match) as info:
         ca.RunOptions(**{field: value})
     assert field in info.value.field
 
 
+@pytest.mark.hostile_api
 def test_replace_checks_again_and_refuses_unknown_fields():
     opts = ca.RunOptions(cycles=3)
     assert opts.replace(cycles=5).cycles == 5 and opts.cycles == 3
@@ -109,6 +111,7 @@ def test_the_same_summary_fields_on_both_plants(two_link, tmp_path):
     assert common <= keys["pinocchio"] and common <= keys["mujoco"]
 
 
+@pytest.mark.hostile_api
 def test_a_plant_refuses_what_it_cannot_run_in_one_line(two_link):
     """The per-tick plants run the high-gain loop only, and step themselves."""
     inner = ca.PDLoop([20.0, 2.0], [2.0, 0.8], dt=1e-3)
@@ -160,6 +163,7 @@ def test_a_payload_is_the_plants_only(ur5):
     np.testing.assert_allclose(diff, -pay.mass * jac.T @ ur5.model.gravity.linear, atol=0.05)
 
 
+@pytest.mark.hostile_cli
 def test_a_scenario_payload_reaches_summary_json_and_bad_ones_are_refused(tmp_path):
     from cyclic_arm.cli.app import main
 
@@ -187,6 +191,7 @@ def test_a_scenario_payload_reaches_summary_json_and_bad_ones_are_refused(tmp_pa
     ("divergence_growth = 0", "simulation.divergence_growth"), ("max_memory = -1", "simulation.max_memory"),
     ("initial_force = [5.0]", "simulation.initial_force"),
 ])
+@pytest.mark.hostile_cli
 def test_the_new_simulation_keys_are_checked(tmp_path, line, field):
     from problems import scenario_text
 
@@ -204,6 +209,7 @@ def test_a_scenario_q0_starts_the_run_there(tmp_path):
     assert np.max(np.abs(res.trajectory.q[0] - [0.7, -0.6])) < 1e-2
 
 
+@pytest.mark.hostile_api
 def test_mujoco_refuses_a_surface_that_is_not_a_plane(two_link):
     sphere = ca.make_constraint(two_link, "sphere", "tip", center=np.zeros(3), radius=0.8)
     ctrl = ca.HybridCycleController(sphere, WALL_POINTS, [5.0, 10.0, 5.0], [1.0, 1.0, 1.0])

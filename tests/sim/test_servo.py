@@ -64,6 +64,7 @@ def test_saturation_is_applied_and_reported(two_link):
 
 
 @pytest.mark.parametrize("mode", ["hold", "stop"])
+@pytest.mark.hostile_api
 def test_watchdog_on_a_non_finite_state(two_link, mode):
     inner = ca.HighGainLoop(1e-3, 2)
     servo = Servo(ctrl(), inner, dt=1e-3, watchdog=Watchdog(on_fault=mode))
@@ -79,6 +80,7 @@ def test_watchdog_on_a_non_finite_state(two_link, mode):
     assert [e.kind for e in servo.log.events].count("fault") == 1
 
 
+@pytest.mark.hostile_api
 def test_watchdog_outside_the_limits_and_on_growing_errors(two_link):
     inner = ca.HighGainLoop(1e-3, 2)
     servo = Servo(ctrl(), inner, dt=1e-3, watchdog=Watchdog(position_limits=(two_link.lower, two_link.upper)))
@@ -112,6 +114,7 @@ def test_per_tick_work_does_not_allocate(two_link):
     assert grown < 2000  # bytes over 500 ticks: nothing kept per tick
 
 
+@pytest.mark.hostile_api
 def test_bad_servo_arguments():
     inner = ca.HighGainLoop(1e-3, 2)
     with pytest.raises(ca.ConfigError, match="must divide"):

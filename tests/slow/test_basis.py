@@ -117,6 +117,7 @@ def test_named_bases_in_a_controller():
 
 
 @pytest.mark.parametrize("spec", ["legendre:2", "legendre:x", "chebyshev", "min-energy:3", "poly3:1"])
+@pytest.mark.hostile_api
 def test_bad_basis_names(spec):
     with pytest.raises(ConfigError, match=r"basis|degree") as err:
         make_basis(spec, 2)

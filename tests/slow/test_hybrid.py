@@ -13,6 +13,7 @@ def test_equal_blocks_unchanged():
     assert tri.block_slices() == {"position": slice(0, 2), "velocity": slice(2, 4), "acceleration": slice(4, 6)}
 
 
+@pytest.mark.hostile_api
 def test_block_sizes_validated():
     tri = triple_integrator(1)
     with pytest.raises(ConfigError, match="block_sizes"):

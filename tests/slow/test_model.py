@@ -57,6 +57,7 @@ def test_callable_basis_equals_builtin():
     np.testing.assert_allclose(model.input_map(1.0, user), model.input_map(1.0, poly), rtol=1e-12)
 
 
+@pytest.mark.hostile_api
 def test_singular_basis_refused_with_condition_number():
     n = 1
     dup = CallableBasis(lambda t, d: np.array([[t, t, t**2]]), n, 3)
@@ -64,6 +65,7 @@ def test_singular_basis_refused_with_condition_number():
         triple_integrator(n).input_map(1.0, dup)
 
 
+@pytest.mark.hostile_api
 def test_wrong_size_basis_refused():
     with pytest.raises(ca.BasisError, match="parameters"):
         triple_integrator(2).input_map(1.0, CallableBasis(lambda t, d: np.ones((2, 4)), 2, 4))

@@ -75,11 +75,13 @@ def test_cli_paper_writes_figures_and_summary(tmp_path, capsys):
     assert "Section 2: high gain" in out and "check position_sq_below_1e-6" in out
 
 
+@pytest.mark.hostile_cli
 def test_cli_paper_rejects_bad_cycles(capsys):
     assert main(["paper", "--cycles", "0"]) == 2
     assert "--cycles" in capsys.readouterr().err
 
 
+@pytest.mark.hostile_cli
 def test_cli_paper_rejects_a_file_as_out(tmp_path, capsys):
     target = tmp_path / "file.txt"
     target.write_text("x")

@@ -68,6 +68,7 @@ def test_sampling_estimate_counts_and_divergent_case():
     assert "estimate" in est.format()
 
 
+@pytest.mark.hostile_api
 def test_bad_sampling_arguments():
     sc = load_scenario("two_link_paper")
     ctrl = CyclicController(sc.cycle)

@@ -80,6 +80,7 @@ def test_region_command_with_eps_auto_prints_and_writes_the_eps_it_used(tmp_path
     assert eps <= 0.5 * limit
 
 
+@pytest.mark.hostile_cli
 def test_region_with_auto_and_a_bad_corrected_option_is_one_line(tmp_path, capfd):
     f = tmp_path / "bad.toml"
     f.write_text(AUTO.replace('basis = "poly3"', 'basis = "poly3"\nlaw = "eps-corrected"\noptions = { scale = 9.0 }'))

@@ -107,6 +107,7 @@ def test_process_pool_equals_serial_with_auto(tmp_path):
     (AUTO + '\n[sweep]\neps = ["AUTO"]\n', "sweep.eps[0]"),
     (GAINS.replace("[0.0, 0.0]]", "[0.0, 0.0, 0.0]]"), "cycle.points"),  # a 3-joint point on the 2-joint arm
 ])
+@pytest.mark.hostile_cli
 def test_bad_auto_sweeps_are_one_line_before_any_run(tmp_path, capfd, text, field):
     f = tmp_path / "bad.toml"
     f.write_text(text)

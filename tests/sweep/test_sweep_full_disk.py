@@ -100,6 +100,7 @@ def _raise_enospc():
 
 
 @pytest.mark.parametrize("cut", [0, 1, 2, 4, 8, 16, 32, 64, 100, 150])
+@pytest.mark.hostile_cli
 def test_a_row_cut_short_by_a_full_disk_is_taken_back(tmp_path, monkeypatch, capsys, fast_runs, cut):
     out = tmp_path / "out"
     _short_write_after(monkeypatch, 35, cut)
@@ -112,6 +113,7 @@ def test_a_row_cut_short_by_a_full_disk_is_taken_back(tmp_path, monkeypatch, cap
 
 
 @pytest.mark.parametrize("leave", [0, 1000, 4096, 6000, 9000, 16384])
+@pytest.mark.hostile_cli
 def test_a_sweep_on_a_full_tmpfs_keeps_whole_rows_only(tmp_path, capsys, fast_runs, leave):
     sweep = _sweep_file(tmp_path, 400)  # about 80 KB of rows
     with tmpfs(tmp_path / "fs", size=64 * 1024) as fs:

@@ -76,6 +76,7 @@ def test_a_listener_that_never_speaks_is_refused_not_waited_for(silent_listener)
 
 
 @pytest.mark.dask
+@pytest.mark.hostile_cli
 def test_cli_exits_2_on_a_listener_that_never_speaks(silent_listener, tmp_path):
     pytest.importorskip("distributed")
     f = tmp_path / "s.toml"

@@ -39,6 +39,7 @@ def test_missing_keys_keep_the_scenario_values():
     ('[sweep]\nbasis = ["poly3", 3]\n', "sweep.basis"),
     ('[sweep]\namplitude = [[1.0, "a"]]\n', "sweep.amplitude[0][1]"),
 ])
+@pytest.mark.hostile_api
 def test_bad_sweep_files(table, field):
     with pytest.raises(ConfigError) as err:
         parse_sweep(BASE + table)
@@ -50,6 +51,7 @@ def test_bad_sweep_files(table, field):
     ('[sweep]\nbasis = ["legendre:2"]\n', "sweep.basis"),
     ("[sweep]\namplitude = [[1.0, 2.0, 3.0]]\n", "sweep.amplitude[0]"),
 ])
+@pytest.mark.hostile_api
 def test_bad_values_are_refused_before_any_run(table, field):
     with pytest.raises(CyclicArmError) as err:
         run_sweep(parse_sweep(BASE + table))

@@ -125,6 +125,7 @@ def test_a_million_combinations_stream_in_bounded_memory(tmp_path):
     assert len(indices) == done and indices == sorted(set(indices)) and indices[-1] < 24
 
 
+@pytest.mark.hostile_api
 def test_too_many_combinations_are_refused_before_any_run():
     n = int(MAX_POINTS ** (1 / 3)) + 2
     nums = ", ".join(f"{1e-3 * (1 + i / n):.9g}" for i in range(n))

@@ -10,6 +10,7 @@ def test_parse_show_cycles_sorts_and_deduplicates():
 
 
 @pytest.mark.parametrize("text, match", [("", "comma-separated"), ("1,x", "not an integer"), ("0", "start at 1")])
+@pytest.mark.hostile_api
 def test_parse_show_cycles_refuses(text, match):
     with pytest.raises(ConfigError, match=match) as err:
         parse_show_cycles(text)
@@ -43,6 +44,7 @@ def test_clips_resample_the_recorded_trajectory(short_run, two_link_scenario):
         assert c.samples.shape == (300 if c.cycle == 1 else 301, 2)
 
 
+@pytest.mark.hostile_api
 def test_clips_refuse_missing_cycle_and_trajectory(short_run, two_link_scenario):
     with pytest.raises(ConfigError, match="not among the 4 completed") as err:
         cycle_clips(short_run, (5,))

@@ -44,6 +44,7 @@ BAD_OPTIONS = [
 
 
 @pytest.mark.parametrize(("options", "field"), BAD_OPTIONS, ids=[repr(o) for o, _ in BAD_OPTIONS])
+@pytest.mark.hostile_api
 def test_a_bad_option_is_refused_naming_it_and_nothing_is_written(tmp_path, two_link_robot, short_run, options, field):
     tracemalloc.start()
     try:
@@ -62,6 +63,7 @@ def ur5_robot():
     return ca.load_robot("ur5")
 
 
+@pytest.mark.hostile_api
 def test_another_robot_than_the_results_is_refused(tmp_path, ur5_robot, short_run):
     with pytest.raises(ConfigError, match="not of 'ur5'") as err:
         export_html(ur5_robot, short_run, tmp_path / "run.html")
@@ -69,6 +71,7 @@ def test_another_robot_than_the_results_is_refused(tmp_path, ur5_robot, short_ru
 
 
 @pytest.mark.parametrize("robot", ["two_link_paper", None, 3])
+@pytest.mark.hostile_api
 def test_a_robot_that_is_no_robot_is_refused(tmp_path, short_run, robot):
     with pytest.raises(ConfigError) as err:
         animated_scene(robot, short_run)
@@ -76,6 +79,7 @@ def test_a_robot_that_is_no_robot_is_refused(tmp_path, short_run, robot):
 
 
 @pytest.mark.parametrize("res", [None, "results", {"robot": "two_link_paper"}])
+@pytest.mark.hostile_api
 def test_results_that_are_no_results_are_refused(two_link_robot, res):
     with pytest.raises(ConfigError) as err:
         animated_scene(two_link_robot, res)
@@ -83,6 +87,7 @@ def test_results_that_are_no_results_are_refused(two_link_robot, res):
 
 
 @pytest.mark.parametrize("height", [-5, 0, 2.5, "480", None, True, 10**9, float("nan")])
+@pytest.mark.hostile_api
 def test_a_bad_height_of_the_inline_scene_is_refused(two_link_robot, short_run, height):
     with pytest.raises(ConfigError) as err:
         InlineScene("<html></html>", height=height)

@@ -91,6 +91,7 @@ def _websocket(port: int, host: str, wait: float = 1.5) -> tuple[str, bytes]:
 
 
 @pytest.mark.parametrize("host", FOREIGN)
+@pytest.mark.hostile_api
 def test_http_with_a_foreign_host_is_refused_with_403(server, host):
     for path in ("/static/", "/static/main.min.js", "/"):
         status, body = _http(server.port, path, [host.format(port=server.port)])
@@ -99,6 +100,7 @@ def test_http_with_a_foreign_host_is_refused_with_403(server, host):
 
 
 @pytest.mark.parametrize("host", FOREIGN)
+@pytest.mark.hostile_api
 def test_a_websocket_upgrade_with_a_foreign_host_is_refused_with_403_and_no_scene(server, host):
     status, rest = _websocket(server.port, host.format(port=server.port))
     assert status == "HTTP/1.1 403 Forbidden"
@@ -106,6 +108,7 @@ def test_a_websocket_upgrade_with_a_foreign_host_is_refused_with_403_and_no_scen
 
 
 @pytest.mark.parametrize("host", [None, *MALFORMED])
+@pytest.mark.hostile_api
 def test_a_missing_or_malformed_host_is_refused_by_tornado_with_400(server, host):
     hosts = None if host is None else [host.format(port=server.port)]
     status, body = _http(server.port, "/static/", hosts)
@@ -115,6 +118,7 @@ def test_a_missing_or_malformed_host_is_refused_by_tornado_with_400(server, host
         assert status == "HTTP/1.1 400 Bad Request" and b"box" not in rest
 
 
+@pytest.mark.hostile_api
 def test_a_second_host_header_is_refused_by_tornado_with_400(server):
     port = server.port
     own = f"127.0.0.1:{port}"

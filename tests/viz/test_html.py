@@ -63,6 +63,7 @@ def test_cli_demo_html_with_show_cycles(tmp_path):
     (["--viz", "--speed", "0"], "--speed: must be a finite number > 0"),
     (["--html", "x.html", "--show-cycles", "a"], "'a' is not an integer"),
 ])
+@pytest.mark.hostile_cli
 def test_cli_refuses_bad_view_flags_with_exit_2(tmp_path, monkeypatch, capsys, argv, msg):
     from cyclic_arm.cli.app import main
 

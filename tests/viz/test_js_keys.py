@@ -67,6 +67,7 @@ NAMES = [*sorted(PROTOTYPE), "constructor~", "a/constructor", "toString/valueOf"
 
 
 @pytest.mark.parametrize("name", NAMES)
+@pytest.mark.hostile_api
 def test_no_path_component_is_an_inherited_javascript_key(tmp_path, name):
     paths, scene = _paths(tmp_path, name)
     components = {part for p in paths for part in p.split("/") if part}
@@ -75,6 +76,7 @@ def test_no_path_component_is_an_inherited_javascript_key(tmp_path, name):
     assert f"/meshcat/{trace}" in paths  # the named frame's trace is drawn, under its guarded name
 
 
+@pytest.mark.hostile_api
 def test_names_stay_apart_after_guarding(tmp_path):
     paths, scene = _paths(tmp_path, "constructor", left="constructor~")
     right, left = scene.trace_path(1, "constructor"), scene.trace_path(1, "constructor~")
@@ -116,6 +118,7 @@ def test_chromium_has_exactly_these_inherited_keys(tmp_path):
 @pytest.mark.browser
 @pytestmark_browser
 @pytest.mark.parametrize("name", ["__proto__", "constructor", "hasOwnProperty"])
+@pytest.mark.hostile_api
 def test_the_exported_page_runs_with_a_frame_named_after_a_javascript_key(tmp_path, name, capsys):
     scenario = _hand(tmp_path, name)
     html = tmp_path / "run.html"

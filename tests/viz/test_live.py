@@ -7,6 +7,7 @@ import sys
 import urllib.request
 
 import psutil
+import pytest
 import umsgpack
 
 from cyclic_arm.viz.clips import cycle_clips
@@ -88,6 +89,7 @@ def test_cli_viz_server_uses_a_running_server_and_leaves_it_running():
         assert any(m["path"] == "/meshcat/cyclic_arm/arm/visuals/link2_0" for m in msgs)
 
 
+@pytest.mark.hostile_cli
 def test_viz_server_must_be_loopback():
     from cyclic_arm.cli.app import main
 

@@ -130,6 +130,7 @@ def _export(monkeypatch, root: Path, res, swap, k: int) -> tuple[str | None, str
 
 
 @pytest.mark.parametrize("swap", [_swap_file, _swap_folder], ids=["file-for-link", "folder-for-link"])
+@pytest.mark.hostile_api
 def test_a_mesh_swapped_at_any_look_never_reaches_the_page(tmp_path, monkeypatch, arm_run, swap):
     swapped = 0
     for k in range(1, 21):
@@ -157,6 +158,7 @@ def _open_then_swap(real_open, mesh: Path, planted: Path, opened: list):
     return hooked
 
 
+@pytest.mark.hostile_api
 def test_a_swap_after_the_guard_opened_the_mesh_leaves_the_original_in_the_page(tmp_path, monkeypatch, arm_run):
     for i in range(5):
         root = tmp_path / f"try{i}"
@@ -171,6 +173,7 @@ def test_a_swap_after_the_guard_opened_the_mesh_leaves_the_original_in_the_page(
         assert PLANTED.encode() not in page and ORIGINAL.encode() in page
 
 
+@pytest.mark.hostile_cli
 def test_a_swapped_mesh_is_one_line_on_the_cli(tmp_path, monkeypatch, capsys):
     urdf, mesh, planted = _arm(tmp_path)
     path = tmp_path / "s.toml"

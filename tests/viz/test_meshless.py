@@ -97,6 +97,7 @@ def test_cli_html_of_a_meshless_urdf_writes_the_page_with_one_warning_line(tmp_p
         assert b"shape_joint2_to_tip" in page and b"shape_joint1" in page
 
 
+@pytest.mark.hostile_cli
 def test_cli_still_refuses_a_mesh_outside_the_roots_of_a_meshless_urdf(tmp_path, capsys):
     secret = tmp_path / "elsewhere" / "secret.obj"
     secret.parent.mkdir(parents=True)

@@ -84,6 +84,7 @@ def test_show_into_an_animation_frame_writes_tracks(scene):
     assert not np.allclose(track.values[0], track.values[1])
 
 
+@pytest.mark.hostile_api
 def test_unknown_end_effector_frame_lists_frames(two_link_robot, short_run, two_link_scenario):
     vis = meshcat.Visualizer(window=SceneRecorder())
     clips = cycle_clips(short_run)
@@ -113,6 +114,7 @@ def test_constraint_overlay_draws_plane_and_force_arrow(two_link_robot, short_ru
 
 @pytest.mark.parametrize("kw, field", [({"normal": (0, 0, 0)}, "overlay.normal"), ({"size": -1.0}, "overlay.size"),
                                        ({"point": (0, 0)}, "overlay.point")])
+@pytest.mark.hostile_api
 def test_overlay_validation(kw, field):
     args = {"point": (0.0, 0.0, 0.0), "normal": (0.0, 0.0, 1.0), **kw}
     with pytest.raises(ConfigError) as err:

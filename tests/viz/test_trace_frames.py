@@ -99,6 +99,7 @@ def test_viz_frames_choose_the_traces(hand):
     assert not any(p.endswith("/finger_left") for p in objs if "/traces/" in p)
 
 
+@pytest.mark.hostile_cli
 def test_an_unknown_viz_frame_is_refused_naming_it(hand, capsys):
     with pytest.raises(ConfigError, match=r"viz\.frames\[1\]: unknown frame 'thumb'"):
         load_scenario(_write(hand, '[viz]\nframes = ["palm", "thumb"]'))

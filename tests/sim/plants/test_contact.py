@@ -64,6 +64,7 @@ def test_the_force_sensor_reads_a_static_push(wall_scene, push, friction):
     assert np.abs(plant.v).max() < 1e-4
 
 
+@pytest.mark.hostile_api
 def test_bad_contact_settings_raise_our_error(wall_scene):
     _, _, true = wall_scene
     for kw, field in (({"solref": (0.02,)}, "plant.solref"), ({"solref": (0.02, -1.0)}, "plant.solref"),
@@ -184,6 +185,7 @@ def test_the_servo_returns_law_10_and_the_plants_damping_share(wall_scene):
     assert abs((jac @ s)[0, 0]) < 1e-14
 
 
+@pytest.mark.hostile_api
 def test_the_force_law_refusals(wall_scene):
     robot, ctrl, _ = wall_scene
     inner = HybridHighGainLoop(1e-3, ctrl.chart.independent, 2, 1)
@@ -239,6 +241,7 @@ def test_after_a_fault_the_compliant_servo_brakes_the_arm_to_rest(wall_scene):
 
 
 @pytest.mark.parametrize(("q", "chi"), [([0.3, -0.3], 5.0), (None, float("nan"))])
+@pytest.mark.hostile_api
 def test_a_singular_chart_or_a_bad_reading_trips_the_watchdog_without_warnings(wall_scene, q, chi):
     """J̃_D = 0 (link 2 along the wall's normal: q₀ + q₁ = 0) or a NaN force: the servo holds, and says why."""
     import warnings
@@ -266,6 +269,7 @@ def test_the_paper_law_is_chosen_from_the_scenario(tmp_path):
     assert "force_gain" not in summary
 
 
+@pytest.mark.hostile_api
 def test_the_servo_needs_the_force(wall_scene):
     ctrl = wall_scene[1]
     servo = HybridServo(ctrl, HybridHighGainLoop(1e-3, ctrl.chart.independent, 2, 1), dt=1e-3, force_law="paper")
@@ -299,6 +303,7 @@ def test_the_arm_settles_at_the_starting_force_under_a_disturbance(wall_scene, m
     assert readings[0] == pytest.approx(ctrl.forces[-1][0], rel=1e-3)  # read once, at the end of the settle
 
 
+@pytest.mark.hostile_api
 def test_a_contact_on_another_frame_is_refused(wall_scene):
     robot, ctrl, true = wall_scene
     other = PlaneContact("link2", tuple(true.normal), true.offset)
@@ -364,6 +369,7 @@ def test_a_scenario_on_the_mujoco_contact_records_its_settings(tmp_path):
     ('[plant]\nengine = "mujoco"\nfriction = "lots"\n', "error: plant.friction: must be a number in [0, 10], got "
                                                         "'lots'"),
 ])
+@pytest.mark.hostile_cli
 def test_bad_contact_settings_exit_2_with_one_line(tmp_path, capsys, extra, line):
     (tmp_path / "s.toml").write_text(WALL.read_text() + "\n" + extra)
     assert main(["run", str(tmp_path / "s.toml"), "--cycles", "1"]) == 2

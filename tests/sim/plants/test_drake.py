@@ -62,6 +62,7 @@ def test_ur5_with_gravity_internal_state_law_below_1e8():
     assert res.errors["position"][0].max() > 1e-3 and res.final()["position"] < 1e-8
 
 
+@pytest.mark.hostile_api
 def test_the_drake_plant_refuses_what_it_cannot_run(two_link):
     ctrl = ca.CyclicController(ca.Cycle(PAPER_POINTS, [1.0, 1.0, 1.0]))
     with pytest.raises(ca.ConfigError, match="no jittered ticks") as info:
@@ -71,6 +72,7 @@ def test_the_drake_plant_refuses_what_it_cannot_run(two_link):
         DrakeEngine(two_link, damping=1e3, dt=1e-3).step(np.zeros(2), 1.5e-3)
 
 
+@pytest.mark.hostile_api
 def test_drake_missing_is_one_line(two_link, monkeypatch):
     real_import = builtins.__import__
 
@@ -85,6 +87,7 @@ def test_drake_missing_is_one_line(two_link, monkeypatch):
     assert info.value.field == "plant.engine"
 
 
+@pytest.mark.hostile_cli
 def test_the_cli_runs_the_demo_and_the_wall_on_drake_and_refuses_another_surface_in_one_line(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "cyclic_arm.cli", "demo", "--plant", "drake", "--cycles", "2"],
                           capture_output=True, text=True, timeout=600)

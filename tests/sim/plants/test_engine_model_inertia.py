@@ -118,6 +118,7 @@ def test_the_controller_keeps_the_urdf_inertia(tmp_path):
     np.testing.assert_allclose(np.linalg.eigvalsh(body.inertia), np.linalg.eigvalsh(rot @ matrix @ rot.T), atol=1e-12)
 
 
+@pytest.mark.hostile_api
 def test_a_mismatch_says_it_compared_with_the_repaired_model(tmp_path):
     robot, _, _ = _scenario_robot(tmp_path)
     from cyclic_arm.sim.plants.engine_model import check_dynamics

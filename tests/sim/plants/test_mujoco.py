@@ -35,6 +35,7 @@ def test_mujoco_inertia_and_gravity_equal_pinocchios(ur5):
         np.testing.assert_allclose(plant.holding_torque(q), gravity, rtol=0, atol=1e-9)
 
 
+@pytest.mark.hostile_api
 def test_a_model_that_differs_from_pinocchios_is_refused(two_link):
     heavy = load_robot("two_link_paper")
     heavy.model.inertias[2].mass *= 1.5  # Pinocchio's model no longer matches the URDF MuJoCo reads
@@ -75,6 +76,7 @@ def test_the_example_loop_and_the_cli_give_the_same_errors(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text())["plant"] == "mujoco"
 
 
+@pytest.mark.hostile_cli
 def test_bad_plant_inputs_exit_2_with_one_line(tmp_path, capsys, monkeypatch):
     assert main(["demo", "--plant", "bullet", "--cycles", "1"]) == 2
     wall = (ROOT / "examples" / "scenarios" / "wall_two_link.toml").read_text()
@@ -98,6 +100,7 @@ def test_bad_plant_inputs_exit_2_with_one_line(tmp_path, capsys, monkeypatch):
     assert "pip install 'cyclic_arm[mujoco]'" in capsys.readouterr().err
 
 
+@pytest.mark.hostile_cli
 def test_a_urdf_mujoco_cannot_load_is_refused(tmp_path, capsys):
     text = (ROOT / "urdf" / "two_link_paper.urdf").read_text()
     bad = text.replace('ixx="0.0857" ixy="0" ixz="0" iyy="0.0857" iyz="0" izz="0.14285466"',

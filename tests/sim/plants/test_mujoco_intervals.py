@@ -158,6 +158,7 @@ def test_native_kernels_switched_off_take_the_tick_path(two_link, monkeypatch):
     assert res.meta["step"] == "servo" and "no MuJoCo kernel" in res.meta["tick_path"]
 
 
+@pytest.mark.hostile_api
 def test_compiled_must_be_a_bool():
     with pytest.raises(ca.ConfigError, match="must be True or False") as info:
         ca.MuJoCoPlant(compiled="yes")

@@ -5,6 +5,10 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.hostile_cli
+
 #: A process without mujoco (its import raises) and without a cached MuJoCo kernel, as on a fresh install.
 PROGRAM = """
 import sys

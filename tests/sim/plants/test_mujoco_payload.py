@@ -89,6 +89,7 @@ def test_the_payload_body_is_welded_to_the_frames_link(ur5):
     np.testing.assert_allclose(data.xmat[body].reshape(3, 3), oMf.rotation, atol=1e-12)
 
 
+@pytest.mark.hostile_api
 def test_bad_targets_are_refused(ur5):
     with pytest.raises(ConfigError, match=r"^plant\.payload\.frame: frame 'base_link' .*fixed to the base"):
         payload_body(ur5, Payload("base_link", 1.0), mujoco_xml(ur5))

@@ -152,12 +152,14 @@ def test_state_after_an_interval_stopped_at_the_chart_limit(robot, wall, fast_st
     assert abs(float(wall.jacobian(info.value.q)[0] @ x[stepper.slices["v"]])) < 1e-6
 
 
+@pytest.mark.hostile_api
 def test_unknown_step_is_refused(robot, wall):
     ctrl = HybridCycleController(wall, POINTS, FORCES, [1.0, 1.0, 1.0])
     with pytest.raises(ConfigError, match="unknown step 'fast'"):
         simulate(robot, ctrl, RunOptions(cycles=1, step="fast"))
 
 
+@pytest.mark.hostile_api
 def test_shared_steps_refuse_per_step_terms_and_wrong_grids(robot, wall, fast_step):
     with pytest.raises(ConfigError, match="no state-dependent disturbance or tangential reaction"):
         make_step(fast_step, problem(robot, wall, tangential=ViscousFriction(wall, 0.5)))

@@ -68,6 +68,7 @@ def test_a_failed_build_falls_back_with_one_warning(two_link, wall, monkeypatch)
         run(two_link, wall, "native", cycles=1)
 
 
+@pytest.mark.hostile_api
 def test_native_and_python_shared_steps_refuse_where_they_do_not_apply(two_link, wall):
     tilted = FramePlane(two_link, "tip", [-np.cos(0.03), np.sin(0.03), 0.0], -0.6)
     for step in ("native", "shared-surface"):
