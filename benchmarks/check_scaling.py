@@ -13,7 +13,8 @@ example-robot-data tiago_no_hand (12 joints), baxter (15, grippers locked), tiag
 tiago_dual (101), each on the scenario ``benchmarks/all_arms.py`` writes for it (three points
 around the home pose, ``eps = "auto"``, law internal-state).
 
-    PYTHONPATH=. python benchmarks/check_scaling.py --before /tmp/old   # a copy of the old package
+    git worktree add /tmp/old HEAD    # the package as committed, to compare the work tree with
+    PYTHONPATH=. python benchmarks/check_scaling.py --before /tmp/old
     PYTHONPATH=. python benchmarks/check_scaling.py --models ur5 tiago --repeats 3
 
 Writes docs/generated/check_scaling.md (``--json`` keeps the rows).
@@ -22,6 +23,7 @@ Writes docs/generated/check_scaling.md (``--json`` keeps the rows).
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import os
 import statistics
@@ -33,6 +35,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "generated" / "check_scaling.md"
 MODELS = ["two_link", "ur5", "panda", "tiago_no_hand", "baxter", "tiago", "tiago_dual"]
+#: run once per version: minutes each
+LONG = ("tiago_dual",)
 EXAMPLES = {
     "two_link": ROOT / "cyclic_arm" / "scenarios" / "two_link_paper.toml",
     "ur5": ROOT / "examples" / "scenarios" / "ur5_cycle.toml",
@@ -44,12 +48,22 @@ CHILD = r"""
 import contextlib, io, json, resource, sys, time
 from cyclic_arm.cli.app import main
 import cyclic_arm
+import cyclic_arm.cli.design as design
+# plan.csv is written (--out) to compare the plans; its formatting is left out of the time
+spent = [0.0]
+plan_csv = design._plan_csv
+def timed_plan_csv(rep):
+    t = time.thread_time()
+    out = plan_csv(rep)
+    spent[0] += time.thread_time() - t
+    return out
+design._plan_csv = timed_plan_csv
 buf = io.StringIO()
 t0 = time.thread_time()
 with contextlib.redirect_stdout(buf):
-    code = main(["check", sys.argv[1]])
-cpu = time.thread_time() - t0
-open(sys.argv[2], "w").write(buf.getvalue())
+    code = main(["check", sys.argv[1], "--out", sys.argv[3]])
+cpu = time.thread_time() - t0 - spent[0]
+open(sys.argv[2], "w").write(buf.getvalue().replace(sys.argv[3], "OUT"))
 use = resource.getrusage(resource.RUSAGE_SELF)
 # VmHWM, not ru_maxrss: Linux carries the forking parent's peak into a child's ru_maxrss across exec
 hwm = next(int(ln.split()[1]) * 1024 for ln in open("/proc/self/status") if ln.startswith("VmHWM:"))
@@ -87,7 +101,7 @@ def run_once(path: Path, code_dir: Path | None, out: Path, timeout: float) -> di
     env["PYTHONPATH"] = os.pathsep.join(str(p) for p in ([code_dir] if code_dir else []) + [ROOT])
     try:
         proc = subprocess.run(
-            [sys.executable, "-c", CHILD, str(path), str(out)],
+            [sys.executable, "-c", CHILD, str(path), str(out), str(out.with_suffix(".d"))],
             env=env,
             capture_output=True,
             text=True,
@@ -130,7 +144,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--models", nargs="+", default=MODELS, choices=MODELS)
     ap.add_argument("--before", type=Path, help="directory holding a copy of the old cyclic_arm package")
-    ap.add_argument("--repeats", type=int, default=3, help="runs per model and version (one for tiago, tiago_dual)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per model and version (one for tiago_dual)")
     ap.add_argument("--timeout", type=float, default=2400.0, help="wall-clock seconds before a run is stopped [s]")
     ap.add_argument("--json", type=Path, help="also write the rows here")
     args = ap.parse_args()
@@ -139,9 +153,10 @@ def main() -> None:
         folder = Path(tmp)
         for name in args.models:
             path = scenario(name, folder)
-            reps = 1 if name in ("tiago", "tiago_dual") else args.repeats
+            reps = 1 if name in LONG else args.repeats
             runs: dict[str, list[dict]] = {"before": [], "after": []}
             texts: dict[str, str] = {}
+            plans: dict[str, bytes] = {}
             versions = (["before"] if args.before else []) + ["after"]
             if reps == 1:  # the long ones: the work tree's first, so that a stopped old run loses nothing else
                 versions.reverse()
@@ -152,9 +167,22 @@ def main() -> None:
                     runs[version].append(res)
                     if out.exists():
                         texts.setdefault(version, out.read_text())
+                    plan = out.with_suffix(".d") / "plan.csv"
+                    if plan.exists():
+                        plans.setdefault(version, plan.read_bytes())
                     print(name, version, res, file=sys.stderr, flush=True)
             same = None if "before" not in texts or "after" not in texts else texts["before"] == texts["after"]
-            rows.append({"model": name, "n": _joints(texts.get("after", "")), "runs": runs, "same_output": same})
+            same_plan = None if "before" not in plans or "after" not in plans else plans["before"] == plans["after"]
+            rows.append(
+                {
+                    "model": name,
+                    "n": _joints(texts.get("after", "")),
+                    "runs": runs,
+                    "same_output": same,
+                    "same_plan": same_plan,
+                    "output": {v: texts.get(v) for v in versions},
+                }
+            )
             write(rows, args)  # after each model: a long run stopped midway keeps the rows so far
 
 
@@ -169,6 +197,14 @@ def _joints(text: str) -> int | None:
     return end - start
 
 
+def _ratio(runs: list[dict], ref: list[dict]) -> str:
+    """median(runs) / median(ref) [min–max over every pair of one run and one reference run]."""
+    a, b = [r["cpu"] for r in runs if "cpu" in r], [r["cpu"] for r in ref if "cpu" in r]
+    pairs = [x / y for x in a for y in b]
+    text = f"{statistics.median(a) / statistics.median(b):.2f}"
+    return text + (f" [{min(pairs):.2f}–{max(pairs):.2f}]" if len(pairs) > 1 else "")
+
+
 def write(rows: list[dict], args: argparse.Namespace) -> None:
     """docs/generated/check_scaling.md from the rows."""
     ur5 = next((r for r in rows if r["model"] == "ur5"), None)
@@ -180,9 +216,14 @@ def write(rows: list[dict], args: argparse.Namespace) -> None:
                 "Generated by `benchmarks/check_scaling.py`. Each cell is one `check` in a fresh interpreter",
                 'with one BLAS thread: the thread CPU time of `main(["check", SCENARIO])` [s] (median [range]',
                 "over the runs) and the process's peak resident memory (`VmHWM` of /proc/self/status) [GiB].",
-                "*Before* is the package as it was before the truncated series (a copy run from another",
-                "directory), *after* the work tree, interleaved in the same run. *Same output*: the two runs",
-                "printed the same bytes on stdout (the report, ε and the manipulability). *Process CPU*: user",
+                "*Before* is the package as committed before the ε scan on the polynomial cycle matrix and",
+                "ARPACK and the analytic Jacobians of the corrected maps (a worktree of HEAD run from another",
+                "directory), *after* the work tree, interleaved in the same run. *After / UR5 after*: the ratio",
+                "of the medians [the smallest and largest ratio of one run of the model to one run of UR5].",
+                "*Same plan*: the two versions wrote the same bytes of `plan.csv` (`--out`; its formatting is",
+                "left out of the time). *Same output*: the two runs",
+                "printed the same bytes on stdout (the report, ε and the manipulability); where not, the",
+                "lines that differ are listed below the table. *Process CPU*: user",
                 "and system time of the whole child process, interpreter start and imports included (what a",
                 "user waits for at the command line). Scenarios: the example scenarios for the two-link arm,",
                 "UR5 and the panda; `benchmarks/all_arms.py`'s for the example-robot-data arms",
@@ -191,8 +232,8 @@ def write(rows: list[dict], args: argparse.Namespace) -> None:
         ),
         "",
         "| model | joints | before CPU [s] | after CPU [s] | before/after | after / UR5 after | "
-        "after process CPU [s] (/ UR5's) | before peak [GiB] | after peak [GiB] | same output |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "after process CPU [s] (/ UR5's) | before peak [GiB] | after peak [GiB] | same plan | same output |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines = []
     u = _median(ur5["runs"]["after"]) if ur5 else None
@@ -200,15 +241,46 @@ def write(rows: list[dict], args: argparse.Namespace) -> None:
     for r in rows:
         b, a = _median(r["runs"]["before"]), _median(r["runs"]["after"])
         speed = f"{b / a:.1f}×" if b and a else "—"
-        rel = f"{a / u:.2f}" if a and u else "—"
+        rel = _ratio(r["runs"]["after"], ur5["runs"]["after"]) if a and u else "—"
         ap = _median(r["runs"]["after"], "proc")
         proc = f"{ap:.2f} ({ap / up:.2f})" if ap and up else "—"
         same = {None: "—", True: "yes", False: "NO"}[r["same_output"]]
+        same_plan = {None: "—", True: "yes", False: "NO"}[r.get("same_plan")]
         lines.append(
             f"| {r['model']} | {r['n'] or '?'} | {_fmt_cpu(r['runs']['before']) if r['runs']['before'] else '—'} "
             f"| {_fmt_cpu(r['runs']['after'])} | {speed} | {rel} | {proc} | {_fmt_rss(r['runs']['before'])} "
-            f"| {_fmt_rss(r['runs']['after'])} | {same} |"
+            f"| {_fmt_rss(r['runs']['after'])} | {same_plan} | {same} |"
         )
+    diffs = []
+    for r in rows:
+        before, after = (r.get("output") or {}).get("before"), (r.get("output") or {}).get("after")
+        if before is None or after is None or before == after:
+            continue
+        diffs += [f"{r['model']}:", "", "```diff"]
+        diffs += [
+            ln
+            for ln in difflib.unified_diff(before.splitlines(), after.splitlines(), "before", "after", n=0, lineterm="")
+            if not ln.startswith("@@")
+        ]
+        diffs += ["```", ""]
+    if diffs:
+        lines += [
+            "",
+            " ".join(
+                [
+                    "Lines of stdout that differ between the versions. The corrected maps' Jacobians are analytic",
+                    "now (RNEA's derivatives); before, central differences at a step of 1e-6 carried a rounding",
+                    "error of up to about 1e-4 relative in the rows of ḣ(δ⁻), itself a difference over τ = 1e-4 s,",
+                    "which moved ρ in its fifth or sixth digit. With a larger step the old differences tend to",
+                    "the new numbers (two-link ρ(1e-3) = 0.61846, 0.618436, 0.618436, 0.618437 at steps 1e-6,",
+                    "1e-5, 1e-4, 1e-3; now 0.618437). The line of the slow closed loop's ρ (about 2e-7 on",
+                    "the large arms, a rounding-level radius) comes from `laws.slow_radius`, which takes it from",
+                    "ARPACK on the work tree: its trailing digits are not those of the dense eigenvalues before.",
+                ]
+            ),
+            "",
+            *diffs[:-1],
+        ]
     OUT.write_text("\n".join(head + lines) + "\n")
     print("\n".join(head + lines))
     if args.json:

@@ -169,18 +169,22 @@ def _check(sc, args: argparse.Namespace, stages) -> int:
         _chart_warning(sc)
     else:
         stages.stage("predicting the largest eps on the first-order plant")
-        eps_ok = _eps_check(sc, robot, ctrl, built.options.eps, getattr(built, "eps_auto", None))
+        eps_ok = _eps_check(
+            sc, robot, ctrl, built.options.eps, getattr(built, "eps_auto", None), radius0=rep.slow_radius
+        )
     if args.out:
         path = atomic_write_bytes(Path(args.out) / "plan.csv", _plan_csv(rep))
         print(f"wrote {path}")
     return EXIT_OK if rep.feasible and eps_ok else EXIT_INFEASIBLE
 
 
-def _eps_check(sc, robot, ctrl, eps: float, auto: dict | None = None) -> bool:
+def _eps_check(sc, robot, ctrl, eps: float, auto: dict | None = None, *, radius0: float | None = None) -> bool:
     """Print ρ of the cycle on the first-order plant at the scenario's ε and the predicted largest ε.
 
-    ``auto`` is the build's record of how ``eps = "auto"`` chose ε (with its ``predicted_limit``).
-    Returns False when ε is beyond the prediction (ρ(ε) ≥ 1, or ε above the first crossing).
+    ``auto`` is the build's record of how ``eps = "auto"`` chose ε (with its ``predicted_limit`` and
+    the ``radius`` there); ``radius0`` the slow closed loop's ρ when the caller has it (the plan's
+    report), so that it is not computed again. Returns False when ε is beyond the prediction
+    (ρ(ε) ≥ 1, or ε above the first crossing).
     """
     from ..control.epsilon_limit import epsilon_limit, format_limit
 
@@ -188,7 +192,7 @@ def _eps_check(sc, robot, ctrl, eps: float, auto: dict | None = None) -> bool:
         print(auto["reason"] if auto and auto.get("reason") else f'eps = "auto": {eps:.4g}')
     # the eps-corrected law's "auto" limit rebuilds its maps at each ε: not the scan printed here
     if auto is not None and "predicted_limit" in auto and sc.controller.law != "eps-corrected":
-        rep = _auto_limit(ctrl, robot, eps, float(auto["predicted_limit"]), sc.simulation.dt)
+        rep = _auto_limit(ctrl, eps, auto, radius0)
     else:
         rep = epsilon_limit(ctrl, robot, eps, dt=sc.simulation.dt)
     print(format_limit(rep))
@@ -199,18 +203,26 @@ def _eps_check(sc, robot, ctrl, eps: float, auto: dict | None = None) -> bool:
     return not beyond
 
 
-def _auto_limit(ctrl, robot, eps: float, limit: float, dt: float):
+def _auto_limit(ctrl, eps: float, auto: dict, radius0: float | None):
     """The :class:`~cyclic_arm.control.epsilon_limit.EpsilonLimit` of an ε that ``eps = "auto"`` chose.
 
-    Building the scenario has scanned for the largest ε already (``limit``, from its record): only ρ
-    at ε is left to compute, not the scan again, which is most of the work on a large arm.
+    Building the scenario has scanned for the largest ε already and computed ρ at the ε it chose
+    (``predicted_limit`` and ``radius`` of its record ``auto``, for a controller equal to ``ctrl``):
+    nothing is left to compute but ρ at ε = 0 (``radius0``) when the caller does not have it.
     """
-    from ..control.epsilon_limit import SEARCH_RANGE, EpsilonLimit, corrected_radius, first_order_plant
+    from ..control.epsilon_limit import SEARCH_RANGE, EpsilonLimit
 
-    plant = first_order_plant(ctrl, robot, dt=dt)
     lo, hi = SEARCH_RANGE
-    return EpsilonLimit(law=ctrl.law_name, eps=float(eps), radius=corrected_radius(ctrl.law, plant, eps),
-                        radius0=ctrl.slow_radius(), limit=limit, search=(lo, hi), bounded=limit < hi)
+    limit = float(auto["predicted_limit"])
+    return EpsilonLimit(
+        law=ctrl.law_name,
+        eps=float(eps),
+        radius=float(auto["radius"]),
+        limit=limit,
+        search=(lo, hi),
+        bounded=limit < hi,
+        slow_radius=ctrl.slow_radius if radius0 is None else radius0,
+    )
 
 
 def _chart_warning(sc) -> None:
@@ -342,11 +354,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     ``sweep.csv`` keeps every completed run and never a partial one. On SIGINT/SIGTERM the
     runs under way are dropped, the report covers the completed runs, and the exit code is
-    130/143; runs lost with a dead worker give the same files, one ``error:`` line and
-    exit 6 (:data:`~cyclic_arm.cli.codes.EXIT_INCOMPLETE`).
+    130/143; runs lost with a dead worker, or with a Dask scheduler that stopped answering
+    (said in one line when it is noticed, with how long the sweep waits for it), give the same
+    files, one ``error:`` line and exit 6 (:data:`~cyclic_arm.cli.codes.EXIT_INCOMPLETE`).
+    With ``--scheduler``, Dask's own log lines are silenced for the sweep.
     """
     from ..sweep import SweepIncomplete, SweepInterrupted, format_markdown, load_sweep, plot_sweep, run_sweep
     from ..sweep.executors import open_executor
+    from ..sweep.watch import quiet_dask_logging
 
     spec = load_sweep(args.sweep)
     out = Path(args.out)
@@ -370,8 +385,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
     stopped: SweepInterrupted | SweepIncomplete | None = None
+    # on a Dask cluster the sweep says in its own lines what it waits for; Dask's log lines and
+    # the tracebacks of its cancelled callbacks would only bury them
+    quiet = quiet_dask_logging() if args.scheduler is not None else contextlib.nullcontext()
     try:
-        with open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler, warn=_warn) as ex:
+        with quiet, open_executor(args.workers, args.scheduler, allow_remote=args.allow_remote_scheduler,
+                                  warn=_warn) as ex:
             # the default pool is started only when the first run says it pays; --workers N is honoured
             adaptive = args.workers is None and args.scheduler is None
             rows = run_sweep(spec, executor=ex, out=out, progress=progress, keep_rows=total <= REPORT_ROWS,
@@ -380,20 +399,27 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     except (SweepInterrupted, SweepIncomplete) as exc:
         stopped, rows = exc, exc.rows
     except KeyboardInterrupt:
-        if not started:  # during the checks (resolving "auto" takes seconds): sweep.csv not yet begun
+        # before the start (run_sweep begins sweep.csv and reports its start as one step), sweep.csv
+        # is not begun; after it (a second Ctrl-C while sweep.csv was put in index order, or while
+        # the executor closed) the file says what is kept, if it is still there
+        if not started:
             sys.stderr.write("\ninterrupted before the first run: nothing written\n")
-            return EXIT_SIGINT
-        # a second Ctrl-C while sweep.csv was being put in index order
-        sys.stderr.write(f"\ninterrupted: {csv_path} keeps the completed runs, perhaps in completion order; "
-                         "sweep.md and sweep.png not written\n")
+        elif csv_path.is_file():
+            sys.stderr.write(f"\ninterrupted: {csv_path} keeps the completed runs, perhaps in completion order; "
+                             "sweep.md and sweep.png not written\n")
+        else:
+            sys.stderr.write(f"\ninterrupted: {csv_path} is not there (removed while the sweep ran?): no row is "
+                             "kept; sweep.md and sweep.png not written\n")
         return EXIT_SIGINT
     if stopped is not None and tty:
         sys.stderr.write("\n")  # end the progress line
     if isinstance(stopped, SweepInterrupted):
-        dropped = stopped.dropped
-        shown = ", ".join(map(str, dropped[:8])) + (", …" if len(dropped) > 8 else "")
+        dropped, lost = stopped.dropped, stopped.lost
         sys.stderr.write(f"interrupted: {stopped.completed} of {total} runs completed, kept in {csv_path}"
-                         + (f"; {len(dropped)} under way dropped, not written (index {shown})" if dropped else "")
+                         + (f"; {len(dropped)} under way dropped, not written (index {_shown(dropped)})"
+                            if dropped else "")
+                         + (f"; {len(lost)} lost before the interrupt, not written (index {_shown(lost)})"
+                            if lost else "")
                          + "\n")
     code = EXIT_OK if stopped is None else EXIT_INCOMPLETE if isinstance(stopped, SweepIncomplete) else EXIT_SIGINT
     if total > REPORT_ROWS:
@@ -404,7 +430,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     else:
         note = None
         if stopped is not None:
-            why = "interrupted" if isinstance(stopped, SweepInterrupted) else "runs lost with a worker"
+            why = "interrupted" if isinstance(stopped, SweepInterrupted) else stopped.reason
             note = f"Incomplete sweep ({why}): {len(rows)} of {total} runs; the table has the completed runs only."
         try:
             table = format_markdown(rows, note=note)
@@ -412,13 +438,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             atomic_write_bytes(out / "sweep.md", table.encode())
             plot_sweep(rows, out / "sweep.png", title=f"{name}: measured rate per cycle (× = diverged)")
         except KeyboardInterrupt:
-            sys.stderr.write(f"interrupted: {csv_path} is written; sweep.md or sweep.png not\n")
+            written = [p.name for p in (out / "sweep.md", out / "sweep.png") if p.is_file()]
+            missing = [n for n in ("sweep.md", "sweep.png") if n not in written]
+            sys.stderr.write(f"interrupted: {csv_path} is written" + "".join(f", {out / n}" for n in written)
+                             + (f"; {' and '.join(missing)} not" if missing else " too") + "\n")
             return EXIT_SIGINT
         print(f"wrote {csv_path}, {out / 'sweep.md'} and {out / 'sweep.png'}"
               + (f" ({len(rows)} of {total} runs completed)" if stopped is not None else ""))
     if isinstance(stopped, SweepIncomplete):
         sys.stderr.write(f"error: sweep: {stopped}\n")
     return code
+
+
+def _shown(indices: list[int], most: int = 8) -> str:
+    """The first ``most`` run indices, comma-separated, "…" after them when there are more."""
+    return ", ".join(map(str, indices[:most])) + (", …" if len(indices) > most else "")
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:

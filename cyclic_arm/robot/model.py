@@ -223,6 +223,19 @@ class Robot:
         """Joint torques τ = B q̈ + c [N m], by RNEA."""
         return np.array(pin.rnea(self.model, self.data, q, v, a))
 
+    def inverse_dynamics_derivatives(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(∂τ/∂q [N m/rad], ∂τ/∂q̇ [N m s/rad], ∂τ/∂q̈ = B(q) [kg m²]) of RNEA at (q, q̇, q̈), analytic.
+
+        Pinocchio's ``computeRNEADerivatives``; its ∂τ/∂q̈ holds the upper triangle only, mirrored here.
+        """
+        dq, dv, da = pin.computeRNEADerivatives(self.model, self.data, q, v, a)
+        m = np.array(da)
+        lower = _strict_lower(m.shape[0])
+        m[lower] = m.T[lower]
+        return np.array(dq), np.array(dv), m
+
     # ---------------------------------------------------------------- kinematics
     def frame_position(self, q: np.ndarray, frame: str) -> np.ndarray:
         """Position of ``frame`` in the base frame [m]."""

@@ -8,6 +8,7 @@ from problems import BASE
 import cyclic_arm.control.epsilon_limit as limit_module
 from cyclic_arm import Cycle
 from cyclic_arm.cli.app import main
+from cyclic_arm.control.cyclic import CyclicController
 from cyclic_arm.control.epsilon import corrected_maps, corrected_maps_at
 from cyclic_arm.scenario import build, load_scenario
 
@@ -62,5 +63,22 @@ def test_check_with_eps_auto_scans_for_the_largest_eps_once(tmp_path, monkeypatc
     calls["n"] = 0
     main(["check", str(path)])
     assert "predicted largest eps" in capsys.readouterr().out
-    # build's scan for "auto", then ρ at the chosen ε: not a second scan
-    assert calls["n"] == in_build + 1, (calls["n"], in_build)
+    # build's scan for "auto" alone: not a second scan, and ρ at the chosen ε is the build's record's
+    assert calls["n"] == in_build, (calls["n"], in_build)
+
+
+def test_check_with_eps_auto_computes_the_slow_radius_once(tmp_path, monkeypatch, capsys):
+    """The slow closed loop's ρ is printed once, by the plan's report: the ε predictions do not redo it."""
+    path = tmp_path / "auto.toml"
+    path.write_text(BASE.replace('law = "paper"', 'law = "paper"\neps = "auto"'))
+    calls = {"n": 0}
+    slow = CyclicController.slow_radius
+
+    def counted(self):
+        calls["n"] += 1
+        return slow(self)
+
+    monkeypatch.setattr(CyclicController, "slow_radius", counted)
+    main(["check", str(path)])
+    assert "spectral radius of the slow closed loop" in capsys.readouterr().out
+    assert calls["n"] == 1
