@@ -32,6 +32,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from cyclic_arm.io import atomic_write_bytes
+
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "docs" / "generated" / "check_scaling.md"
 MODELS = ["two_link", "ur5", "panda", "tiago_no_hand", "baxter", "tiago", "tiago_dual"]
@@ -273,15 +275,13 @@ def write(rows: list[dict], args: argparse.Namespace) -> None:
                     "error of up to about 1e-4 relative in the rows of ḣ(δ⁻), itself a difference over τ = 1e-4 s,",
                     "which moved ρ in its fifth or sixth digit. With a larger step the old differences tend to",
                     "the new numbers (two-link ρ(1e-3) = 0.61846, 0.618436, 0.618436, 0.618437 at steps 1e-6,",
-                    "1e-5, 1e-4, 1e-3; now 0.618437). The line of the slow closed loop's ρ (about 2e-7 on",
-                    "the large arms, a rounding-level radius) comes from `laws.slow_radius`, which takes it from",
-                    "ARPACK on the work tree: its trailing digits are not those of the dense eigenvalues before.",
+                    "1e-5, 1e-4, 1e-3; now 0.618437). The chosen ε and the predicted limits are unchanged.",
                 ]
             ),
             "",
             *diffs[:-1],
         ]
-    OUT.write_text("\n".join(head + lines) + "\n")
+    atomic_write_bytes(OUT, ("\n".join(head + lines) + "\n").encode())
     print("\n".join(head + lines))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=1))
