@@ -148,6 +148,18 @@ def mujoco_kernel() -> ModuleType:
     return found
 
 
+def _warn_once(flag: list[bool], err: NativeBuildError) -> None:
+    """Warn (``RuntimeWarning``, with the reason) that a kernel cannot be built, once per process and kernel."""
+    if not flag:
+        flag.append(True)
+        # stacklevel 4: the caller of the auto_* function that called this
+        warnings.warn(
+            f"{err}\nusing the Python tick loop (set CYCLIC_ARM_NATIVE=0 to skip the native build)",
+            RuntimeWarning,
+            stacklevel=4,
+        )
+
+
 def auto_mujoco_kernel() -> ModuleType | None:
     """:func:`mujoco_kernel`, or None when native kernels are disabled (``$CYCLIC_ARM_NATIVE=0``) or it cannot be built.
 
@@ -161,14 +173,7 @@ def auto_mujoco_kernel() -> ModuleType | None:
     try:
         return mujoco_kernel()
     except NativeBuildError as err:
-        if not _warned:
-            _warned.append(True)
-            warnings.warn(
-                f"{err}\nusing the Python tick loop (set CYCLIC_ARM_NATIVE=0 to skip the native build)",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-        return None
+        return _warn_once(_warned, err)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -278,14 +283,7 @@ def auto_mujoco_hybrid_kernel() -> ModuleType | None:
     try:
         return mujoco_hybrid_kernel()
     except NativeBuildError as err:
-        if not _hybrid_warned:
-            _hybrid_warned.append(True)
-            warnings.warn(
-                f"{err}\nusing the Python tick loop (set CYCLIC_ARM_NATIVE=0 to skip the native build)",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-        return None
+        return _warn_once(_hybrid_warned, err)
 
 
 @atexit.register
