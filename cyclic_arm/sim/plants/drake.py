@@ -145,7 +145,11 @@ class DrakeEngine(Engine):
             self._results = plant.get_contact_results_output_port()
             self._diagram = diagram
         self._chi = np.zeros(1)
-        self._rt = np.zeros(self.n)  # the tangential reading r̂^t of the last step [N m]
+        # what the tangential reading r̂^t of the last step is formed from, when it is asked for:
+        # the positions the step started from and each pair's (force on the tip, contact point)
+        self._pairs: list[tuple[np.ndarray, np.ndarray]] = []
+        self._q_read = None
+        self._jac_context = None  # made at the first reading
         self._normal = None if contact is None else np.asarray(contact.normal, float)
         self._kv = dk.JacobianWrtVariable.kV
         self._port = plant.get_applied_generalized_force_input_port()
@@ -197,28 +201,39 @@ class DrakeEngine(Engine):
         """
         if self.contact is None:
             raise ConfigError("the plant has no contact", field="plant")
-        return self._rt.copy()
+        out = np.zeros(self.n)
+        if not self._pairs:
+            return out
+        # the Jacobians at the state the step started from, in a context of their own: formed only
+        # when the reading is asked for, not on every step of a run that does not feed it forward
+        plant = self.plant
+        if self._jac_context is None:
+            self._jac_context = plant.CreateDefaultContext()
+        plant.SetPositions(self._jac_context, self._q_read)
+        pose = plant.EvalBodyPoseInWorld(self._jac_context, plant.get_body(self._tip))
+        for on_tip, at in self._pairs:
+            tangent = on_tip - self._normal * float(self._normal @ on_tip)
+            point = pose.inverse().multiply(at)  # in the tip body's frame
+            jac = plant.CalcJacobianTranslationalVelocity(
+                self._jac_context, self._kv, self._tip_frame, point, plant.world_frame(), plant.world_frame())
+            out += jac[:, self.vi].T @ tangent
+        return out
 
     def _read_force(self) -> None:
         """χ and r̂^t of the step about to be taken from the current state, under the fixed torque (Drake's results)."""
         results = self._results.Eval(self.context)
         chi = 0.0
-        rubs = self.contact.friction > 0  # without friction the tangential part is zero: no Jacobian to form
+        rubs = self.contact.friction > 0  # without friction the tangential part is zero: nothing to keep
+        self._pairs.clear()
         if rubs:
-            self._rt[:] = 0.0
+            self._q_read = self.plant.GetPositions(self.context)
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             force = info.contact_force()  # the force on body B, in the world frame
             sign = 1.0 if info.bodyB_index() == self._tip else -1.0
             chi += sign * float(self._normal @ force)
             if rubs:
-                on_tip = sign * np.asarray(force)
-                tangent = on_tip - self._normal * float(self._normal @ on_tip)
-                pose = self.plant.EvalBodyPoseInWorld(self.context, self.plant.get_body(self._tip))
-                point = pose.inverse().multiply(np.asarray(info.contact_point()))  # in the tip body's frame
-                jac = self.plant.CalcJacobianTranslationalVelocity(
-                    self.context, self._kv, self._tip_frame, point, self.plant.world_frame(), self.plant.world_frame())
-                self._rt += jac[:, self.vi].T @ tangent
+                self._pairs.append((sign * np.asarray(force), np.asarray(info.contact_point())))
         self._chi[0] = chi
 
     def _set(self, q: np.ndarray, v: np.ndarray) -> None:
