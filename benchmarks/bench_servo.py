@@ -42,6 +42,7 @@ import cyclic_arm as ca
 import cyclic_arm.sim.servo as servo_now
 import cyclic_arm.sim.servo_hybrid as hybrid_now
 from cyclic_arm.constraint.base import project
+from cyclic_arm.io import atomic_write_bytes
 
 ROOT = Path(__file__).resolve().parents[1]
 DT, EPS = 1e-3, 1e-3
@@ -237,7 +238,7 @@ def main() -> int:
         "call that does nothing. On a shared virtual machine the guest's thread CPU time can include time the host "
         "took (steal), so the worst ticks carry that noise; the medians are the servo's own cost.",
     ]
-    Path(args.out).write_text("\n".join(lines) + "\n")
+    atomic_write_bytes(Path(args.out), ("\n".join(lines) + "\n").encode())
     print("\n".join(lines))
     return 0
 

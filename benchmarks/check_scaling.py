@@ -284,7 +284,7 @@ def write(rows: list[dict], args: argparse.Namespace) -> None:
     atomic_write_bytes(OUT, ("\n".join(head + lines) + "\n").encode())
     print("\n".join(head + lines))
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=1))
+        atomic_write_bytes(args.json, json.dumps(rows, indent=1).encode())
 
 
 if __name__ == "__main__":

@@ -360,12 +360,15 @@ def main() -> None:
     ap.add_argument("--render", type=Path, nargs="+", help="write the Markdown from rows saved with --json "
                     "(one or more files), without running")  # fmt: skip
     args = ap.parse_args()
+    from cyclic_arm.io import atomic_write_bytes
+
     if args.render is not None:
         saved = [json.loads(path.read_text()) for path in args.render]
         metas = {json.dumps(s["meta"], sort_keys=True) for s in saved}
         if len(metas) > 1:
             sys.exit(f"--render: the files come from different code or packages: {sorted(metas)}")
-        args.out.write_text(table(merged([row for s in saved for row in s["rows"]]), saved[0]["meta"]))
+        text = table(merged([row for s in saved for row in s["rows"]]), saved[0]["meta"])
+        atomic_write_bytes(args.out, text.encode())
         print(f"wrote {args.out}")
         return
     pkgs = packages_dir(args.packages)
@@ -376,9 +379,9 @@ def main() -> None:
             continue
         rows += run_arm(label, pkgs / collection / rel, locked, tuple(args.laws))
         if args.json is not None:
-            args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
+            atomic_write_bytes(args.json, (json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n").encode())
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(table(rows, meta))
+    atomic_write_bytes(args.out, table(rows, meta).encode())
     print(f"wrote {args.out}")
 
 

@@ -210,6 +210,8 @@ def table(cases: dict[str, dict[str, list[str]]], old: dict[str, OldRun] | None,
 
 
 def main(argv: list[str] | None = None) -> int:
+    from cyclic_arm.io import atomic_write_bytes
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--old", type=Path, help="a worktree of an older commit to run the marked cases against")
     parser.add_argument("--timeout", type=float, default=FILE_TIMEOUT, help="seconds per test file on the old tree")
@@ -245,14 +247,12 @@ def main(argv: list[str] | None = None) -> int:
             if args.raw is not None:
                 done[f] = run
                 raw.setdefault("files", {})[f] = {**run.to_json(), "ids": ids}
-                args.raw.write_text(json.dumps({"old": old_name, "files": raw["files"]}))
+                atomic_write_bytes(args.raw, json.dumps({"old": old_name, "files": raw["files"]}).encode())
             print(
                 f"[{i}/{len(files)}] {f}: {len(run.failed)}/{len(ids)} fail on {old_name} ({run.seconds:.0f} s)"
                 f"{'; ' + run.note if run.note else ''}",
                 flush=True,
             )
-    from cyclic_arm.io import atomic_write_bytes
-
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(args.out, table(cases, old, old_name).encode())
     print(f"wrote {args.out}")
